@@ -1,0 +1,1 @@
+"""The wire contract every tabletalk process shares: keys, schemas, sessions, RPC, liveliness."""

@@ -1,0 +1,94 @@
+"""The key space: the only module that knows key strings (see DESIGN.md, "Key space").
+
+Every key starts with a namespace, ``tt`` unless ``TABLETALK_NAMESPACE`` says otherwise, so
+two deployments can share one router without hearing each other.
+"""
+
+from __future__ import annotations
+
+import os
+import re
+
+NAMESPACE_ENV = "TABLETALK_NAMESPACE"
+DEFAULT_NAMESPACE = "tt"
+_CHUNK_RE = re.compile(r"^[A-Za-z0-9_.\-]+$")
+
+
+def _chunk(value: str, what: str) -> str:
+    """Refuse values that would change the shape of a key (``/``, wildcards, spaces)."""
+    if not _CHUNK_RE.match(value):
+        raise ValueError(f"bad {what} {value!r}: use letters, digits, '_', '-' or '.'")
+    return value
+
+
+def namespace() -> str:
+    ns = os.environ.get(NAMESPACE_ENV, DEFAULT_NAMESPACE) or DEFAULT_NAMESPACE
+    for part in ns.split("/"):
+        _chunk(part, f"{NAMESPACE_ENV} part")
+    return ns
+
+
+def _key(*parts: str) -> str:
+    return "/".join((namespace(), *parts))
+
+
+# liveliness and health
+def alive(role: str, service_id: str) -> str:
+    return _key("alive", _chunk(role, "role"), _chunk(service_id, "service id"))
+
+
+def alive_all() -> str:
+    return _key("alive", "**")
+
+
+def parse_alive(key: str) -> tuple[str, str]:
+    """``tt/alive/<role>/<id>`` → (role, id); ValueError for any other key."""
+    prefix = _key("alive") + "/"
+    rest = key[len(prefix) :] if key.startswith(prefix) else ""
+    role, _, service_id = rest.partition("/")
+    if not role or not service_id or "/" in service_id:
+        raise ValueError(f"not a liveliness key: {key!r}")
+    return role, service_id
+
+
+def info(role: str, service_id: str) -> str:
+    return _key("info", _chunk(role, "role"), _chunk(service_id, "service id"))
+
+
+# sim host
+def sim(robot: str, leaf: str) -> str:
+    if leaf not in {"obs", "reset", "skill", "state", "disturb"}:
+        raise ValueError(f"unknown sim key {leaf!r}")
+    return _key("sim", _chunk(robot, "robot id"), leaf)
+
+
+def sim_camera(robot: str, camera: str) -> str:
+    return _key("sim", _chunk(robot, "robot id"), "camera", _chunk(camera, "camera name"))
+
+
+# model host
+def model(leaf: str) -> str:
+    if leaf not in {"step", "plan", "answer"}:
+        raise ValueError(f"unknown model key {leaf!r}")
+    return _key("model", leaf)
+
+
+# profiles
+def profiles(user: str, operation: str) -> str:
+    return _key("profiles", _chunk(user, "user"), _chunk(operation, "profile operation"))
+
+
+def profiles_changed(user: str) -> str:
+    return profiles(user, "changed")
+
+
+# assistant
+def assistant(user: str, leaf: str) -> str:
+    if leaf not in {"in", "events"}:
+        raise ValueError(f"unknown assistant key {leaf!r}")
+    return _key("assistant", _chunk(user, "user"), leaf)
+
+
+# benchmarks
+def bench(leaf: str) -> str:
+    return _key("bench", _chunk(leaf, "bench key"))

@@ -1,0 +1,188 @@
+"""Request/reply over Zenoh queryables: typed, always with a timeout, errors that say who and what.
+
+A client calls :func:`request`; it returns the decoded reply or raises
+:class:`ServiceUnavailable` (nobody answered, or not in time) or :class:`ServiceError` (the
+service answered with an error). A service calls :func:`serve`: queries are handed from the
+Zenoh callback to a channel and handled on the caller's own thread, never inside the callback,
+and a request that does not decode gets an error reply naming the field and the bad value.
+"""
+
+from __future__ import annotations
+
+import logging
+import threading
+import traceback
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import zenoh
+
+from bus.messages import ErrorReply
+from bus.schema import DecodeFailure, M, Message, decode, encode
+
+DEFAULT_TIMEOUT_S = 5.0
+QUERY_CHANNEL_DEPTH = 256
+log = logging.getLogger(__name__)
+
+
+class RequestFailed(RuntimeError):
+    """Base of every request failure; ``service`` names whom we asked."""
+
+    def __init__(self, service: str, message: str) -> None:
+        self.service = service
+        super().__init__(message)
+
+
+class ServiceUnavailable(RequestFailed):
+    """No service answered: none is running on that key, or it did not reply in time."""
+
+
+class ServiceError(RequestFailed):
+    """The service answered with an error reply."""
+
+    def __init__(self, service: str, reply: ErrorReply) -> None:
+        self.reply = reply
+        where = f" (field {reply.field}, value {reply.value})" if reply.field else ""
+        super().__init__(service, f"{service} refused the request: {reply.error}{where}")
+
+
+class RequestRejected(Exception):
+    """Raised by a handler to send an error reply (e.g. an unknown object id)."""
+
+    def __init__(self, error: str, field: str = "", value: object = "") -> None:
+        self.error = error
+        self.field = field
+        self.value = "" if value == "" else repr(value)
+        super().__init__(error)
+
+
+def request(
+    session: zenoh.Session,
+    key: str,
+    message: Message,
+    reply_type: type[M],
+    *,
+    service: str | None = None,
+    timeout_s: float = DEFAULT_TIMEOUT_S,
+) -> M:
+    """Send ``message`` to the queryable on ``key`` and return its decoded reply."""
+    if timeout_s <= 0:
+        raise ValueError(f"bad timeout {timeout_s!r}: must be > 0 seconds")
+    name = service or key
+    replies = session.get(
+        key,
+        payload=encode(message),
+        encoding=zenoh.Encoding(message.encoding()),
+        timeout=timeout_s,
+        target=zenoh.QueryTarget.BEST_MATCHING,
+    )
+    for reply in replies:
+        if reply.ok is not None:
+            sample = reply.ok
+            try:
+                return decode(sample.payload.to_bytes(), reply_type, str(sample.encoding))
+            except DecodeFailure as failure:
+                raise RequestFailed(
+                    name, f"{name} sent a reply we cannot read: {failure}"
+                ) from None
+        error = reply.err
+        raw = error.payload.to_bytes()
+        try:
+            raise ServiceError(name, decode(raw, ErrorReply, str(error.encoding)))
+        except DecodeFailure:
+            text = raw.decode("utf-8", errors="replace")
+            if "timeout" in text.lower():
+                break
+            raise RequestFailed(name, f"{name} failed: {text}") from None
+    raise ServiceUnavailable(
+        name, f"{name} did not answer on {key} within {timeout_s:g} s (is it running?)"
+    )
+
+
+Handler = Callable[[M], Message]
+
+
+@dataclass
+class Served:
+    """A running queryable; ``close()`` (or leaving the ``with`` block) stops it."""
+
+    queryable: zenoh.Queryable
+    thread: threading.Thread
+
+    def close(self) -> None:
+        self.queryable.undeclare()
+        self.thread.join(timeout=2.0)
+
+    def __enter__(self) -> Served:
+        return self
+
+    def __exit__(self, *_exc: object) -> None:
+        self.close()
+
+
+def serve(
+    session: zenoh.Session,
+    key: str,
+    request_type: type[M],
+    handler: Callable[[M], Message],
+    *,
+    service: str,
+) -> Served:
+    """Declare a queryable on ``key`` and answer each query with ``handler`` on a worker thread.
+
+    The handler gets a decoded request and returns the reply message. It raises
+    :class:`RequestRejected` for a request it understands but cannot serve. Any other
+    exception becomes an error reply too; the service keeps serving.
+    """
+    queryable = session.declare_queryable(key, zenoh.handlers.FifoChannel(QUERY_CHANNEL_DEPTH))
+
+    def loop() -> None:
+        for query in queryable:
+            try:
+                _answer(query, request_type, handler, service)
+            finally:
+                query.drop()
+
+    thread = threading.Thread(target=loop, name=f"serve:{key}", daemon=True)
+    thread.start()
+    return Served(queryable, thread)
+
+
+def _answer(
+    query: zenoh.Query,
+    request_type: type[M],
+    handler: Callable[[M], Message],
+    service: str,
+) -> None:
+    payload = query.payload.to_bytes() if query.payload is not None else b""
+    encoding = str(query.encoding) if query.encoding is not None else None
+    try:
+        message = decode(payload or b"{}", request_type, encoding)
+        reply = handler(message)
+    except DecodeFailure as failure:
+        _reply_error(
+            query,
+            ErrorReply(
+                service=service, error=str(failure), field=failure.field, value=repr(failure.value)
+            ),
+        )
+        return
+    except RequestRejected as rejected:
+        _reply_error(
+            query,
+            ErrorReply(
+                service=service, error=rejected.error, field=rejected.field, value=rejected.value
+            ),
+        )
+        return
+    except Exception as exc:
+        log.error("%s: handler failed on %s\n%s", service, query.key_expr, traceback.format_exc())
+        _reply_error(
+            query, ErrorReply(service=service, error=f"internal error: {type(exc).__name__}: {exc}")
+        )
+        return
+    query.reply(query.key_expr, encode(reply), encoding=zenoh.Encoding(reply.encoding()))
+
+
+def _reply_error(query: zenoh.Query, error: ErrorReply) -> None:
+    query.reply_err(encode(error), encoding=zenoh.Encoding(error.encoding()))

@@ -1,0 +1,113 @@
+"""Wire messages of the simulator host: scenes, skills, observations, disturbances."""
+
+from __future__ import annotations
+
+from typing import Literal
+
+from bus.schema import Message
+
+ObjectKind = Literal["block", "object", "receptacle"]
+
+
+class ObjectState(Message):
+    """One object as observed: identity, appearance and physical state."""
+
+    SCHEMA = "tt.ObjectState"
+
+    id: int
+    entity: str  # "<obj_2>": the entity token the model and the prompts use
+    name: str
+    kind: ObjectKind
+    color: str
+    shape: str
+    category: str
+    size: str  # "small" | "large" for blocks; "medium" for household objects
+    position: list[float]  # [x, y, z] in metres, table frame
+    yaw: float  # radians about +z
+    half_extents: list[float]  # [hx, hy, hz] of the bounding box, metres
+    resting_on: int | None  # id of the object it rests on; None when on the table or held
+    in_gripper: bool
+
+
+class GripperState(Message):
+    SCHEMA = "tt.GripperState"
+
+    position: list[float]  # [x, y, z] of the grasp point
+    opening: float  # finger gap in metres
+    closed: bool
+    holding: int | None  # id of the object held between the fingers, from contacts
+
+
+class Observation(Message):
+    SCHEMA = "tt.Observation"
+    VERSION = 1
+
+    robot: str
+    step: int  # skills executed since the last reset
+    sim_time: float
+    objects: list[ObjectState]
+    gripper: GripperState
+    regions: dict[str, list[float]]  # region name -> [x, y] centre point
+
+
+class SceneObject(Message):
+    """One object of an explicit scene; fields left empty are sampled from the seed."""
+
+    SCHEMA = "tt.SceneObject"
+
+    kind: ObjectKind = "block"
+    name: str = ""
+    color: str = ""
+    shape: str = ""
+    size: str = ""
+    position: list[float] | None = None  # [x, y]; z is found by the physics
+    yaw: float = 0.0
+    on: int | None = None  # index in the scene list of the object it starts on
+
+
+class Scene(Message):
+    SCHEMA = "tt.Scene"
+
+    objects: list[SceneObject]
+
+
+class ResetRequest(Message):
+    """Either a seeded random scene of ``objects`` objects, or an explicit ``scene``."""
+
+    SCHEMA = "tt.ResetRequest"
+
+    seed: int = 0
+    objects: int = 5
+    scene: Scene | None = None
+
+
+class SkillRequest(Message):
+    """A skill in text form, e.g. ``pick <obj_2>`` or ``place <obj_2> on <obj_4>``."""
+
+    SCHEMA = "tt.SkillRequest"
+
+    text: str
+
+
+class SkillResult(Message):
+    SCHEMA = "tt.SkillResult"
+
+    skill: str
+    ok: bool
+    reason: str  # "" when ok; else e.g. "blocked: <obj_3> is on top", "slipped", "unreachable"
+    observation: Observation
+
+
+class StateRequest(Message):
+    SCHEMA = "tt.StateRequest"
+
+
+class Disturbance(Message):
+    """An outside push or move of an object, as in PaLM-E's adversarial demo."""
+
+    SCHEMA = "tt.Disturbance"
+
+    object: int  # object id
+    kind: Literal["push", "move"] = "move"
+    to: list[float] | None = None  # [x, y] target for a move
+    impulse: list[float] | None = None  # [vx, vy] velocity change for a push, m/s

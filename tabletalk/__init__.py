@@ -1,0 +1,1 @@
+"""The tabletalk command line and the supervisor behind `tabletalk up`."""

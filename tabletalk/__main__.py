@@ -1,0 +1,5 @@
+import sys
+
+from tabletalk.cli import main
+
+sys.exit(main())

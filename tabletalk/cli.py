@@ -1,0 +1,112 @@
+"""The `tabletalk` command line: argument parsing only; each subcommand calls a pure main()."""
+
+from __future__ import annotations
+
+import argparse
+import logging
+import sys
+
+from bus.session import MODES, BusConfig
+
+LOG_FORMAT = "%(asctime)s %(levelname).1s %(name)s: %(message)s"
+
+
+def _bus_config(args: argparse.Namespace) -> BusConfig:
+    try:
+        return BusConfig.from_env(router=args.router, mode=args.mode)
+    except ValueError as error:
+        raise SystemExit(f"tabletalk: {error}") from None
+
+
+def cmd_router(args: argparse.Namespace) -> int:
+    from bus import router
+
+    router.main(_bus_config(args), listen=args.listen)
+    return 0
+
+
+def cmd_up(args: argparse.Namespace) -> int:
+    from tabletalk import services, supervisor
+
+    return supervisor.main(_bus_config(args), services.graph())
+
+
+def cmd_doctor(args: argparse.Namespace) -> int:
+    from tabletalk import doctor, services
+
+    return doctor.main(
+        _bus_config(args), services.expected_roles(), wait_s=args.wait, as_json=args.json
+    )
+
+
+def cmd_bench_bus(args: argparse.Namespace) -> int:
+    import msgspec
+
+    from bus import bench
+
+    if args.peer:
+        bench.peer_main(_bus_config(args))
+        return 0
+    progress = (lambda line: print(line, file=sys.stderr)) if args.json else print
+    result = bench.run(args.messages, args.requests, progress=progress)
+    print(msgspec.json.encode(result).decode() if args.json else bench.format_table(result))
+    return 0
+
+
+def _positive_int(text: str) -> int:
+    value = int(text)
+    if value <= 0:
+        raise argparse.ArgumentTypeError(f"must be a positive integer, got {text}")
+    return value
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="tabletalk", description="Chat with a tabletop robot that knows you."
+    )
+    parser.add_argument(
+        "--router", help="Zenoh router endpoint (default: $TABLETALK_ROUTER or tcp/127.0.0.1:7447)"
+    )
+    parser.add_argument("--mode", choices=MODES[:2], help="Zenoh session mode (default: client)")
+    parser.add_argument("-v", "--verbose", action="store_true", help="debug logging")
+    sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+
+    p = sub.add_parser("router", help="run a Zenoh router in this process")
+    p.add_argument("--listen", help="endpoint to listen on (default: the router endpoint)")
+    p.set_defaults(func=cmd_router)
+
+    p = sub.add_parser("up", help="start and supervise the whole graph")
+    p.add_argument("--headless", action="store_true", help="no TUI: services only")
+    p.set_defaults(func=cmd_up)
+
+    p = sub.add_parser("doctor", help="list live services; non-zero exit if one is missing")
+    p.add_argument("--json", action="store_true", help="machine-readable output (see README)")
+    p.add_argument(
+        "--wait", type=float, default=0.0, metavar="S", help="wait up to S seconds for all"
+    )
+    p.set_defaults(func=cmd_doctor)
+
+    bench = sub.add_parser("bench", help="benchmarks, each against a baseline from the same run")
+    bench_sub = bench.add_subparsers(dest="bench", required=True, metavar="BENCH")
+    p = bench_sub.add_parser("bus", help="Zenoh pub/sub throughput and request/reply latency")
+    p.add_argument("--json", action="store_true", help="machine-readable output (see README)")
+    p.add_argument("--messages", type=_positive_int, default=20000, help="messages per size")
+    p.add_argument("--requests", type=_positive_int, default=2000, help="round trips to time")
+    p.add_argument("--peer", action="store_true", help=argparse.SUPPRESS)
+    p.set_defaults(func=cmd_bench_bus)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    logging.basicConfig(
+        level=logging.DEBUG if args.verbose else logging.INFO, format=LOG_FORMAT, stream=sys.stderr
+    )
+    try:
+        return args.func(args)
+    except KeyboardInterrupt:
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())

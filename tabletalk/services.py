@@ -1,0 +1,32 @@
+"""The process graph: which services `tabletalk up` starts, in order. One list, used by the
+supervisor, by `doctor` (what is expected) and checked against compose.yaml by the tests.
+"""
+
+from __future__ import annotations
+
+import sys
+from dataclasses import dataclass
+
+
+@dataclass(frozen=True)
+class ServiceSpec:
+    """One child process: its role on the bus and the `tabletalk` arguments that start it."""
+
+    role: str
+    args: tuple[str, ...]
+
+    def argv(self) -> list[str]:
+        return [sys.executable, "-m", "tabletalk", *self.args]
+
+
+ROUTER = ServiceSpec("router", ("router",))
+SERVICES: tuple[ServiceSpec, ...] = ()  # filled as sim, model, profiles, assistant arrive
+
+
+def graph() -> tuple[ServiceSpec, ...]:
+    """Router first: every other service connects to it."""
+    return (ROUTER, *SERVICES)
+
+
+def expected_roles() -> list[str]:
+    return [spec.role for spec in graph()]

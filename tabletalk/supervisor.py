@@ -1,0 +1,187 @@
+"""`tabletalk up`: start the router and every service as child processes and keep them up.
+
+Children are started with subprocess (never fork: they hold Zenoh sessions), each in its own
+session so a terminal Ctrl-C reaches only the supervisor, which then stops them in order. A
+child that dies is restarted with exponential backoff; one that keeps crashing is given up
+on, loudly. Each child learns our pid and stops itself if we vanish (bus.node.watch_parent).
+"""
+
+from __future__ import annotations
+
+import os
+import signal
+import socket
+import subprocess
+import sys
+import threading
+import time
+from collections import deque
+from dataclasses import dataclass, field
+
+from bus.node import PARENT_PID_ENV, SERVICE_ID_ENV
+from bus.session import ROUTER_ENV, BusConfig
+from tabletalk.services import ServiceSpec
+
+POLL_S = 0.1
+BACKOFF_S = (0.5, 1.0, 2.0, 4.0, 8.0)
+HEALTHY_AFTER_S = 30.0  # a child up this long has its backoff reset
+MAX_CRASHES = 5
+CRASH_WINDOW_S = 60.0
+STOP_GRACE_S = 3.0  # SIGTERM, then SIGKILL: everything is gone within 5 s
+ROUTER_READY_TIMEOUT_S = 10.0
+NAME_WIDTH = 9
+
+
+def service_id() -> str:
+    """A stable id for this machine's services, so a restarted child keeps its name."""
+    host = "".join(c if c.isalnum() or c in "-_" else "-" for c in socket.gethostname())
+    return host or "local"
+
+
+@dataclass
+class Child:
+    spec: ServiceSpec
+    process: subprocess.Popen[bytes] | None = None
+    started_at: float = 0.0
+    restart_at: float | None = None
+    crashes: deque[float] = field(default_factory=deque)
+    failures_in_row: int = 0
+    given_up: bool = False
+
+    @property
+    def name(self) -> str:
+        return self.spec.role
+
+
+class Supervisor:
+    def __init__(self, config: BusConfig, specs: tuple[ServiceSpec, ...], out=sys.stdout) -> None:
+        self.config = config
+        self.children = [Child(spec) for spec in specs]
+        self.stop = threading.Event()
+        self.out = out
+        self._print_lock = threading.Lock()
+
+    # logging -------------------------------------------------------------------------------
+    def say(self, name: str, line: str) -> None:
+        with self._print_lock:
+            self.out.write(f"{name:>{NAME_WIDTH}} | {line}\n")
+            self.out.flush()
+
+    def _pump(self, child: Child, process: subprocess.Popen[bytes]) -> None:
+        assert process.stdout is not None
+        for raw in process.stdout:
+            self.say(child.name, raw.decode("utf-8", errors="replace").rstrip())
+
+    # children ------------------------------------------------------------------------------
+    def _env(self) -> dict[str, str]:
+        env = dict(os.environ)
+        env[ROUTER_ENV] = self.config.router
+        env[PARENT_PID_ENV] = str(os.getpid())
+        env[SERVICE_ID_ENV] = service_id()
+        env["PYTHONUNBUFFERED"] = "1"
+        return env
+
+    def _start(self, child: Child) -> None:
+        process = subprocess.Popen(
+            child.spec.argv(),
+            stdout=subprocess.PIPE,
+            stderr=subprocess.STDOUT,
+            stdin=subprocess.DEVNULL,
+            env=self._env(),
+            start_new_session=True,
+        )
+        child.process, child.started_at, child.restart_at = process, time.monotonic(), None
+        threading.Thread(target=self._pump, args=(child, process), daemon=True).start()
+        self.say("up", f"started {child.name} (pid {process.pid})")
+
+    def _on_exit(self, child: Child, code: int) -> None:
+        now = time.monotonic()
+        if now - child.started_at > HEALTHY_AFTER_S:
+            child.failures_in_row = 0
+        child.crashes.append(now)
+        while child.crashes and now - child.crashes[0] > CRASH_WINDOW_S:
+            child.crashes.popleft()
+        child.process = None
+        if len(child.crashes) >= MAX_CRASHES:
+            child.given_up = True
+            self.say(
+                "up",
+                f"!!! GIVING UP on {child.name}: it died {len(child.crashes)} times in "
+                f"{CRASH_WINDOW_S:.0f} s (last exit code {code}); the rest keeps running",
+            )
+            return
+        delay = BACKOFF_S[min(child.failures_in_row, len(BACKOFF_S) - 1)]
+        child.failures_in_row += 1
+        child.restart_at = now + delay
+        self.say("up", f"{child.name} exited with code {code}; restarting in {delay:g} s")
+
+    def _wait_router(self) -> None:
+        host, port = _host_port(self.config.router)
+        deadline = time.monotonic() + ROUTER_READY_TIMEOUT_S
+        while time.monotonic() < deadline and not self.stop.is_set():
+            try:
+                with socket.create_connection((host, port), timeout=0.2):
+                    return
+            except OSError:
+                time.sleep(0.05)
+        self.say("up", f"router not listening on {self.config.router} yet; starting the rest")
+
+    # main loop -----------------------------------------------------------------------------
+    def run(self) -> int:
+        """Run until SIGINT/SIGTERM; returns the exit code."""
+        for signum in (signal.SIGINT, signal.SIGTERM):
+            signal.signal(signum, lambda *_: self.stop.set())
+        self.say("up", f"bus at {self.config.router}; Ctrl-C stops everything")
+        for index, child in enumerate(self.children):
+            self._start(child)
+            if index == 0 and child.spec.role == "router":
+                self._wait_router()
+        try:
+            while not self.stop.wait(POLL_S):
+                self._tend()
+        finally:
+            self.shutdown()
+        return 0
+
+    def _tend(self) -> None:
+        now = time.monotonic()
+        for child in self.children:
+            if child.process is not None:
+                code = child.process.poll()
+                if code is not None:
+                    self._on_exit(child, code)
+            elif not child.given_up and child.restart_at is not None and now >= child.restart_at:
+                self._start(child)
+
+    def shutdown(self) -> None:
+        """SIGTERM every child (services before the router), SIGKILL what is left."""
+        self.stop.set()
+        running = [c.process for c in reversed(self.children) if c.process is not None]
+        for process in running:
+            _signal(process, signal.SIGTERM)
+        deadline = time.monotonic() + STOP_GRACE_S
+        for process in running:
+            try:
+                process.wait(timeout=max(0.0, deadline - time.monotonic()))
+            except subprocess.TimeoutExpired:
+                _signal(process, signal.SIGKILL)
+                process.wait(timeout=1.0)
+        self.say("up", "all services stopped")
+
+
+def _signal(process: subprocess.Popen[bytes], signum: int) -> None:
+    """Signal the child's whole process group, so its own children go too."""
+    try:
+        os.killpg(process.pid, signum)
+    except ProcessLookupError:
+        pass
+
+
+def _host_port(endpoint: str) -> tuple[str, int]:
+    _, _, address = endpoint.partition("/")
+    host, _, port = address.rpartition(":")
+    return host.strip("[]"), int(port)
+
+
+def main(config: BusConfig, specs: tuple[ServiceSpec, ...]) -> int:
+    return Supervisor(config, specs).run()
