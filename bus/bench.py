@@ -23,7 +23,7 @@ import zenoh
 from bus import keys
 from bus.messages import Ping
 from bus.node import ServiceNode, open_session_retrying
-from bus.rpc import request, serve
+from bus.rpc import RequestFailed, request, serve
 from bus.schema import Message
 from bus.session import ROUTER_ENV, BusConfig
 
@@ -198,9 +198,7 @@ def run(messages: int, requests_n: int, progress=print) -> BusBench:
                 progress(f"pub/sub {size} B x {n} ...")
                 rate, received = _bus_throughput(session, payload, n)
                 baseline = _queue_throughput(payload, n)
-                pubsub[str(size)] = Throughput(
-                    round(rate, 1), round(baseline, 1), round(rate / baseline, 4), n, received
-                )
+                pubsub[str(size)] = Throughput(rate, baseline, rate / baseline, n, received)
             progress(f"request/reply x {requests_n} ...")
             samples = []
             for seq in range(requests_n):
@@ -210,11 +208,11 @@ def run(messages: int, requests_n: int, progress=print) -> BusBench:
             baseline = _queue_round_trips(requests_n)
             p50, b50 = _percentile(samples, 0.5), _percentile(baseline, 0.5)
             latency = Latency(
-                round(p50, 4),
-                round(_percentile(samples, 0.99), 4),
-                round(b50, 4),
-                round(_percentile(baseline, 0.99), 4),
-                round(p50 / b50, 2),
+                p50,
+                _percentile(samples, 0.99),
+                b50,
+                _percentile(baseline, 0.99),
+                p50 / b50,
                 requests_n,
             )
             return BusBench(pubsub, latency)
@@ -233,7 +231,7 @@ def _wait_peer(session: zenoh.Session) -> None:
         try:
             request(session, keys.bench("echo"), Ping(seq=-1), Ping, timeout_s=1.0)
             return
-        except Exception:
+        except RequestFailed:
             if time.monotonic() > deadline:
                 raise
             time.sleep(0.1)
@@ -247,8 +245,7 @@ def format_table(result: BusBench) -> str:
             f"{t.baseline_messages_per_s:>14,.0f} {t.ratio:>10.4f}"
         )
     r = result.request_reply
-    lines.append(
-        f"{'req/reply p50 ms':<28} {r.p50_ms:>14.3f} {r.baseline_p50_ms:>14.4f} {r.ratio_p50:>10.1f}"
-    )
+    p50 = f"{r.p50_ms:>14.3f} {r.baseline_p50_ms:>14.4f} {r.ratio_p50:>10.1f}"
+    lines.append(f"{'req/reply p50 ms':<28} {p50}")
     lines.append(f"{'req/reply p99 ms':<28} {r.p99_ms:>14.3f} {r.baseline_p99_ms:>14.4f}")
     return "\n".join(lines)

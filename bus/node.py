@@ -25,6 +25,7 @@ PARENT_PID_ENV = "TABLETALK_PARENT_PID"
 SERVICE_ID_ENV = "TABLETALK_SERVICE_ID"
 PARENT_POLL_S = 0.5
 OPEN_RETRY_S = (0.2, 0.5, 1.0, 2.0)
+OPEN_WARN_AFTER = 3  # quiet while the router is merely starting
 log = logging.getLogger(__name__)
 
 
@@ -48,7 +49,7 @@ def open_session_retrying(config: BusConfig, stop: threading.Event) -> zenoh.Ses
             return open_session(config)
         except zenoh.ZError as error:
             delay = OPEN_RETRY_S[min(attempt, len(OPEN_RETRY_S) - 1)]
-            if attempt == 0 or attempt % 10 == 0:
+            if attempt == OPEN_WARN_AFTER or (attempt and attempt % 20 == 0):
                 log.warning("cannot reach router at %s (%s); retrying", config.router, error)
             attempt += 1
             stop.wait(delay)

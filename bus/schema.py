@@ -17,7 +17,7 @@ import msgspec
 ENCODING_PREFIX = "application/json"
 _PATH_RE = re.compile(r" - at `(?P<path>\$[^`]*)`$")
 _MISSING_RE = re.compile(r"missing required field `(?P<field>[^`]+)`")
-_PATH_TOKEN_RE = re.compile(r"\.([^.\[]+)|\[(\d+)\]")
+_PATH_TOKEN_RE = re.compile(r"\.([^.\[]+)|\[(\d+|\.\.\.)\]")
 
 
 class Message(msgspec.Struct, forbid_unknown_fields=True, omit_defaults=False, kw_only=True):
@@ -57,9 +57,14 @@ def _short_repr(value: Any, limit: int = 80) -> str:
 
 
 def _lookup(document: Any, path: str) -> Any:
-    """Follow a msgspec error path (``$.a[1].b``) into a decoded JSON document."""
+    """Follow a msgspec error path (``$.a[1].b``) into a decoded JSON document.
+
+    msgspec writes a dict value's key as ``[...]``; the lookup stops at that dict.
+    """
     node = document
     for key, index in _PATH_TOKEN_RE.findall(path[1:]):
+        if index == "...":
+            return node
         try:
             node = node[int(index)] if index else node[key]
         except (KeyError, IndexError, TypeError):

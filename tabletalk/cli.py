@@ -34,9 +34,8 @@ def cmd_up(args: argparse.Namespace) -> int:
 def cmd_doctor(args: argparse.Namespace) -> int:
     from tabletalk import doctor, services
 
-    return doctor.main(
-        _bus_config(args), services.expected_roles(), wait_s=args.wait, as_json=args.json
-    )
+    expected = args.expect.split(",") if args.expect else services.expected_roles()
+    return doctor.main(_bus_config(args), expected, wait_s=args.wait, as_json=args.json)
 
 
 def cmd_bench_bus(args: argparse.Namespace) -> int:
@@ -83,6 +82,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--json", action="store_true", help="machine-readable output (see README)")
     p.add_argument(
         "--wait", type=float, default=0.0, metavar="S", help="wait up to S seconds for all"
+    )
+    p.add_argument(
+        "--expect", metavar="ROLES", help="comma-separated roles to expect (default: the graph)"
     )
     p.set_defaults(func=cmd_doctor)
 

@@ -6,7 +6,6 @@ Exit code 0 when every expected service is alive and answers, 1 when one is miss
 
 from __future__ import annotations
 
-import json
 import sys
 import time
 
@@ -38,6 +37,7 @@ class DoctorReport(msgspec.Struct):
     ok: bool
     services: list[ServiceReport]
     missing: list[str]
+    error: str = ""  # set when the router itself cannot be reached
 
 
 def _probe(session: zenoh.Session, service: LiveService, seq: int) -> ServiceReport:
@@ -66,19 +66,34 @@ def check(session: zenoh.Session, config: BusConfig, expected: list[str]) -> Doc
     return DoctorReport(config.router, not missing, services, missing)
 
 
+def _open_until(config: BusConfig, deadline: float) -> zenoh.Session:
+    """Open a session, retrying until ``deadline`` (so `--wait` also covers a starting router)."""
+    while True:
+        try:
+            return open_session(config)
+        except zenoh.ZError:
+            if time.monotonic() >= deadline:
+                raise
+            time.sleep(RETRY_S)
+
+
 def main(config: BusConfig, expected: list[str], wait_s: float = 0.0, as_json: bool = False) -> int:
+    deadline = time.monotonic() + wait_s
     try:
-        session = open_session(config)
+        session = _open_until(config, deadline)
     except zenoh.ZError as error:
         reason = str(error).split(" at /")[0].rstrip("!. ")
         message = f"cannot reach the router at {config.router} ({reason}); is the stack up?"
         if as_json:
-            print(json.dumps({"router": config.router, "ok": False, "error": message}))
+            print(
+                msgspec.json.encode(
+                    DoctorReport(config.router, False, [], expected, message)
+                ).decode()
+            )
         else:
             print(f"doctor: {message} (start it with `tabletalk up`)", file=sys.stderr)
         return 2
     with session:
-        deadline = time.monotonic() + wait_s
         report = check(session, config, expected)
         while not report.ok and time.monotonic() < deadline:
             time.sleep(RETRY_S)

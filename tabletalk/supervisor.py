@@ -8,6 +8,7 @@ on, loudly. Each child learns our pid and stops itself if we vanish (bus.node.wa
 
 from __future__ import annotations
 
+import contextlib
 import os
 import signal
 import socket
@@ -18,7 +19,7 @@ import time
 from collections import deque
 from dataclasses import dataclass, field
 
-from bus.node import PARENT_PID_ENV, SERVICE_ID_ENV
+from bus.node import PARENT_PID_ENV, SERVICE_ID_ENV, install_stop_signals
 from bus.session import ROUTER_ENV, BusConfig
 from tabletalk.services import ServiceSpec
 
@@ -129,8 +130,7 @@ class Supervisor:
     # main loop -----------------------------------------------------------------------------
     def run(self) -> int:
         """Run until SIGINT/SIGTERM; returns the exit code."""
-        for signum in (signal.SIGINT, signal.SIGTERM):
-            signal.signal(signum, lambda *_: self.stop.set())
+        install_stop_signals(self.stop)
         self.say("up", f"bus at {self.config.router}; Ctrl-C stops everything")
         for index, child in enumerate(self.children):
             self._start(child)
@@ -139,6 +139,9 @@ class Supervisor:
         try:
             while not self.stop.wait(POLL_S):
                 self._tend()
+                if any(c.given_up and c.spec.role == "router" for c in self.children):
+                    self.say("up", "!!! without a router nothing can run; stopping")
+                    return 1
         finally:
             self.shutdown()
         return 0
@@ -171,10 +174,8 @@ class Supervisor:
 
 def _signal(process: subprocess.Popen[bytes], signum: int) -> None:
     """Signal the child's whole process group, so its own children go too."""
-    try:
+    with contextlib.suppress(ProcessLookupError):
         os.killpg(process.pid, signum)
-    except ProcessLookupError:
-        pass
 
 
 def _host_port(endpoint: str) -> tuple[str, int]:

@@ -1,0 +1,58 @@
+"""The command line as a user meets it: --help everywhere, clear errors, stable --json."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+
+import pytest
+
+from tests.conftest import REPO
+
+HELP_COMMANDS = [[], ["router"], ["up"], ["doctor"], ["bench"], ["bench", "bus"]]
+
+
+def _tabletalk(*args: str, timeout: float = 120.0) -> subprocess.CompletedProcess[str]:
+    return subprocess.run(
+        [sys.executable, "-m", "tabletalk", *args],
+        cwd=REPO,
+        capture_output=True,
+        text=True,
+        timeout=timeout,
+    )
+
+
+@pytest.mark.parametrize("command", HELP_COMMANDS, ids=lambda c: " ".join(c) or "tabletalk")
+def test_every_command_has_help(command):
+    result = _tabletalk(*command, "--help")
+    assert result.returncode == 0
+    assert "usage: tabletalk" in result.stdout
+
+
+def test_bad_router_endpoint_is_a_clear_error():
+    result = _tabletalk("--router", "localhost:7447", "doctor")
+    assert result.returncode != 0
+    assert "bad Zenoh endpoint 'localhost:7447'" in result.stderr
+    assert "Traceback" not in result.stderr
+
+
+def test_unknown_command_is_refused():
+    result = _tabletalk("fly")
+    assert result.returncode == 2 and "invalid choice: 'fly'" in result.stderr
+
+
+def test_bench_bus_json_shape():
+    result = _tabletalk("bench", "bus", "--json", "--messages", "500", "--requests", "50")
+    assert result.returncode == 0, result.stderr
+    report = json.loads(result.stdout)
+    for size in ("64", "65536"):
+        figures = report["pubsub"][size]
+        assert figures["received"] == figures["messages"]
+        assert figures["messages_per_s"] > 0 and figures["baseline_messages_per_s"] > 0
+        assert figures["ratio"] == pytest.approx(
+            figures["messages_per_s"] / figures["baseline_messages_per_s"], rel=0.01
+        )
+    rr = report["request_reply"]
+    assert rr["requests"] == 50 and 0 < rr["p50_ms"] <= rr["p99_ms"]
+    assert rr["baseline_p50_ms"] > 0

@@ -1,0 +1,58 @@
+"""compose.yaml is real: each service's command, started as a local process, forms the graph.
+
+No Docker engine runs here, so the test reads compose.yaml and starts every service's command
+as a local process with the router endpoint rewritten to a free loopback port, then asks
+`tabletalk doctor` whether the graph came up.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import sys
+
+import yaml
+
+from tabletalk import services
+from tests.conftest import REPO, free_port
+
+COMPOSE_ROUTER = "tcp/router:7447"
+COMPOSE_LISTEN = "tcp/0.0.0.0:7447"
+UP_WITHIN_S = 30
+
+
+def _compose() -> dict:
+    return yaml.safe_load((REPO / "compose.yaml").read_text())
+
+
+def _always_on(compose: dict) -> dict[str, dict]:
+    """Services that `docker compose up` starts (not the on-demand ones behind a profile)."""
+    return {name: spec for name, spec in compose["services"].items() if not spec.get("profiles")}
+
+
+def test_compose_lists_exactly_the_supervised_graph():
+    assert sorted(_always_on(_compose())) == sorted(services.expected_roles())
+
+
+def test_compose_services_share_one_image_and_reach_the_router():
+    compose = _compose()
+    images = {spec["image"] for spec in compose["services"].values()}
+    assert len(images) == 1
+    for name, spec in compose["services"].items():
+        assert spec["environment"]["TABLETALK_ROUTER"] == COMPOSE_ROUTER, name
+        assert spec["command"][0] == "tabletalk", name
+
+
+def test_compose_commands_bring_the_graph_up_as_local_processes(procs):
+    local = f"tcp/127.0.0.1:{free_port()}"
+    for spec in _always_on(_compose()).values():
+        argv = [
+            local if arg in (COMPOSE_ROUTER, COMPOSE_LISTEN) else arg for arg in spec["command"][1:]
+        ]
+        env = {k: str(v) for k, v in spec.get("environment", {}).items()}
+        env["TABLETALK_ROUTER"] = local
+        procs.start([sys.executable, "-m", "tabletalk", *argv], env={**os.environ, **env})
+    result = procs.run("--router", local, "doctor", "--json", "--wait", str(UP_WITHIN_S))
+    report = json.loads(result.stdout)
+    assert result.returncode == 0, report
+    assert sorted(s["role"] for s in report["services"]) == sorted(services.expected_roles())

@@ -1,0 +1,73 @@
+import pytest
+
+from bus.messages import Ping, ServiceInfo
+from bus.schema import DecodeFailure, decode, encode
+from bus.sim_messages import Scene, SkillRequest
+
+
+def test_round_trip_keeps_every_field():
+    info = ServiceInfo(
+        role="sim", id="a", version="1", pid=3, started_at=1.5, seq=7, details={"k": "v"}
+    )
+    assert decode(encode(info), ServiceInfo, ServiceInfo.encoding()) == info
+
+
+def test_encoding_names_schema_and_version():
+    assert Ping.encoding() == "application/json;tt.Ping/1"
+
+
+def test_wrong_type_names_field_and_value():
+    with pytest.raises(DecodeFailure) as caught:
+        decode(b'{"seq": "seven"}', Ping)
+    assert caught.value.field == "$.seq"
+    assert caught.value.value == "seven"
+    assert "Expected `int`, got `str`" in str(caught.value)
+    assert "tt.Ping" in str(caught.value)
+
+
+def test_nested_field_path_and_value():
+    payload = b'{"objects": [{"kind": "block"}, {"kind": "block", "position": [0.1, "left"]}]}'
+    with pytest.raises(DecodeFailure) as caught:
+        decode(payload, Scene)
+    assert caught.value.field == "$.objects[1].position[1]"
+    assert caught.value.value == "left"
+
+
+def test_bad_dict_value_shows_the_dict():
+    payload = (
+        b'{"role":"r","id":"i","version":"v","pid":1,"started_at":0,"seq":1,"details":{"a":3}}'
+    )
+    with pytest.raises(DecodeFailure) as caught:
+        decode(payload, ServiceInfo)
+    assert caught.value.field == "$.details[...]"
+    assert caught.value.value == {"a": 3}
+
+
+def test_missing_field_is_named():
+    with pytest.raises(DecodeFailure) as caught:
+        decode(b"{}", SkillRequest)
+    assert caught.value.field == "$.text"
+    assert "missing required field" in str(caught.value)
+
+
+def test_unknown_field_is_refused():
+    with pytest.raises(DecodeFailure) as caught:
+        decode(b'{"seq": 1, "sneaky": true}', Ping)
+    assert "sneaky" in str(caught.value)
+
+
+def test_not_json():
+    with pytest.raises(DecodeFailure) as caught:
+        decode(b"\xff\x00garbage", Ping)
+    assert caught.value.field == "$"
+    assert "not valid JSON" in str(caught.value)
+
+
+def test_wrong_schema_in_encoding_is_refused():
+    with pytest.raises(DecodeFailure) as caught:
+        decode(encode(Ping(seq=1)), SkillRequest, Ping.encoding())
+    assert "expected schema tt.SkillRequest/1, got tt.Ping/1" in str(caught.value)
+
+
+def test_bare_encoding_is_accepted():
+    assert decode(b'{"seq": 2}', Ping, "application/json").seq == 2

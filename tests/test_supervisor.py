@@ -1,0 +1,120 @@
+"""`tabletalk up` and `tabletalk doctor` as a user runs them: real processes, real signals."""
+
+from __future__ import annotations
+
+import io
+import json
+import os
+import signal
+import subprocess
+import threading
+
+from bus.session import BusConfig
+from tabletalk import services
+from tabletalk.services import ServiceSpec
+from tabletalk.supervisor import Supervisor
+from tests.conftest import wait_until
+
+UP_READY_S = 30.0
+BACK_WITHIN_S = 10.0
+STOP_WITHIN_S = 5.0
+
+
+def _doctor(procs, wait: float = 0.0) -> tuple[int, dict]:
+    result = procs.run("doctor", "--json", "--wait", str(wait))
+    return result.returncode, json.loads(result.stdout)
+
+
+def _pid_alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    return True
+
+
+def _service_pids(report: dict) -> dict[str, int]:
+    return {s["role"]: s["pid"] for s in report["services"]}
+
+
+def test_doctor_without_a_router_says_so(procs):
+    result = procs.run("doctor")
+    assert result.returncode == 2
+    assert "cannot reach the router" in result.stderr
+
+
+def test_doctor_lists_the_router(router, procs):
+    code, report = _doctor(procs)
+    assert code == 0 and report["ok"] and report["missing"] == []
+    (service,) = report["services"]
+    assert service["role"] == "router" and service["rtt_ms"] > 0 and service["pid"] > 0
+
+
+def test_doctor_names_a_missing_service(router, procs):
+    result = procs.run("doctor", "--expect", "router,nosuchservice")
+    assert result.returncode == 1
+    assert "MISSING: nosuchservice" in result.stderr
+    report = json.loads(procs.run("doctor", "--json", "--expect", "router,nosuchservice").stdout)
+    assert report["missing"] == ["nosuchservice"] and not report["ok"]
+
+
+def test_up_restarts_a_killed_child_and_stops_cleanly(procs):
+    up = procs.tabletalk("up", "--headless")
+    code, report = _doctor(procs, wait=UP_READY_S)
+    assert code == 0, report
+    assert sorted(_service_pids(report)) == sorted(services.expected_roles())
+    before = _service_pids(report)
+
+    victim = "router"
+    os.kill(before[victim], signal.SIGKILL)
+
+    def back() -> bool:
+        code, report = _doctor(procs)
+        pids = _service_pids(report)
+        return code == 0 and victim in pids and pids[victim] != before[victim]
+
+    wait_until(back, BACK_WITHIN_S, interval_s=0.5)
+    after = _service_pids(_doctor(procs)[1])
+
+    up.send_signal(signal.SIGTERM)
+    up.wait(timeout=STOP_WITHIN_S + 5)
+    log = up.stdout.read().decode()
+    assert "restarting" in log and "all services stopped" in log
+    for pid in after.values():
+        wait_until(lambda pid=pid: not _pid_alive(pid), 2.0)
+
+
+def test_children_stop_when_the_supervisor_is_killed(procs):
+    up = procs.tabletalk("up", "--headless")
+    code, report = _doctor(procs, wait=UP_READY_S)
+    assert code == 0, report
+    up.send_signal(signal.SIGKILL)
+    for pid in _service_pids(report).values():
+        wait_until(lambda pid=pid: not _pid_alive(pid), 5.0)
+
+
+def test_supervisor_gives_up_loudly_on_a_child_that_keeps_crashing(endpoint):
+    out = io.StringIO()
+    broken = ServiceSpec("broken", ("router", "--listen", "not-an-endpoint"))
+    supervisor = Supervisor(BusConfig(router=endpoint), (broken,), out=out)
+    runner = threading.Thread(target=supervisor.run)
+    runner.start()
+    try:
+        wait_until(lambda: "GIVING UP on broken" in out.getvalue(), 40.0, interval_s=0.2)
+    finally:
+        supervisor.stop.set()
+        runner.join(timeout=10)
+    log = out.getvalue()
+    assert log.count("started broken") == 5
+    assert "bad Zenoh endpoint 'not-an-endpoint'" in log
+
+
+def test_child_logs_are_prefixed_with_their_name(procs):
+    up = procs.tabletalk("up", "--headless")
+    assert _doctor(procs, wait=UP_READY_S)[0] == 0
+    up.send_signal(signal.SIGINT)
+    up.wait(timeout=STOP_WITHIN_S + 5)
+    lines = up.stdout.read().decode().splitlines()
+    assert any(line.strip().startswith("router |") and "listening" in line for line in lines)
+    assert up.returncode == 0
+    assert subprocess.run(["true"]).returncode == 0
