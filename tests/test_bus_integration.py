@@ -15,7 +15,8 @@ from bus.liveliness import LiveService, list_alive, watch_alive
 from bus.messages import ErrorReply, Ping, ServiceInfo
 from bus.rpc import ServiceError, ServiceUnavailable, request
 from bus.schema import decode
-from tests.conftest import REPO, wait_until
+from bus.session import BusConfig, open_session
+from tests.conftest import REPO, wait_listening, wait_until
 
 LIVELINESS_GONE_S = 2.0
 
@@ -104,3 +105,19 @@ def test_watch_reports_services_coming_and_going(procs, session):
         wait_until(lambda: (peer, True) in events, 10)
         procs.started[-1].terminate()
         wait_until(lambda: (peer, False) in events, 10)
+
+
+def test_a_service_survives_a_router_restart(procs, endpoint):
+    port = int(endpoint.rsplit(":", 1)[1])
+    first = procs.tabletalk("router")
+    wait_listening(port)
+    procs.tabletalk("bench", "bus", "--peer")
+    with open_session(BusConfig(router=endpoint)) as s:
+        wait_until(lambda: any(x.role == "benchpeer" for x in list_alive(s)), 20)
+    first.send_signal(signal.SIGKILL)
+    first.wait(timeout=5)
+    procs.tabletalk("router")
+    wait_listening(port)
+    with open_session(BusConfig(router=endpoint)) as s:
+        wait_until(lambda: any(x.role == "benchpeer" for x in list_alive(s)), 20)
+        assert request(s, keys.bench("echo"), Ping(seq=5), Ping, timeout_s=2.0).seq == 5
