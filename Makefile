@@ -7,7 +7,7 @@ export HF_HUB_OFFLINE ?= 1
 
 .PHONY: run test lint clean
 
-$(STAMP): pyproject.toml
+$(STAMP): pyproject.toml $(wildcard */__init__.py)
 	@test -x $(PY) || python3 -m venv $(VENV)
 	@echo "installing into $(VENV) (first time only) ..."
 	$(PY) -m pip install -q --upgrade pip

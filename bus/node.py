@@ -19,7 +19,7 @@ from bus import keys
 from bus.liveliness import declare_alive
 from bus.messages import Ping, ServiceInfo
 from bus.rpc import serve
-from bus.session import BusConfig, open_session
+from bus.session import BusConfig, RouterUnreachable, open_session
 
 PARENT_PID_ENV = "TABLETALK_PARENT_PID"
 SERVICE_ID_ENV = "TABLETALK_SERVICE_ID"
@@ -47,10 +47,10 @@ def open_session_retrying(config: BusConfig, stop: threading.Event) -> zenoh.Ses
     while not stop.is_set():
         try:
             return open_session(config)
-        except zenoh.ZError as error:
+        except RouterUnreachable as error:
             delay = OPEN_RETRY_S[min(attempt, len(OPEN_RETRY_S) - 1)]
             if attempt == OPEN_WARN_AFTER or (attempt and attempt % 20 == 0):
-                log.warning("cannot reach router at %s (%s); retrying", config.router, error)
+                log.warning("%s; retrying", error)
             attempt += 1
             stop.wait(delay)
     return None

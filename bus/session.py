@@ -69,6 +69,24 @@ def _check_endpoint(endpoint: str) -> None:
         raise ValueError(f"bad Zenoh endpoint {endpoint!r}: expected e.g. tcp/127.0.0.1:7447")
 
 
+class RouterUnreachable(ConnectionError):
+    """No router answers at the configured endpoint."""
+
+    def __init__(self, router: str, reason: str) -> None:
+        self.router = router
+        super().__init__(
+            f"cannot reach the router at {router} ({reason}); is the stack up? "
+            "(start it with `tabletalk up`, or point --router / TABLETALK_ROUTER at it)"
+        )
+
+
 def open_session(config: BusConfig | None = None) -> zenoh.Session:
-    """Open a Zenoh session; use it in a ``with`` block so it is always closed."""
-    return zenoh.open((config or BusConfig.from_env()).to_zenoh())
+    """Open a Zenoh session; use it in a ``with`` block so it is always closed.
+
+    Raises :class:`RouterUnreachable` when a client cannot reach its router."""
+    config = config or BusConfig.from_env()
+    try:
+        return zenoh.open(config.to_zenoh())
+    except zenoh.ZError as error:
+        reason = str(error).split(" at /")[0].rstrip("!. ")
+        raise RouterUnreachable(config.router, reason) from None

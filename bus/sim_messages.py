@@ -27,6 +27,7 @@ class ObjectState(Message):
     half_extents: list[float]  # [hx, hy, hz] of the bounding box, metres
     resting_on: int | None  # id of the object it rests on; None when on the table or held
     in_gripper: bool
+    tilt: float = 0.0  # radians between the object's up axis and +z (0 upright; ~1.57 on its side)
 
 
 class GripperState(Message):
@@ -36,6 +37,7 @@ class GripperState(Message):
     opening: float  # finger gap in metres
     closed: bool
     holding: int | None  # id of the object held between the fingers, from contacts
+    yaw: float = 0.0  # radians about +z of the finger (squeeze) axis
 
 
 class Observation(Message):
@@ -48,6 +50,7 @@ class Observation(Message):
     objects: list[ObjectState]
     gripper: GripperState
     regions: dict[str, list[float]]  # region name -> [x, y] centre point
+    disturbances: int = 0  # outside disturbances applied since the last reset
 
 
 class SceneObject(Message):
@@ -100,6 +103,20 @@ class SkillResult(Message):
 
 class StateRequest(Message):
     SCHEMA = "tt.StateRequest"
+
+
+class CameraMeta(Message):
+    """Sent as the attachment of a camera frame (the payload is the PNG itself)."""
+
+    SCHEMA = "tt.CameraMeta"
+
+    robot: str
+    camera: str
+    step: int
+    sim_time: float
+    width: int
+    height: int
+    kind: Literal["rgb", "segmentation"] = "rgb"  # segmentation: object id per pixel, 0 = none
 
 
 class Disturbance(Message):

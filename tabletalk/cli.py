@@ -6,7 +6,7 @@ import argparse
 import logging
 import sys
 
-from bus.session import MODES, BusConfig
+from bus.session import MODES, BusConfig, RouterUnreachable
 
 LOG_FORMAT = "%(asctime)s %(levelname).1s %(name)s: %(message)s"
 
@@ -52,6 +52,24 @@ def cmd_bench_bus(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_sim(args: argparse.Namespace) -> int:
+    if args.action is None:
+        from sim_host import service
+
+        try:
+            config = service.SimConfig(
+                robot=args.robot, publish_hz=args.publish_hz, camera_hz=args.camera_hz,
+                camera_size=args.camera_size, seed=args.seed, objects=args.objects,
+            )  # fmt: skip
+        except ValueError as error:
+            raise SystemExit(f"tabletalk sim: {error}") from None
+        service.main(_bus_config(args), config)
+        return 0
+    from tabletalk import sim_commands
+
+    return sim_commands.main(_bus_config(args), args.robot, args.action, args)
+
+
 def _positive_int(text: str) -> int:
     value = int(text)
     if value <= 0:
@@ -88,6 +106,26 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.set_defaults(func=cmd_doctor)
 
+    p = sub.add_parser("sim", help="run the MuJoCo simulator host, or talk to a running one")
+    p.add_argument("--robot", default="sim", help="robot id (default: sim)")
+    p.add_argument("--publish-hz", type=float, default=2.0, help="observation heartbeat rate")
+    p.add_argument("--camera-hz", type=float, default=1.0, help="camera frame rate (0: off)")
+    p.add_argument("--camera-size", type=int, default=128, help="camera frame size, pixels")
+    p.add_argument("--seed", type=int, default=0, help="seed of the first scene")
+    p.add_argument("--objects", type=_positive_int, default=5, help="objects in the first scene")
+    p.set_defaults(func=cmd_sim, action=None)
+    sim_sub = p.add_subparsers(dest="action", metavar="ACTION")
+    q = sim_sub.add_parser("reset", help="new scene: seeded random, or --scene FILE.json")
+    q.add_argument("--objects", type=_positive_int, default=5, help="objects in a random scene")
+    q.add_argument("--seed", type=int, default=0, help="scene seed")
+    q.add_argument("--scene", metavar="FILE", help="explicit scene JSON (see README)")
+    q.add_argument("--json", action="store_true", help="print the observation as JSON")
+    q = sim_sub.add_parser("state", help="print the current observation")
+    q.add_argument("--json", action="store_true", help="JSON (shape in README)")
+    q = sim_sub.add_parser("do", help='run one skill, e.g. "pick <obj_2>"')
+    q.add_argument("skill", help='skill text, e.g. "place <obj_2> on <obj_4>"')
+    q.add_argument("--json", action="store_true", help="print the SkillResult as JSON")
+
     bench = sub.add_parser("bench", help="benchmarks, each against a baseline from the same run")
     bench_sub = bench.add_subparsers(dest="bench", required=True, metavar="BENCH")
     p = bench_sub.add_parser("bus", help="Zenoh pub/sub throughput and request/reply latency")
@@ -106,6 +144,9 @@ def main(argv: list[str] | None = None) -> int:
     )
     try:
         return args.func(args)
+    except RouterUnreachable as error:
+        print(f"tabletalk: {error}", file=sys.stderr)
+        return 2
     except KeyboardInterrupt:
         return 130
 

@@ -16,7 +16,7 @@ from bus import keys
 from bus.liveliness import LiveService, list_alive
 from bus.messages import Ping, ServiceInfo
 from bus.rpc import RequestFailed, request
-from bus.session import BusConfig, open_session
+from bus.session import BusConfig, RouterUnreachable, open_session
 
 PING_TIMEOUT_S = 2.0
 RETRY_S = 0.5
@@ -71,7 +71,7 @@ def _open_until(config: BusConfig, deadline: float) -> zenoh.Session:
     while True:
         try:
             return open_session(config)
-        except zenoh.ZError:
+        except RouterUnreachable:
             if time.monotonic() >= deadline:
                 raise
             time.sleep(RETRY_S)
@@ -81,9 +81,8 @@ def main(config: BusConfig, expected: list[str], wait_s: float = 0.0, as_json: b
     deadline = time.monotonic() + wait_s
     try:
         session = _open_until(config, deadline)
-    except zenoh.ZError as error:
-        reason = str(error).split(" at /")[0].rstrip("!. ")
-        message = f"cannot reach the router at {config.router} ({reason}); is the stack up?"
+    except RouterUnreachable as error:
+        message = str(error)
         if as_json:
             print(
                 msgspec.json.encode(
@@ -91,7 +90,7 @@ def main(config: BusConfig, expected: list[str], wait_s: float = 0.0, as_json: b
                 ).decode()
             )
         else:
-            print(f"doctor: {message} (start it with `tabletalk up`)", file=sys.stderr)
+            print(f"doctor: {message}", file=sys.stderr)
         return 2
     with session:
         report = check(session, config, expected)

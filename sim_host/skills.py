@@ -1,0 +1,521 @@
+"""Skills as closed-loop controllers on the physics: pick, place (on / in / at), push.
+
+Each skill drives the hand through the servos of :class:`sim_host.hand.Hand`, watches the
+physical state while it does (servo lag, contacts), and returns an :class:`Outcome` judged
+from the physical state afterwards. Nothing is welded, and no object pose is ever written.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from sim_host import constants as C
+from sim_host.geometry import Footprint, free_point, separation, spiral
+from sim_host.hand import TICK, Hand, wrap
+from sim_host.parse import Skill, entity
+from sim_host.regions import on_table, region_point
+from sim_host.sim import HAND_OWNER, TABLE_OWNER, Sim
+
+PUSHER_HALF = 2 * C.FINGER_HALF_THICKNESS  # closed fingers: half thickness along the push
+PUSH_Z = C.TCP_MIN_Z + 0.002
+CLEAR_ENOUGH = 0.03  # finger clearance beyond which grasp candidates count as equal
+ON_TOP_SLACK = 0.01  # an object whose bottom is this close to another's top may rest on it
+PLACE_TURNS = (0.0, math.pi / 2, -math.pi / 2, math.pi / 4, -math.pi / 4)  # hand turns tried
+
+
+@dataclass(frozen=True)
+class Outcome:
+    ok: bool
+    reason: str = ""
+
+
+OK = Outcome(True)
+
+
+def fail(reason: str) -> Outcome:
+    return Outcome(False, reason)
+
+
+def _half_turn(angle: float, near: float) -> float:
+    """The angle equal to ``angle`` modulo pi that is nearest ``near`` (fingers are symmetric)."""
+    out = near + math.atan2(math.sin(2 * (angle - near)), math.cos(2 * (angle - near))) / 2
+    if out > C.HAND_RANGE_YAW[1] - 0.2:
+        out -= math.pi
+    elif out < C.HAND_RANGE_YAW[0] + 0.2:
+        out += math.pi
+    return out
+
+
+class Skills:
+    """The skill controllers of one scene."""
+
+    def __init__(self, sim: Sim, hand: Hand) -> None:
+        self.sim = sim
+        self.hand = hand
+
+    # --- shared geometry ------------------------------------------------------------------
+
+    def footprint(self, obj: int) -> Footprint:
+        p, h = self.sim.position(obj), self.sim.half[obj - 1]
+        return Footprint(float(p[0]), float(p[1]), self.sim.yaw(obj), float(h[0]), float(h[1]))
+
+    def others(self, *exclude: int) -> list[int]:
+        return [k for k in self.sim.objects() if k not in exclude]
+
+    def transit_z(self, held: int | None = None) -> float:
+        """A height at which the hand (and what it holds) clears every object."""
+        tops = [self.sim.top(k) for k in self.others(*(h for h in [held] if h))]
+        below = C.FINGER_TIP_DEPTH
+        if held is not None:
+            below = max(below, self.sim.hand()[2] - self.sim.bottom(held))
+        return max([0.0, *tops]) + below + C.TRANSIT_CLEARANCE
+
+    def above_of(self, obj: int) -> list[int]:
+        """Objects resting on ``obj`` (from contacts)."""
+        return [k for k in self.others(obj) if self.sim.resting_on(k) == obj]
+
+    def _blocked(self, obj: int, touched: set[int]) -> str:
+        others = sorted(touched - {obj})
+        top = self.sim.top(obj)
+        fp = self.footprint(obj)
+        for k in others:
+            if self.sim.bottom(k) >= top - ON_TOP_SLACK and fp.contains(self.sim.position(k), 0.01):
+                return f"blocked: {entity(k)} is on top"
+        if others:
+            return f"blocked: {entity(others[0])} is in the way"
+        return f"blocked: the hand could not reach {entity(obj)}"
+
+    def _lift(self, height: float | None = None, held: int | None = None) -> None:
+        z = self.sim.hand()[2]
+        goal = max(z + C.RETREAT_HEIGHT, self.transit_z(held)) if height is None else height
+        here = self.hand.target[:3].copy()
+        here[2] = max(goal, z)
+        self.hand.move(here, speed=C.DESCEND_SPEED, stall_guard=False)
+
+    def _reachable(self, xy: np.ndarray) -> bool:
+        return (
+            C.HAND_RANGE_X[0] + 0.02 <= xy[0] <= C.HAND_RANGE_X[1] - 0.02
+            and C.HAND_RANGE_Y[0] + 0.02 <= xy[1] <= C.HAND_RANGE_Y[1] - 0.02
+        )
+
+    def _travel(self, xy: np.ndarray, yaw: float, held: int | None) -> None:
+        """Up to a safe height, across, keeping that height."""
+        z = max(self.transit_z(held), self.sim.hand()[2])
+        here = self.hand.target[:3].copy()
+        if here[2] < z - 1e-4:
+            here[2] = z
+            self.hand.move(here, stall_guard=False)
+        self.hand.move([xy[0], xy[1], z], yaw=yaw, stall_guard=False)
+
+    # --- pick -----------------------------------------------------------------------------
+
+    def _grasp_choice(self, obj: int) -> tuple[float, np.ndarray, float]:
+        """Hand yaw, grasp centre and object width of the grasp whose fingers clear most."""
+        spec = self.sim.spec(obj)
+        yaw0 = self.sim.yaw(obj)
+        p = self.sim.position(obj)[:2]
+        c, s = math.cos(yaw0), math.sin(yaw0)
+        neighbours = [self.footprint(k) for k in self.others(obj) if self.sim.held() != k]
+        current = float(self.hand.target[3])
+        best: tuple[tuple[float, float, float], float, np.ndarray, float] | None = None
+        for axis in spec.grasp_axes:
+            centre = p + np.array([c * axis.offset[0] - s * axis.offset[1], s * axis.offset[0] + c * axis.offset[1]])
+            yaw = _half_turn(yaw0 + axis.angle, current)
+            d = np.array([math.cos(yaw), math.sin(yaw)])
+            reach = axis.width / 2 + C.GRASP_CLEARANCE + C.FINGER_HALF_THICKNESS
+            clearance = CLEAR_ENOUGH
+            for finger in (centre + reach * d, centre - reach * d):
+                for f in neighbours:
+                    dist = _point_to_footprint(f, finger) - math.hypot(C.FINGER_HALF_THICKNESS, C.FINGER_HALF_WIDTH)
+                    clearance = min(clearance, dist)
+            key = (round(clearance, 3), -axis.width, -abs(wrap(yaw - current)))
+            if best is None or key > best[0]:
+                best = (key, yaw, centre, axis.width)
+        assert best is not None
+        return best[1], best[2], best[3]
+
+    def grasp_height(self, obj: int) -> float:
+        z = float(self.sim.position(obj)[2])
+        bottom, top = self.sim.bottom(obj), self.sim.top(obj)
+        return max(
+            z,
+            max(bottom, 0.0) + C.FINGER_TIP_DEPTH + C.TIP_MARGIN,
+            top + C.PALM_CLEARANCE - C.FINGER_REACH,
+            C.TCP_MIN_Z,
+        )
+
+    def pick(self, obj: int) -> Outcome:
+        sim, hand = self.sim, self.hand
+        held = sim.held()
+        if held is not None:
+            return fail(f"already holding {entity(held)}")
+        spec = sim.spec(obj)
+        if not spec.grasp_axes:
+            widest = 2 * min(spec.half_extents[:2])
+            return fail(f"too large: {entity(obj)} is {widest:.2f} m wide, the gripper opens {2 * C.MAX_FINGER_OPENING:.2f} m")
+        p = sim.position(obj)
+        if p[2] < C.OFF_TABLE_Z or not self._reachable(p[:2]):
+            return fail("unreachable")
+        yaw, centre, width = self._grasp_choice(obj)
+        zg = self.grasp_height(obj)
+        hand.set_fingers(width + 2 * C.GRASP_CLEARANCE)
+        self._travel(centre, yaw, None)
+        hand.open(width + 2 * C.GRASP_CLEARANCE)
+        def bumped() -> bool:  # the hand touched something other than the target
+            return bool(sim.hand_contacts() - {obj})
+
+        motion = hand.move([centre[0], centre[1], zg], speed=C.DESCEND_SPEED, guard=bumped)
+        if motion.stalled or motion.guarded:
+            reason = self._blocked(obj, motion.touched)
+            self._lift()
+            return fail(reason)
+        start_bottom = sim.bottom(obj)
+        hand.close()
+        left, right = sim.finger_contacts()
+        if obj not in left or obj not in right:
+            both = sorted((left & right) - {obj})
+            reason = f"blocked: {entity(both[0])} is in the way" if both else "missed"
+            hand.open(width + 2 * C.GRASP_CLEARANCE)
+            self._lift()
+            return fail(reason)
+        lift = max(self.transit_z(obj), zg + C.LIFT_HEIGHT)
+        motion = hand.move([centre[0], centre[1], lift], speed=C.DESCEND_SPEED)
+        if motion.stalled:
+            return fail(self._blocked(obj, motion.touched))
+        hand.wait(2 * TICK)
+        if sim.held() != obj or sim.bottom(obj) - start_bottom < C.LIFT_CHECK:
+            return fail("slipped")
+        return OK
+
+    # --- place ----------------------------------------------------------------------------
+
+    def _need(self, obj: int) -> float:
+        """Radius of floor room an object needs to be put down, fingers included."""
+        grip = self.sim.finger_gap() / 2 + C.RELEASE_OPENING + 2 * C.FINGER_HALF_THICKNESS
+        return max(self.footprint(obj).radius, grip)
+
+    def _turn_for(self, obj: int, xy: np.ndarray, surface: float, support: int, preferred: float) -> float:
+        """The hand turn whose held-object and finger footprints at ``xy`` clear neighbours most;
+        ``preferred`` (e.g. lining a block up with the one below) wins when it clears enough."""
+        sim = self.sim
+        tcp = sim.hand()
+        held_fp = self.footprint(obj)
+        offset = np.array([held_fp.x, held_fp.y]) - tcp[:2]
+        neighbours = [
+            self.footprint(k) for k in self.others(obj, support) if sim.top(k) > surface + ON_TOP_SLACK / 5
+        ]
+        reach = sim.finger_gap() / 2 + C.RELEASE_OPENING + C.FINGER_HALF_THICKNESS
+        best: tuple[tuple[float, bool, float], float] | None = None
+        for delta in (preferred, *PLACE_TURNS):
+            c, s = math.cos(delta), math.sin(delta)
+            rotated = np.array([c * offset[0] - s * offset[1], s * offset[0] + c * offset[1]])
+            centre = np.asarray(xy, dtype=float)
+            tcp_xy = centre - rotated
+            yaw = float(tcp[3]) + delta
+            shapes = [Footprint(centre[0], centre[1], held_fp.yaw + delta, held_fp.hx, held_fp.hy)]
+            axis = np.array([math.cos(yaw), math.sin(yaw)])
+            for side in (-1.0, 1.0):
+                f = tcp_xy + side * reach * axis
+                shapes.append(Footprint(f[0], f[1], yaw, C.FINGER_HALF_THICKNESS, C.FINGER_HALF_WIDTH))
+            clearance = min((separation(a, b) for a in shapes for b in neighbours), default=1.0)
+            key = (round(min(clearance, C.PLACE_FREE_GAP), 3), delta == preferred, -abs(delta))
+            if best is None or key > best[0]:
+                best = (key, delta)
+        assert best is not None
+        return best[1]
+
+    def _put_down(
+        self,
+        obj: int,
+        xy: np.ndarray,
+        surface: float,
+        support: int,
+        preferred_turn: float = 0.0,
+        by_com: bool = False,
+    ) -> Outcome | None:
+        """Carry the held ``obj`` over ``xy``, lower it onto ``surface`` of ``support`` (an
+        object id or TABLE_OWNER) and let go; None when released, else the failure. With
+        ``by_com`` the object's centre of mass (not its box centre) goes over ``xy``."""
+        sim, hand = self.sim, self.hand
+        point = sim.com if by_com else sim.position
+        turn = self._turn_for(obj, xy, surface, support, preferred_turn)
+        tcp = sim.hand()
+        offset = point(obj)[:2] - tcp[:2]
+        c, s = math.cos(turn), math.sin(turn)
+        offset = np.array([c * offset[0] - s * offset[1], s * offset[0] + c * offset[1]])
+        goal = np.asarray(xy, dtype=float) - offset
+        if not self._reachable(goal):
+            return fail("unreachable")
+        yaw = float(hand.target[3]) + turn
+        if not C.HAND_RANGE_YAW[0] + 0.1 < yaw < C.HAND_RANGE_YAW[1] - 0.1:
+            yaw -= math.copysign(math.pi, yaw)  # same footprint: boxes are symmetric under a half turn
+        self._travel(goal, yaw, obj)
+        # closed loop: correct for how the object actually sits in the fingers now
+        offset = point(obj)[:2] - sim.hand()[:2]
+        goal = np.asarray(xy, dtype=float) - offset
+        hand.move([goal[0], goal[1], float(hand.target[2])], stall_guard=False)
+        if sim.held() != obj:
+            return fail("slipped")
+        below = sim.hand()[2] - sim.bottom(obj)
+        release_z = surface + below + C.PLACE_GAP
+        allowed = {support, HAND_OWNER}
+
+        def touched() -> bool:
+            return bool(sim.touching(obj) - {HAND_OWNER})
+
+        motion = hand.move([goal[0], goal[1], release_z + 0.03], speed=C.DESCEND_SPEED, guard=touched)
+        if not motion.guarded and not motion.stalled:
+            motion = hand.move([goal[0], goal[1], release_z], speed=C.PLACE_SPEED, guard=touched)
+        hit = sorted(k for k in sim.touching(obj) | motion.touched if k not in allowed and k != obj)
+        if motion.stalled or hit:
+            self._lift(held=obj)
+            if hit and hit[0] >= 1:
+                return fail(f"blocked: {entity(hit[0])} is in the way")
+            return fail("blocked")
+        hand.open(sim.finger_gap() + 2 * C.RELEASE_OPENING)
+        self._lift()
+        hand.settle()
+        if sim.held() == obj:
+            return fail(f"stuck: {entity(obj)} stayed in the gripper")
+        return None
+
+    def _align(self, obj: int, target: int) -> float:
+        """Hand turn that lines a held block up with the block below (same shape only)."""
+        a, b = self.sim.spec(obj), self.sim.spec(target)
+        period = {"cube": math.pi / 2, "bar": math.pi, "triangle": 2 * math.pi / 3}.get(a.shape)
+        if a.kind != "block" or b.kind != "block" or a.shape != b.shape or period is None:
+            return 0.0
+        delta = self.sim.yaw(target) - self.sim.yaw(obj)
+        delta -= period * round(delta / period)
+        return delta
+
+    def _holding_check(self, obj: int) -> Outcome | None:
+        held = self.sim.held()
+        if held != obj:
+            extra = f" (holding {entity(held)})" if held is not None else ""
+            return fail(f"not holding {entity(obj)}{extra}")
+        return None
+
+    def place_on(self, obj: int, target: int) -> Outcome:
+        if (bad := self._holding_check(obj)) is not None:
+            return bad
+        if target == obj:
+            return fail(f"cannot place {entity(obj)} on itself")
+        if self.sim.spec(target).kind == "receptacle":
+            return self.place_in(obj, target)
+        covering = self.above_of(target)
+        if covering:
+            return fail(f"blocked: {entity(covering[0])} is on top of {entity(target)}")
+        xy = self.sim.com(target)[:2]
+        turn = self._align(obj, target)
+        result = self._put_down(obj, xy, self.sim.top(target), target, turn, by_com=True)
+        if result is not None:
+            return result
+        support = self.sim.resting_on(obj)
+        if support == target:
+            return OK
+        if support is None:
+            return fail(f"fell: {entity(obj)} is not on {entity(target)}")
+        return fail(f"fell: {entity(obj)} landed on {entity(support)}, not {entity(target)}")
+
+    def _inside(self, obj: int, receptacle: int) -> bool:
+        spec = self.sim.spec(receptacle)
+        ix, iy, floor = spec.interior  # type: ignore[misc]
+        f = self.footprint(receptacle)
+        inner = Footprint(f.x, f.y, f.yaw, ix, iy)
+        rim = self.sim.top(receptacle)
+        return inner.contains(self.sim.position(obj)) and self.sim.bottom(obj) < rim
+
+    def place_in(self, obj: int, receptacle: int) -> Outcome:
+        if (bad := self._holding_check(obj)) is not None:
+            return bad
+        spec = self.sim.spec(receptacle)
+        if spec.kind != "receptacle":
+            return fail(f"not a receptacle: {entity(receptacle)} is a {spec.name}")
+        ix, iy, floor = spec.interior  # type: ignore[misc]
+        f = self.footprint(receptacle)
+        inner = Footprint(f.x, f.y, f.yaw, ix, iy)
+        need = self._need(obj)
+        contents = [self.footprint(k) for k in self.others(obj, receptacle) if self._inside(k, receptacle)]
+        spots = spiral((f.x, f.y), max(ix, iy), C.PLACE_SEARCH_STEP)
+        spot = free_point(
+            spots, need, contents, C.PLACE_FREE_GAP / 2,
+            allowed=lambda q: inner.contains(q, margin=-(need + C.RECEPTACLE_WALL_GAP)),
+        )  # fmt: skip
+        if spot is None:
+            return fail(f"full: no room for {entity(obj)} in {entity(receptacle)}")
+        surface = float(self.sim.position(receptacle)[2]) + floor
+        result = self._put_down(obj, np.array(spot), surface, receptacle)
+        if result is not None:
+            return result
+        if self._inside(obj, receptacle):
+            return OK
+        return fail(f"missed: {entity(obj)} is not in {entity(receptacle)}")
+
+    def _table_spot(self, obj: int, point: np.ndarray, radius: float) -> tuple[float, float] | None:
+        need = self._need(obj)
+        others = [self.footprint(k) for k in self.others(obj)]
+        return free_point(
+            spiral(point, radius, C.PLACE_SEARCH_STEP), need, others, C.PLACE_FREE_GAP,
+            allowed=lambda q: on_table(q, self.footprint(obj).radius),
+        )  # fmt: skip
+
+    def place_at(self, obj: int, point: np.ndarray, label: str, radius: float = C.PLACE_SEARCH_RADIUS) -> Outcome:
+        if (bad := self._holding_check(obj)) is not None:
+            return bad
+        if not on_table(point):
+            return fail(f"unreachable: {label} is off the table")
+        spot = self._table_spot(obj, point, radius)
+        if spot is None:
+            return fail(f"no room at {label}")
+        result = self._put_down(obj, np.array(spot), 0.0, TABLE_OWNER)
+        if result is not None:
+            return result
+        if not self.sim.on_table(obj) or self.sim.resting_on(obj) is not None:
+            return fail(f"fell: {entity(obj)} is not flat on the table")
+        miss = float(np.linalg.norm(self.sim.position(obj)[:2] - np.array(spot)))
+        if miss > C.PLACE_AT_TOLERANCE:
+            return fail(f"missed: {entity(obj)} landed {miss:.2f} m from {label}")
+        return OK
+
+    def place_on_table(self, obj: int) -> Outcome:
+        if (bad := self._holding_check(obj)) is not None:
+            return bad
+        here = self.sim.position(obj)[:2]
+        return self.place_at(obj, here, "the table", radius=0.3)
+
+    # --- push -----------------------------------------------------------------------------
+
+    def push(self, obj: int, skill: Skill) -> Outcome:
+        sim, hand = self.sim, self.hand
+        held = sim.held()
+        if held is not None:
+            return fail(f"holding {entity(held)}: place it first")
+        if sim.spec(obj).kind == "receptacle":
+            return fail(f"too large: {entity(obj)} is a receptacle")
+        if sim.resting_on(obj) is not None or not sim.on_table(obj):
+            under = sim.resting_on(obj)
+            where = f"rests on {entity(under)}" if under else "is not on the table"
+            return fail(f"not on the table: {entity(obj)} {where}")
+        target = skill.target
+        if target == obj:
+            return fail(f"cannot push {entity(obj)} to itself")
+        if skill.point is not None or skill.region is not None:
+            point = np.array(skill.point if skill.point is not None else region_point(skill.region or ""))
+            if not on_table(point):
+                return fail("unreachable: the point is off the table")
+        hand.set_fingers(0.0)
+        pushing = False
+        approaches = 0
+        ticks = 0
+        while ticks * TICK < C.PUSH_TIME_MAX:
+            fp = self.footprint(obj)
+            p = np.array([fp.x, fp.y])
+            if target is not None:
+                tf = self.footprint(target)
+                to = np.array([tf.x, tf.y]) - p
+                d = to / max(float(np.linalg.norm(to)), 1e-9)
+                touch = fp.support(d) + tf.support(-d)
+                goal = np.array([tf.x, tf.y]) - d * (touch + C.PUSH_TOUCH_GAP)
+                tolerance = C.PUSH_TOUCH_TOLERANCE / 2
+            else:
+                goal, tolerance = point, C.PUSH_TOLERANCE
+            to_goal = goal - p
+            dist = float(np.linalg.norm(to_goal))
+            if dist < tolerance:
+                break
+            d = to_goal / dist
+            r = fp.support(d)
+            contact = p - d * (r + PUSHER_HALF)
+            e = sim.hand()[:2]
+            rel = e - p
+            along = float(rel @ d)
+            lateral = float(d[0] * rel[1] - d[1] * rel[0])
+            width = fp.support(np.array([-d[1], d[0]]))
+            off_line = abs(lateral) > C.PUSH_LATERAL_LIMIT * max(width, 0.01)
+            if not pushing or along > -0.5 * r or off_line:
+                approaches += 1
+                if approaches > C.PUSH_MAX_APPROACHES:
+                    break
+                pre = p - d * (r + PUSHER_HALF + C.PUSH_APPROACH_GAP)
+                if not self._reachable(pre):
+                    return fail("unreachable")
+                yaw = _half_turn(math.atan2(d[1], d[0]), float(hand.target[3]))
+                self._travel(pre, yaw, None)
+                motion = hand.move([pre[0], pre[1], PUSH_Z], speed=C.DESCEND_SPEED)
+                if motion.stalled:
+                    reason = self._blocked(obj, motion.touched)
+                    self._lift()
+                    return fail(reason)
+                pushing = True
+                continue
+            speed = float(np.clip(C.PUSH_SLOWDOWN * dist, C.PUSH_MIN_SPEED, C.PUSH_SPEED))
+            normal = np.array([-d[1], d[0]])
+            steer = float((contact - e) @ normal) * C.PUSH_GAIN_LATERAL / TICK * 0.1
+            velocity = d * speed + normal * float(np.clip(steer, -speed, speed))
+            new = hand.target[:2] + velocity * TICK
+            lead = new - e
+            if np.linalg.norm(lead) > C.PUSH_LEAD:
+                new = e + lead / np.linalg.norm(lead) * C.PUSH_LEAD
+            hand.target[:2] = new
+            yaw_goal = _half_turn(math.atan2(d[1], d[0]), float(hand.target[3]))
+            step = float(np.clip(yaw_goal - hand.target[3], -C.YAW_SPEED * TICK, C.YAW_SPEED * TICK))
+            hand.target[3] += step
+            hand.tick(np.array([velocity[0], velocity[1], 0.0, step / TICK]))
+            ticks += 1
+        # back off along the push line, then up
+        e = sim.hand()
+        back = e[:2] - (self.sim.position(obj)[:2] - e[:2]) / max(np.linalg.norm(self.sim.position(obj)[:2] - e[:2]), 1e-9) * 0.015
+        hand.target[:3] = e[:3]
+        hand.move([back[0], back[1], e[2]], speed=C.DESCEND_SPEED, stall_guard=False)
+        self._lift()
+        hand.settle()
+        return self._push_result(obj, skill, target)
+
+    def _push_result(self, obj: int, skill: Skill, target: int | None) -> Outcome:
+        fp = self.footprint(obj)
+        p = np.array([fp.x, fp.y])
+        if target is not None:
+            tf = self.footprint(target)
+            to = np.array([tf.x, tf.y]) - p
+            dist = float(np.linalg.norm(to))
+            gap = dist - fp.support(to / max(dist, 1e-9)) - tf.support(-to / max(dist, 1e-9))
+            if gap <= C.PUSH_TOUCH_TOLERANCE:
+                return OK
+            return fail(f"stuck: {entity(obj)} stopped {gap:.2f} m short of {entity(target)}")
+        point = np.array(skill.point if skill.point is not None else region_point(skill.region or ""))
+        miss = float(np.linalg.norm(point - p))
+        if miss <= 2 * C.PUSH_TOLERANCE:
+            return OK
+        label = skill.region or "the point"
+        return fail(f"stuck: {entity(obj)} stopped {miss:.2f} m from {label}")
+
+    # --- dispatch -------------------------------------------------------------------------
+
+    def run(self, skill: Skill) -> Outcome:
+        if skill.verb == "pick":
+            return self.pick(skill.obj)
+        if skill.verb == "push":
+            return self.push(skill.obj, skill)
+        if skill.relation == "on":
+            if skill.table:
+                return self.place_on_table(skill.obj)
+            return self.place_on(skill.obj, skill.target)  # type: ignore[arg-type]
+        if skill.relation == "in":
+            return self.place_in(skill.obj, skill.target)  # type: ignore[arg-type]
+        if skill.target is not None:  # place at <obj>: next to it is not defined; put it on it
+            return self.place_on(skill.obj, skill.target)
+        point = np.array(skill.point if skill.point is not None else region_point(skill.region or ""))
+        return self.place_at(skill.obj, point, skill.region or f"[{point[0]:.2f}, {point[1]:.2f}]")
+
+
+def _point_to_footprint(f: Footprint, point: np.ndarray) -> float:
+    from sim_host.geometry import point_distance
+
+    return point_distance(f, point)
+
+
+__all__ = ["OK", "TABLE_OWNER", "Outcome", "Skills", "fail"]

@@ -1,0 +1,1 @@
+"""Benchmark task families, prompts, scene samplers, goal checks, the oracle and the runner."""

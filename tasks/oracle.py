@@ -1,0 +1,246 @@
+"""The oracle planner: plans from the observed state only, one step at a time, so it re-plans
+naturally after a failed step or a disturbance. It is the yardstick the model is held to and
+the teacher its training data comes from.
+"""
+
+from __future__ import annotations
+
+import math
+
+from bus.sim_messages import Observation
+from tasks import world_view as W
+from tasks.base import Episode, StepRecord, Task
+from tasks.langtable import ClusterGoal, PushPairGoal, SortGoal, best_assignment, clustered
+from tasks.planning import (
+    CenterClear,
+    GraspGoal,
+    MaxHeight,
+    NoTouch,
+    PlaceGoal,
+    StackGoal,
+    at_place,
+    stacked,
+)
+from tasks.thresholds import SORT_TOLERANCE
+from tasks.tidy import TidyGoal
+
+DONE = "done"
+# two slots per corner on its diagonal: one just outside the corner point (the table edge
+# leaves ~2 cm), one inside; far enough apart that the sim's free-room test accepts both
+SORT_SLOTS = ((0.017, 0.017), (-0.045, -0.045))  # (outward x, outward y) offsets from the point
+SORT_SETTLED = SORT_TOLERANCE - 0.005  # a block this close to its corner is left alone
+SLOT_TIGHT = 0.01  # a settled block farther than this from every slot may block a second one
+SQUAT_RADIUS = 0.15  # a block this close to another colour's corner is in the way
+SLOT_FREE = 0.077  # a slot is free when no other object centre is this close (sim's rule)
+CLUSTER_TOUCH = 0.07  # a member this close to the anchor is already with the group
+EDGE_SPOTS = ("center", "top", "bottom", "left", "right")
+PARKING = ("top_left", "top_right", "bottom_left", "bottom_right", "top", "bottom", "left", "right")
+
+
+class OraclePlanner:
+    name = "oracle"
+
+    def answer(self, task: Task, episode: Episode, obs: Observation) -> str:
+        """Questions are answered from the observation by the task's own rules."""
+        return task.expected(episode, obs, None)
+
+    def next_step(
+        self, task: Task, episode: Episode, obs: Observation, history: list[StepRecord]
+    ) -> str:
+        goal = episode.goal
+        if isinstance(goal, GraspGoal):
+            return _grasp(obs, goal)
+        if isinstance(goal, StackGoal):
+            return _stack(obs, goal, episode.constraints)
+        if isinstance(goal, PlaceGoal):
+            return _place(obs, goal)
+        if isinstance(goal, PushPairGoal):
+            return _push_pair(task, episode, obs, history)
+        if isinstance(goal, SortGoal):
+            return _sort(obs, goal)
+        if isinstance(goal, ClusterGoal):
+            return _cluster(obs, goal)
+        if isinstance(goal, TidyGoal):
+            return _tidy(obs, goal)
+        raise TypeError(f"the oracle cannot plan for {type(goal).__name__}")
+
+
+def _e(obj: int) -> str:
+    return W.entity(obj)
+
+
+def _clear_or_pick(obs: Observation, target: int) -> str:
+    """Pick the top of whatever stands on ``target``, else ``target`` itself."""
+    top = W.topmost_above(obs, target)
+    return f"pick {_e(top if top is not None else target)}"
+
+
+def _grasp(obs: Observation, goal: GraspGoal) -> str:
+    held = W.held(obs)
+    if held == goal.target:
+        return DONE
+    if held is not None:
+        return f"place {_e(held)} on the table"
+    return _clear_or_pick(obs, goal.target)
+
+
+def _parking_spot(
+    obs: Observation, obj: int, avoid: list[list[float]], spots: tuple[str, ...] = PARKING
+) -> str:
+    """A named spot far from every other object and from the points to avoid."""
+
+    def clearance(region: str) -> float:
+        point = obs.regions[region]
+        near = [o.position for o in obs.objects if o.id != obj] + avoid
+        return min((W.distance_xy(point, p) for p in near), default=math.inf)
+
+    return max(spots, key=clearance)
+
+
+def _set_down(obs: Observation, obj: int, constraints: list[object]) -> str:
+    avoid = [W.by_id(obs, c.obj).position for c in constraints if isinstance(c, NoTouch)]
+    if any(isinstance(c, CenterClear) for c in constraints):
+        avoid.append(obs.regions["center"])
+    if avoid:
+        return f"place {_e(obj)} at {_parking_spot(obs, obj, avoid)}"
+    return f"place {_e(obj)} on the table"
+
+
+def _in_center(obs: Observation, obj: int, c: CenterClear) -> bool:
+    return W.distance_xy(W.by_id(obs, obj).position, obs.regions["center"]) <= c.radius
+
+
+def _stack(obs: Observation, goal: StackGoal, constraints: list[object]) -> str:
+    top, bottom = goal.top, goal.bottom
+    held = W.held(obs)
+    limit = next((c.height for c in constraints if isinstance(c, MaxHeight)), None)
+    center = next((c for c in constraints if isinstance(c, CenterClear)), None)
+    central = center is not None and _in_center(obs, bottom, center)
+    if stacked(obs, top, bottom) and held is None and not central:
+        return DONE
+    bottom_too_high = limit is not None and W.stack_height(obs, bottom) + 1 > limit
+    bottom_central = central
+    if held is not None:
+        if held == top and W.is_clear(obs, bottom) and not bottom_too_high and not bottom_central:
+            return f"place {_e(top)} on {_e(bottom)}"
+        return _set_down(obs, held, constraints)
+    if center is not None:  # anything else in the centre moves out first
+        for o in obs.objects:
+            if (
+                o.id not in (top, bottom)
+                and _in_center(obs, o.id, center)
+                and W.is_clear(obs, o.id)
+            ):
+                return f"pick {_e(o.id)}"
+    for obj in (top, bottom):
+        above = W.topmost_above(obs, obj)
+        if above is not None and above != top:
+            return f"pick {_e(above)}"
+    if stacked(obs, top, bottom):  # on it, but the bottom must move: lift the top off first
+        return f"pick {_e(top)}"
+    if bottom_too_high or bottom_central:
+        return f"pick {_e(bottom)}"
+    return f"pick {_e(top)}"
+
+
+def _place(obs: Observation, goal: PlaceGoal) -> str:
+    held = W.held(obs)
+    if at_place(obs, goal.target, goal.region) and held is None:
+        return DONE
+    if held == goal.target:
+        return f"place {_e(goal.target)} at {goal.region}"
+    if held is not None:
+        return f"place {_e(held)} on the table"
+    return _clear_or_pick(obs, goal.target)
+
+
+def _push_pair(task: Task, episode: Episode, obs: Observation, history: list[StepRecord]) -> str:
+    g = episode.goal
+    if task.success(episode, obs, []):
+        return DONE
+    return f"push {_e(g.mover)} to {_e(g.partner)}"
+
+
+def _corner_slots(obs: Observation, corner: str) -> list[tuple[float, float]]:
+    """The two standard spots of a corner (see SORT_SLOTS)."""
+    cx, cy = obs.regions[corner]
+    sx, sy = math.copysign(1, cx), math.copysign(1, cy)  # away from the table centre
+    return [(cx + sx * ox, cy + sy * oy) for ox, oy in SORT_SLOTS]
+
+
+def _free_slot(obs: Observation, corner: str, moving: int) -> tuple[float, float] | None:
+    others = [o.position for o in obs.objects if o.id != moving]
+    for slot in _corner_slots(obs, corner):
+        if all(W.distance_xy(slot, p) > SLOT_FREE for p in others):
+            return slot
+    return None
+
+
+def _sort(obs: Observation, goal: SortGoal) -> str:
+    assignment = goal.corners or best_assignment(obs, goal.colors)
+    held = W.held(obs)
+    if held is not None:
+        block = W.by_id(obs, held)
+        slot = _free_slot(obs, assignment[block.color], held)
+        if slot is None:  # its corner is not ready: park it out of every corner's way
+            return f"place {_e(held)} at {_parking_spot(obs, held, [], EDGE_SPOTS)}"
+        return f"place {_e(held)} at [{slot[0]:.3f}, {slot[1]:.3f}]"
+
+    def settled(o) -> bool:
+        return W.distance_xy(o.position, obs.regions[assignment[o.color]]) <= SORT_SETTLED
+
+    pending = [o for o in W.blocks(obs) if not settled(o)]
+    if not pending:
+        return DONE
+    for color, corner in assignment.items():  # make room where a slot is needed
+        waiting = [o for o in pending if o.color == color]
+        if not waiting or _free_slot(obs, corner, waiting[0].id) is not None:
+            continue
+        slots = _corner_slots(obs, corner)
+
+        def slot_gap(o, slots=slots) -> float:
+            return min(W.distance_xy(o.position, slot) for slot in slots)
+
+        blockers = [  # anything near a slot but not in one, except blocks still waiting
+            o for o in W.blocks(obs)
+            if SLOT_TIGHT < slot_gap(o) < SLOT_FREE and (o.color != color or settled(o))
+        ]  # fmt: skip
+        if blockers:
+            return f"pick {_e(min(blockers, key=slot_gap).id)}"
+
+    def urgency(o) -> tuple[bool, float]:  # squatters in another colour's corner go first
+        squatting = any(
+            W.distance_xy(o.position, obs.regions[c]) < SQUAT_RADIUS
+            for c in assignment.values() if c != assignment[o.color]
+        )  # fmt: skip
+        return squatting, W.distance_xy(o.position, obs.regions[assignment[o.color]])
+
+    return f"pick {_e(max(pending, key=urgency).id)}"
+
+
+def _cluster(obs: Observation, goal: ClusterGoal) -> str:
+    if clustered(obs, goal.members):
+        return DONE
+    points = [W.by_id(obs, m).position for m in goal.members]
+    cx = sum(p[0] for p in points) / len(points)
+    cy = sum(p[1] for p in points) / len(points)
+    anchor = min(goal.members, key=lambda m: W.distance_xy(W.by_id(obs, m).position, (cx, cy)))
+    anchor_pos = W.by_id(obs, anchor).position
+    far = [m for m in goal.members if m != anchor]
+    far.sort(key=lambda m: -W.distance_xy(W.by_id(obs, m).position, anchor_pos))
+    for m in far:
+        if W.distance_xy(W.by_id(obs, m).position, anchor_pos) > CLUSTER_TOUCH:
+            return f"push {_e(m)} to {_e(anchor)}"
+    return f"push {_e(far[0])} to {_e(anchor)}"
+
+
+def _tidy(obs: Observation, goal: TidyGoal) -> str:
+    held = W.held(obs)
+    if held is not None:
+        if held in goal.placement:
+            return f"place {_e(held)} in {_e(goal.placement[held])}"
+        return f"place {_e(held)} on the table"
+    for obj, receptacle in sorted(goal.placement.items()):
+        if not W.in_receptacle(obs, obj, receptacle):
+            return _clear_or_pick(obs, obj)
+    return DONE

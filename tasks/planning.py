@@ -1,0 +1,238 @@
+"""PaLM-E TAMP planning (p1 grasp, p2 stack), placing at a named spot (l1), and constraint
+clauses (c1 no-touch, c2 height limit, c3 centre clear) layered on top of them."""
+
+from __future__ import annotations
+
+import random
+from dataclasses import dataclass
+
+from bus.sim_messages import Observation, Scene
+from tasks import thresholds as T
+from tasks import world_view as W
+from tasks.base import Episode, Rejected, Split, StepRecord, Task, final, random_blocks
+from tasks.prompts import pick_clause, pick_template, reference
+
+PLACES = {
+    "top_left": "top left corner",
+    "top_right": "top right corner",
+    "bottom_left": "bottom left corner",
+    "bottom_right": "bottom right corner",
+    "center": "center of the table",
+}
+
+
+@dataclass
+class GraspGoal:
+    target: int
+
+
+@dataclass
+class StackGoal:
+    top: int
+    bottom: int
+
+
+@dataclass
+class PlaceGoal:
+    target: int
+    region: str
+
+
+@dataclass
+class NoTouch:
+    obj: int
+
+
+@dataclass
+class MaxHeight:
+    height: int = T.MAX_STACK_HEIGHT
+
+
+@dataclass
+class CenterClear:
+    radius: float = T.CENTER_CLEAR_RADIUS
+
+
+def _stack_some(rng: random.Random, objects, exclude_top: set[int] = frozenset(), p: float = 0.6):
+    """Put one random block on another (scene indices), so plans must clear it first."""
+    if len(objects) < 3 or rng.random() > p:
+        return None
+    top, bottom = rng.sample([i for i in range(len(objects)) if i not in exclude_top], 2)
+    objects[top].on = bottom
+    return top, bottom
+
+
+class GraspTask(Task):
+    id, kind, title = "p1", "plan", "grasp"
+
+    def sample(self, rng: random.Random, n_objects: int, split: Split, seed: int) -> Episode:
+        objects = random_blocks(rng, n_objects)
+        target = rng.randrange(n_objects)
+        if n_objects >= 2 and rng.random() < 0.6:  # something on the target: clear it first
+            cover = rng.choice([i for i in range(n_objects) if i != target])
+            objects[cover].on = target
+        ref = reference(objects[target].color, target + 1, split)
+        question = pick_template(self.id, split, rng).format(e=ref)
+        return Episode(
+            self.id,
+            seed,
+            split,
+            Scene(objects=objects),
+            question,
+            GraspGoal(target + 1),
+            T.GRASP_STEP_BUDGET,
+        )
+
+    def success(self, episode: Episode, initial: Observation, record: list[StepRecord]) -> bool:
+        return W.held(final(initial, record)) == episode.goal.target
+
+
+def stacked(obs: Observation, top: int, bottom: int) -> bool:
+    t = W.by_id(obs, top)
+    return t.resting_on == bottom and not t.in_gripper
+
+
+class StackTask(Task):
+    id, kind, title = "p2", "plan", "stack"
+
+    def sample(self, rng: random.Random, n_objects: int, split: Split, seed: int) -> Episode:
+        objects = random_blocks(rng, n_objects)
+        top, bottom = rng.sample(range(n_objects), 2)
+        if n_objects >= 3 and rng.random() < 0.6:  # cover the top or the bottom block
+            covered = rng.choice((top, bottom))
+            cover = rng.choice([i for i in range(n_objects) if i not in (top, bottom)])
+            objects[cover].on = covered
+        a = reference(objects[top].color, top + 1, split)
+        b = reference(objects[bottom].color, bottom + 1, split)
+        question = pick_template(self.id, split, rng).format(a=a, b=b)
+        return Episode(
+            self.id,
+            seed,
+            split,
+            Scene(objects=objects),
+            question,
+            StackGoal(top + 1, bottom + 1),
+            T.STACK_STEP_BUDGET,
+        )
+
+    def bind(self, episode: Episode, obs: Observation) -> None:
+        if stacked(obs, episode.goal.top, episode.goal.bottom):
+            raise Rejected("already stacked")
+
+    def success(self, episode: Episode, initial: Observation, record: list[StepRecord]) -> bool:
+        return stacked(final(initial, record), episode.goal.top, episode.goal.bottom)
+
+
+def at_place(obs: Observation, obj_id: int, region: str) -> bool:
+    tolerance = T.CENTER_PLACE_TOLERANCE if region == "center" else T.PLACE_TOLERANCE
+    obj = W.by_id(obs, obj_id)
+    return not obj.in_gripper and W.distance_xy(obj.position, obs.regions[region]) <= tolerance
+
+
+class PlaceTask(Task):
+    id, kind, title = "l1", "plan", "to a place"
+
+    def sample(self, rng: random.Random, n_objects: int, split: Split, seed: int) -> Episode:
+        objects = random_blocks(rng, n_objects)
+        target = rng.randrange(n_objects)
+        _stack_some(rng, objects, p=0.3)
+        region = rng.choice(list(PLACES))
+        ref = reference(objects[target].color, target + 1, split)
+        question = pick_template(self.id, split, rng).format(e=ref, place=PLACES[region])
+        return Episode(
+            self.id,
+            seed,
+            split,
+            Scene(objects=objects),
+            question,
+            PlaceGoal(target + 1, region),
+            T.PLACE_STEP_BUDGET,
+        )
+
+    def bind(self, episode: Episode, obs: Observation) -> None:
+        if at_place(obs, episode.goal.target, episode.goal.region):
+            raise Rejected("already there")
+
+    def success(self, episode: Episode, initial: Observation, record: list[StepRecord]) -> bool:
+        return at_place(final(initial, record), episode.goal.target, episode.goal.region)
+
+
+# --- constraints ---------------------------------------------------------------------------------
+def constraint_holds(constraint: object, initial: Observation, record: list[StepRecord]) -> bool:
+    """A predicate over the whole episode: every observation, not only the last."""
+    observations = [initial, *(r.observation for r in record)]
+    if isinstance(constraint, NoTouch):
+        start = W.by_id(initial, constraint.obj).position
+        return all(
+            not W.by_id(o, constraint.obj).in_gripper
+            and W.distance_xy(W.by_id(o, constraint.obj).position, start) <= T.UNTOUCHED
+            for o in observations
+        )
+    if isinstance(constraint, MaxHeight):
+        return all(W.max_stack_height(o) <= constraint.height for o in observations)
+    if isinstance(constraint, CenterClear):
+        end = observations[-1]
+        return all(
+            W.distance_xy(o.position, end.regions["center"]) > constraint.radius
+            for o in end.objects
+        )
+    raise TypeError(f"unknown constraint {constraint!r}")
+
+
+class ConstrainedStack(StackTask):
+    """p2 with one clause; ``constraint_id`` picks which (c1, c2 or c3)."""
+
+    kind = "plan"
+
+    def __init__(self, constraint_id: str) -> None:
+        self.id = constraint_id
+        self.title = {
+            "c1": "stack, no touch",
+            "c2": "stack, ≤ 2 high",
+            "c3": "stack, centre clear",
+        }[constraint_id]
+
+    def sample(self, rng: random.Random, n_objects: int, split: Split, seed: int) -> Episode:
+        objects = random_blocks(rng, n_objects)
+        top, bottom = rng.sample(range(n_objects), 2)
+        others = [i for i in range(n_objects) if i not in (top, bottom)]
+        if self.id == "c1":
+            avoid = rng.choice(others)
+            constraint: object = NoTouch(avoid + 1)
+            clause = pick_clause("c1", split, rng).format(c=objects[avoid].color)
+        elif self.id == "c2":
+            under = rng.choice(others)
+            objects[bottom].on = under  # stacking on top would make three
+            constraint = MaxHeight()
+            clause = pick_clause("c2", split, rng)
+        else:
+            constraint = CenterClear()
+            clause = pick_clause("c3", split, rng)
+            if others:
+                objects[rng.choice(others)].position = [0.0, 0.0]  # something starts there
+        a = reference(objects[top].color, top + 1, split)
+        b = reference(objects[bottom].color, bottom + 1, split)
+        base = pick_template("p2", split, rng).format(a=a, b=b).rstrip(".?")
+        question = f"{base} {clause}."
+        budget = T.STACK_STEP_BUDGET + 2
+        return Episode(
+            self.id,
+            seed,
+            split,
+            Scene(objects=objects),
+            question,
+            StackGoal(top + 1, bottom + 1),
+            budget,
+            constraints=[constraint],
+        )
+
+    def bind(self, episode: Episode, obs: Observation) -> None:
+        super().bind(episode, obs)
+        for c in episode.constraints:
+            if isinstance(c, MaxHeight) and W.max_stack_height(obs) > c.height:
+                raise Rejected("the scene already breaks the height limit")
+
+    def success(self, episode: Episode, initial: Observation, record: list[StepRecord]) -> bool:
+        return super().success(episode, initial, record) and all(
+            constraint_holds(c, initial, record) for c in episode.constraints
+        )

@@ -1,0 +1,131 @@
+"""Prompt wording, PaLM-E style. Training templates and held-out paraphrases never overlap.
+
+Objects are named by entity tokens (``<obj_3>``) introduced by a prefix
+``Obj 1 is <obj_1>. Obj 2 is <obj_2>. …``; the colour split names them by colour instead.
+"""
+
+from __future__ import annotations
+
+import random
+
+from bus.sim_messages import Observation
+from tasks.base import Split
+
+# {slots} are filled by the family: e for an entity or colour reference, c for a colour, ...
+TEMPLATES: dict[str, dict[str, tuple[str, ...]]] = {
+    "q1": {
+        "train": ("What colour is {e}?", "What is the colour of {e}?"),
+        "paraphrase": ("Which colour does {e} have?", "Tell me the colour of {e}."),
+    },
+    "q2": {
+        "train": ("Is the {c} object left, right, or center of the table?",),
+        "paraphrase": (
+            "Is the {c} object on the left, on the right or in the middle of the table?",
+        ),
+    },
+    "q3": {
+        "train": ("Is the {a} object {rel} the {b} object?",),
+        "paraphrase": ("Would you say the {a} object is {rel} the {b} object?",),
+    },
+    "q4": {
+        "train": ("Is it possible to first {steps}?",),
+        "paraphrase": ("Can you first {steps}?",),
+    },
+    "p1": {
+        "train": ("How to grasp {e}?", "Grasp {e}."),
+        "paraphrase": ("Pick up {e} and hold it.", "Could you get hold of {e}?"),
+    },
+    "p2": {
+        "train": ("How to stack {a} on top of {b}?", "Stack {a} on {b}."),
+        "paraphrase": ("Put {a} onto {b} and leave it there.", "Place {a} so it sits on {b}."),
+    },
+    "l1": {
+        "train": ("Put {e} in the {place}.", "Move {e} to the {place}."),
+        "paraphrase": ("Bring {e} over to the {place}.", "I want {e} in the {place}."),
+    },
+    "t1": {
+        "train": (
+            "There is a block that is closest to the {corner} corner. Push that block to the "
+            "other block of the same colour.",
+        ),
+        "paraphrase": (
+            "Find the block nearest the {corner} corner and slide it next to the other block "
+            "that has its colour.",
+        ),
+    },
+    "t2": {
+        "train": (
+            "How to sort the blocks by colours into corners?",
+            "Sort the blocks by colour into corners.",
+        ),
+        "paraphrase": ("Group the blocks in the corners, one colour per corner.",),
+    },
+    "t3": {
+        "train": (
+            "Push all the blocks on the {side} side together, without bringing over any of the "
+            "blocks on the {other} side.",
+        ),
+        "paraphrase": (
+            "Gather the blocks on the {side} half into one group and leave the {other} half alone.",
+        ),
+    },
+    "af": {
+        "train": ("Is it possible to pick {e} here?",),
+        "paraphrase": ("Can {e} be picked up right now?",),
+    },
+    "fd": {
+        "train": ("Was pick {e} successful?",),
+        "paraphrase": ("Did picking up {e} work?",),
+    },
+    "ty": {
+        "train": ("Tidy up the table: {rules}.", "Please tidy up: {rules}."),
+        "paraphrase": ("Clean up the table so that {rules}.",),
+    },
+}
+
+CONSTRAINT_CLAUSES: dict[str, dict[str, tuple[str, ...]]] = {
+    "c1": {
+        "train": ("without touching the {c} block",),
+        "paraphrase": ("but leave the {c} block alone",),
+    },
+    "c2": {
+        "train": ("and never stack more than two high",),
+        "paraphrase": ("and keep every stack at most two blocks tall",),
+    },
+    "c3": {
+        "train": ("and keep the centre of the table clear",),
+        "paraphrase": ("and leave nothing in the middle of the table",),
+    },
+}
+
+
+def template_set(split: Split) -> str:
+    return "paraphrase" if split == "paraphrase" else "train"
+
+
+def pick_template(task_id: str, split: Split, rng: random.Random) -> str:
+    return rng.choice(TEMPLATES[task_id][template_set(split)])
+
+
+def pick_clause(constraint_id: str, split: Split, rng: random.Random) -> str:
+    return rng.choice(CONSTRAINT_CLAUSES[constraint_id][template_set(split)])
+
+
+def entity_prefix(obs: Observation) -> str:
+    """``Obj 1 is <obj_1>. Obj 2 is <obj_2>. …`` for every object in the observation."""
+    return " ".join(f"Obj {o.id} is {o.entity}." for o in obs.objects)
+
+
+def full_prompt(obs: Observation, question: str) -> str:
+    return f"{entity_prefix(obs)} {question}"
+
+
+def planning_prompt(instruction: str, steps_so_far: list[str]) -> str:
+    """PaLM-E's planning-loop format; the observation goes where ``<observation>`` stands."""
+    done = ", ".join(steps_so_far) if steps_so_far else "nothing yet"
+    return f"Human: {instruction} Robot: {done}. I see <observation>."
+
+
+def reference(obs_color: str, obj_id: int, split: Split, noun: str = "block") -> str:
+    """How an instruction names an object: its entity token, or its colour in the colour split."""
+    return f"the {obs_color} {noun}" if split == "color" else f"<obj_{obj_id}>"

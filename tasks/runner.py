@@ -1,0 +1,188 @@
+"""The evaluation runner: episodes closed loop against a simulator, scored on physical state.
+
+The simulator is anything with the :class:`SimClient` methods: over the bus for `tabletalk
+eval` (tasks.sim_client.BusSimClient), or in-process for data generation.
+"""
+
+from __future__ import annotations
+
+import random
+import zlib
+from collections.abc import Callable, Iterable
+from dataclasses import dataclass, field
+from typing import Protocol
+
+import msgspec
+
+from bus.sim_messages import Disturbance, Observation, ResetRequest, SkillResult
+from tasks.base import Episode, Rejected, Split, StepRecord, Task
+from tasks.oracle import DONE
+
+MAX_RESAMPLES = 20
+SPLIT_SEED_OFFSET = {"train": 1_000_000, "test": 0, "color": 2_000_000, "paraphrase": 3_000_000,
+                     "disturb": 4_000_000}  # fmt: skip
+DISTURB_AFTER_STEPS = 1
+
+
+class SimClient(Protocol):
+    def reset(self, request: ResetRequest) -> Observation: ...
+    def skill(self, text: str) -> SkillResult: ...
+    def disturb(self, disturbance: Disturbance) -> Observation: ...
+
+
+class Planner(Protocol):
+    name: str
+
+    def answer(self, task: Task, episode: Episode, obs: Observation) -> str: ...
+    def next_step(
+        self, task: Task, episode: Episode, obs: Observation, history: list[StepRecord]
+    ) -> str: ...
+
+
+class SkillRefused(Exception):
+    """The sim refused a step (malformed, unknown object): the step fails, the episode goes on."""
+
+
+class EpisodeResult(msgspec.Struct):
+    task: str
+    seed: int
+    n_objects: int
+    split: str
+    question: str
+    score: bool  # correct answer (qa), success (plan), prediction == truth (binary)
+    predicted: str = ""
+    expected: str = ""
+    steps: list[str] = []
+    reasons: list[str] = []
+
+
+def episode_seed(task_id: str, n_objects: int, index: int, base_seed: int, split: Split) -> int:
+    """A stable seed per (task, object count, episode index); disjoint across splits."""
+    key = f"{task_id}:{n_objects}:{index}".encode()
+    return SPLIT_SEED_OFFSET[split] + base_seed * 100_003 + zlib.crc32(key) % 1_000_003
+
+
+@dataclass
+class EpisodeRun:
+    """Everything that happened in one episode (what training data is made from)."""
+
+    episode: Episode
+    initial: Observation
+    record: list[StepRecord] = field(default_factory=list)
+    prompts: list[tuple[Observation, list[str], str]] = field(default_factory=list)
+
+
+def start_episode(
+    task: Task, sim: SimClient, n_objects: int, split: Split, seed: int
+) -> tuple[Episode, Observation]:
+    """Sample and build a usable episode, resampling draws the physics made degenerate."""
+    rng = random.Random(seed)
+    last = ""
+    for attempt in range(MAX_RESAMPLES):
+        episode = task.sample(rng, n_objects, split, seed)
+        if split == "disturb" and task.kind == "plan":
+            episode.disturb_after = DISTURB_AFTER_STEPS
+        obs = sim.reset(ResetRequest(seed=seed * 31 + attempt, scene=episode.scene))
+        try:
+            task.bind(episode, obs)
+        except Rejected as why:
+            last = str(why)
+            continue
+        return episode, obs
+    raise RuntimeError(f"{task.id}: no usable scene in {MAX_RESAMPLES} draws (last: {last})")
+
+
+def _execute(sim: SimClient, text: str) -> StepRecord:
+    result = sim.skill(text)
+    return StepRecord(text, result.ok, result.reason, result.observation)
+
+
+def _run_skills(sim: SimClient, skills: list[str], stop_on_failure: bool) -> list[StepRecord]:
+    records = []
+    for text in skills:
+        records.append(_execute(sim, text))
+        if stop_on_failure and not records[-1].ok:
+            break
+    return records
+
+
+def _disturbance(episode: Episode, obs: Observation, rng: random.Random) -> Disturbance:
+    """Move one object the task cares about (else any loose one) somewhere else on the table."""
+    goal_ids = [v for v in vars(episode.goal).values() if isinstance(v, int) and v > 0]
+    loose = [o.id for o in obs.objects if not o.in_gripper and o.kind != "receptacle"]
+    candidates = [i for i in goal_ids if i in loose] or loose
+    xs = [p[0] for p in obs.regions.values()]
+    ys = [p[1] for p in obs.regions.values()]
+    to = [rng.uniform(min(xs), max(xs)), rng.uniform(min(ys), max(ys))]
+    return Disturbance(object=rng.choice(candidates), kind="move", to=to)
+
+
+def run_episode(
+    task: Task, planner: Planner, sim: SimClient, n_objects: int, split: Split, seed: int,
+    on_run: Callable[[EpisodeRun], None] | None = None,
+) -> EpisodeResult:  # fmt: skip
+    episode, obs = start_episode(task, sim, n_objects, split, seed)
+    run = EpisodeRun(episode, obs)
+    base = EpisodeResult(task.id, seed, n_objects, split, episode.question, False)
+    if task.kind in ("qa", "binary"):
+        before = _run_skills(sim, task.probe_before(episode), stop_on_failure=False)
+        asked = before[-1].observation if before else obs
+        predicted = planner.answer(task, episode, asked)
+        after = _run_skills(sim, task.probe_after(episode), stop_on_failure=True)
+        expected = task.expected(episode, asked, after or None)
+        run.record = [*before, *after]
+        if on_run:
+            on_run(run)
+        return msgspec.structs.replace(
+            base, score=predicted == expected, predicted=predicted, expected=expected,
+            steps=[r.step for r in run.record], reasons=[r.reason for r in run.record],
+        )  # fmt: skip
+    rng = random.Random(seed ^ 0x5EED)
+    current = obs
+    while len(run.record) < episode.step_budget:
+        steps_so_far = [r.step for r in run.record]
+        step = planner.next_step(task, episode, current, run.record)
+        run.prompts.append((current, steps_so_far, step))
+        if step == DONE:
+            break
+        try:
+            record = _execute(sim, step)
+        except SkillRefused as refused:
+            record = StepRecord(step, False, f"refused: {refused}", current)
+        run.record.append(record)
+        current = record.observation
+        if episode.disturb_after == len(run.record):
+            current = sim.disturb(_disturbance(episode, current, rng))
+            run.record[-1] = StepRecord(record.step, record.ok, record.reason, current)
+    success = task.success(episode, obs, run.record)
+    if on_run:
+        on_run(run)
+    return msgspec.structs.replace(
+        base, score=success, steps=[r.step for r in run.record],
+        reasons=[r.reason for r in run.record],
+    )  # fmt: skip
+
+
+# --- scoring ----------------------------------------------------------------------------------
+class TaskScore(msgspec.Struct):
+    metric: str
+    value: float
+    n: int
+
+
+def f1(pairs: Iterable[tuple[str, str]], positive: str = "yes") -> float:
+    """F1 of the positive answer; 1.0 when there are no positives predicted or expected."""
+    tp = fp = fn = 0
+    for predicted, expected in pairs:
+        tp += predicted == positive and expected == positive
+        fp += predicted == positive and expected != positive
+        fn += predicted != positive and expected == positive
+    return 1.0 if tp + fp + fn == 0 else 2 * tp / (2 * tp + fp + fn)
+
+
+def score(task: Task, results: list[EpisodeResult]) -> TaskScore:
+    if task.metric == "f1":
+        value = f1((r.predicted, r.expected) for r in results)
+    else:
+        value = sum(r.score for r in results) / len(results) if results else 0.0
+    return TaskScore(task.metric, value, len(results))

@@ -1,0 +1,65 @@
+"""Talking to a `tabletalk sim` process over the bus, as the runner's SimClient."""
+
+from __future__ import annotations
+
+import time
+
+import zenoh
+
+from bus import keys
+from bus.rpc import ServiceError, request
+from bus.schema import encode
+from bus.sim_messages import (
+    Disturbance,
+    Observation,
+    ResetRequest,
+    SkillRequest,
+    SkillResult,
+    StateRequest,
+)
+from tasks.runner import SkillRefused
+
+RESET_TIMEOUT_S = 30.0
+SKILL_TIMEOUT_S = 60.0
+STATE_TIMEOUT_S = 5.0
+DISTURB_WAIT_S = 5.0
+
+
+class BusSimClient:
+    def __init__(self, session: zenoh.Session, robot: str) -> None:
+        self.session = session
+        self.robot = robot
+        self.service = f"sim {robot}"
+
+    def reset(self, req: ResetRequest) -> Observation:
+        key = keys.sim(self.robot, "reset")
+        return request(self.session, key, req, Observation, service=self.service,
+                       timeout_s=RESET_TIMEOUT_S)  # fmt: skip
+
+    def skill(self, text: str) -> SkillResult:
+        try:
+            return request(
+                self.session, keys.sim(self.robot, "skill"), SkillRequest(text=text), SkillResult,
+                service=self.service, timeout_s=SKILL_TIMEOUT_S,
+            )  # fmt: skip
+        except ServiceError as error:
+            raise SkillRefused(error.reply.error) from None
+
+    def state(self) -> Observation:
+        return request(self.session, keys.sim(self.robot, "state"), StateRequest(), Observation,
+                       service=self.service, timeout_s=STATE_TIMEOUT_S)  # fmt: skip
+
+    def disturb(self, disturbance: Disturbance) -> Observation:
+        """Publish the disturbance and wait until the sim has applied it."""
+        before = self.state().disturbances
+        self.session.put(
+            keys.sim(self.robot, "disturb"), encode(disturbance),
+            encoding=zenoh.Encoding(disturbance.encoding()),
+        )  # fmt: skip
+        deadline = time.monotonic() + DISTURB_WAIT_S
+        while time.monotonic() < deadline:
+            obs = self.state()
+            if obs.disturbances > before:
+                return obs
+            time.sleep(0.01)
+        raise TimeoutError(f"{self.service} did not apply the disturbance in {DISTURB_WAIT_S} s")

@@ -1,0 +1,33 @@
+"""Every success threshold and episode limit of the benchmark, in one place (metres)."""
+
+from __future__ import annotations
+
+# l1: put an object at a named place
+PLACE_TOLERANCE = 0.08  # within this of a corner or edge point
+CENTER_PLACE_TOLERANCE = 0.10  # ... or of the centre
+# t1: push a block to the other block of the same colour
+BLOCK_TO_BLOCK = 0.05  # centre distance
+# t2: sort blocks by colour into corners
+SORT_TOLERANCE = 0.08  # every block within this of its colour's corner
+# t3: push the left blocks together, leave the right ones alone
+CLUSTER_DIAMETER = 0.12  # largest pairwise centre distance among the left blocks
+UNMOVED = 0.05  # a block counts as unmoved when it ends within this of where it began
+# constraints
+UNTOUCHED = 0.02  # a "do not touch" object may drift this much (contact from neighbours)
+MAX_STACK_HEIGHT = 2  # "never more than two high"
+CENTER_CLEAR_RADIUS = 0.10  # "keep the centre clear": no object centre this close to it
+# question answering: keep sampled scenes clear of ambiguous geometry
+SIDE_MARGIN = 0.02  # q2: object centre at least this far from the left/centre/right band edges
+CENTER_BAND = 0.08  # q2: |x| below this is "center"
+RELATION_MARGIN = 0.04  # q3: the two objects differ by at least this along the asked axis
+# t3 scenes: blocks keep this far from the left/right divide so sides are unambiguous
+SIDE_DIVIDE_MARGIN = 0.06
+# step budgets, counted in skills
+QA_STEP_BUDGET = 0
+GRASP_STEP_BUDGET = 8
+STACK_STEP_BUDGET = 10
+PLACE_STEP_BUDGET = 8
+PUSH_STEP_BUDGET = 6
+SORT_STEP_BUDGET_PER_BLOCK = 3
+CLUSTER_STEP_BUDGET_PER_BLOCK = 3
+TIDY_STEP_BUDGET_PER_OBJECT = 3

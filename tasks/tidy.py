@@ -1,0 +1,80 @@
+"""Tidying (TidyBot style): household objects go into receptacles by a placement map."""
+
+from __future__ import annotations
+
+import random
+from dataclasses import dataclass
+
+from bus.sim_messages import Observation, Scene, SceneObject
+from tasks import thresholds as T
+from tasks import world_view as W
+from tasks.base import Episode, Rejected, Split, StepRecord, Task, final
+from tasks.prompts import pick_template
+
+HOUSEHOLD: dict[str, tuple[str, ...]] = {
+    "fruit": ("apple", "orange", "lemon", "banana", "plum"),
+    "stationery": ("pencil", "eraser", "marker", "glue stick", "stapler", "notebook"),
+    "dishes": ("bowl", "plate", "spoon"),
+    "toy": ("ball", "dice"),
+    "electronics": ("phone", "remote"),
+}
+PLURAL = {
+    "fruit": "fruit",
+    "stationery": "stationery",
+    "dishes": "dishes",
+    "toy": "toys",
+    "electronics": "electronics",
+}
+RECEPTACLE_COLORS = ("blue", "green", "red", "gray", "brown", "white")
+RECEPTACLE_SHAPES = ("bin", "tray")
+
+
+@dataclass
+class TidyGoal:
+    placement: dict[int, int]  # object id -> receptacle id
+    rules: dict[str, int]  # category -> receptacle id
+
+
+class Tidy(Task):
+    id, kind, title = "ty", "plan", "tidy"
+
+    def sample(self, rng: random.Random, n_objects: int, split: Split, seed: int) -> Episode:
+        n_bins = 2 if n_objects <= 5 else 3
+        categories = rng.sample([c for c, names in HOUSEHOLD.items() if len(names) >= 2], n_bins)
+        colors = rng.sample(RECEPTACLE_COLORS, n_bins)
+        shapes = (
+            ["bin"] * n_bins
+            if n_objects > 5
+            else [rng.choice(RECEPTACLE_SHAPES) for _ in range(n_bins)]
+        )
+        receptacles = [
+            SceneObject(kind="receptacle", shape=s, color=c)
+            for s, c in zip(shapes, colors, strict=True)
+        ]
+        pool = [(cat, name) for cat in categories for name in HOUSEHOLD[cat]]
+        rng.shuffle(pool)
+        chosen = pool[:n_objects]
+        while len(chosen) < n_objects:  # small categories: repeats are fine (two apples)
+            chosen.append(rng.choice(pool))
+        objects = [SceneObject(kind="object", name=name) for _, name in chosen]
+        scene = Scene(objects=[*objects, *receptacles])
+        first_bin = len(objects) + 1
+        rules = {cat: first_bin + i for i, cat in enumerate(categories)}
+        placement = {i + 1: rules[cat] for i, (cat, _) in enumerate(chosen)}
+        rule_text = ", ".join(
+            f"{PLURAL[cat]} go in the {colors[i]} {shapes[i]}" for i, cat in enumerate(categories)
+        )
+        question = pick_template(self.id, split, rng).format(rules=rule_text)
+        budget = T.TIDY_STEP_BUDGET_PER_OBJECT * n_objects
+        return Episode(self.id, seed, split, scene, question, TidyGoal(placement, rules), budget)
+
+    def bind(self, episode: Episode, obs: Observation) -> None:
+        if tidied(obs, episode.goal.placement):
+            raise Rejected("already tidy")
+
+    def success(self, episode: Episode, initial: Observation, record: list[StepRecord]) -> bool:
+        return tidied(final(initial, record), episode.goal.placement)
+
+
+def tidied(obs: Observation, placement: dict[int, int]) -> bool:
+    return all(W.in_receptacle(obs, obj, rec) for obj, rec in placement.items())
