@@ -22,6 +22,10 @@ services:
     ports: ["7447:7447"]
     restart: unless-stopped
 
+  sim:
+    <<: *client
+    command: ["tabletalk", "sim", "--robot", "sim"]
+
   doctor:
     <<: *client
     command: ["tabletalk", "doctor", "--wait", "30"]

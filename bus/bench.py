@@ -2,17 +2,14 @@
 through a router, each next to an in-process baseline (the same payloads through a
 ``queue.Queue`` between two threads) measured in the same run.
 
-The bench starts its own router on a free loopback port and a peer process, so it needs no
-running stack and disturbs none.
+`tabletalk bench bus` runs it in a private graph (its own router on a free loopback port and
+a peer process), so it needs no running stack and disturbs none.
 """
 
 from __future__ import annotations
 
 import os
 import queue
-import socket
-import subprocess
-import sys
 import threading
 import time
 from dataclasses import dataclass
@@ -22,10 +19,10 @@ import zenoh
 
 from bus import keys
 from bus.messages import Ping
-from bus.node import ServiceNode, open_session_retrying
+from bus.node import ServiceNode
 from bus.rpc import RequestFailed, request, serve
 from bus.schema import Message
-from bus.session import ROUTER_ENV, BusConfig
+from bus.session import BusConfig
 
 PAYLOAD_SIZES = (64, 64 * 1024)
 PEER_READY_TIMEOUT_S = 20.0
@@ -98,7 +95,7 @@ def peer_main(config: BusConfig) -> None:
                 received=counter.received, first_ns=counter.first_ns, last_ns=counter.last_ns
             )
 
-    with ServiceNode("benchpeer", config) as node:
+    with ServiceNode("benchpeer", config, service_id="bench") as node:
         session = node.session
         with (
             session.declare_subscriber(keys.bench("data"), on_data),
@@ -171,58 +168,29 @@ def _bus_throughput(session: zenoh.Session, payload: bytes, n: int) -> tuple[flo
     return result.received / elapsed_s, result.received
 
 
-def _free_port() -> int:
-    with socket.socket() as sock:
-        sock.bind(("127.0.0.1", 0))
-        return sock.getsockname()[1]
-
-
-def run(messages: int, requests_n: int, progress=print) -> BusBench:
-    """Start a private router and peer, measure, and tear both down."""
-    endpoint = f"tcp/127.0.0.1:{_free_port()}"
-    env = {**os.environ, ROUTER_ENV: endpoint, "PYTHONUNBUFFERED": "1"}
-    cmd = [sys.executable, "-m", "tabletalk"]
-    quiet = {"stdout": subprocess.DEVNULL, "stderr": subprocess.DEVNULL, "env": env}
-    router = subprocess.Popen([*cmd, "router"], **quiet)
-    peer = subprocess.Popen([*cmd, "bench", "bus", "--peer"], **quiet)
-    stop = threading.Event()
-    try:
-        session = open_session_retrying(BusConfig(router=endpoint), stop)
-        assert session is not None
-        with session:
-            _wait_peer(session)
-            pubsub = {}
-            for size in PAYLOAD_SIZES:
-                payload = os.urandom(size)
-                n = messages if size <= 1024 else max(messages // 10, 100)
-                progress(f"pub/sub {size} B x {n} ...")
-                rate, received = _bus_throughput(session, payload, n)
-                baseline = _queue_throughput(payload, n)
-                pubsub[str(size)] = Throughput(rate, baseline, rate / baseline, n, received)
-            progress(f"request/reply x {requests_n} ...")
-            samples = []
-            for seq in range(requests_n):
-                start = time.perf_counter()
-                request(session, keys.bench("echo"), Ping(seq=seq), Ping, service="benchpeer")
-                samples.append((time.perf_counter() - start) * 1000.0)
-            baseline = _queue_round_trips(requests_n)
-            p50, b50 = _percentile(samples, 0.5), _percentile(baseline, 0.5)
-            latency = Latency(
-                p50,
-                _percentile(samples, 0.99),
-                b50,
-                _percentile(baseline, 0.99),
-                p50 / b50,
-                requests_n,
-            )
-            return BusBench(pubsub, latency)
-    finally:
-        for process in (peer, router):
-            process.terminate()
-            try:
-                process.wait(timeout=5)
-            except subprocess.TimeoutExpired:
-                process.kill()
+def run(session: zenoh.Session, messages: int, requests_n: int, progress=print) -> BusBench:
+    """Measure against the bench peer (`tabletalk bench bus --peer`) reachable on ``session``."""
+    _wait_peer(session)
+    pubsub = {}
+    for size in PAYLOAD_SIZES:
+        payload = os.urandom(size)
+        n = messages if size <= 1024 else max(messages // 10, 100)
+        progress(f"pub/sub {size} B x {n} ...")
+        rate, received = _bus_throughput(session, payload, n)
+        baseline = _queue_throughput(payload, n)
+        pubsub[str(size)] = Throughput(rate, baseline, rate / baseline, n, received)
+    progress(f"request/reply x {requests_n} ...")
+    samples = []
+    for seq in range(requests_n):
+        start = time.perf_counter()
+        request(session, keys.bench("echo"), Ping(seq=seq), Ping, service="benchpeer")
+        samples.append((time.perf_counter() - start) * 1000.0)
+    baseline = _queue_round_trips(requests_n)
+    p50, b50 = _percentile(samples, 0.5), _percentile(baseline, 0.5)
+    latency = Latency(
+        p50, _percentile(samples, 0.99), b50, _percentile(baseline, 0.99), p50 / b50, requests_n
+    )
+    return BusBench(pubsub, latency)
 
 
 def _wait_peer(session: zenoh.Session) -> None:

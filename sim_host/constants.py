@@ -93,7 +93,7 @@ RESET_SETTLE_TIME = 0.3
 # --- placement search ----------------------------------------------------------------------
 PLACE_SEARCH_RADIUS = 0.15  # a place "at" looks for free room this far from the point
 PLACE_SEARCH_STEP = 0.01
-PLACE_FREE_GAP = 0.02  # gap kept between footprints when choosing free room
+PLACE_FREE_GAP = 0.03  # gap kept between footprints when choosing free room (fingers fit)
 PLACE_AT_TOLERANCE = 0.03  # a place "at" succeeds when the object lands this close
 RECEPTACLE_WALL_GAP = 0.012  # kept between an object and a receptacle wall
 SAMPLE_GAP = 0.03  # gap between footprints in seeded random scenes
@@ -111,7 +111,9 @@ PUSH_TOUCH_GAP = 0.004  # push to an object: aim for this gap between the two
 PUSH_TOUCH_TOLERANCE = 0.012  # ... and succeed within this of touching
 PUSH_TIME_MAX = 6.0  # s of pushing before giving up
 PUSH_MAX_APPROACHES = 5
-PUSH_GAIN_LATERAL = 1.0  # steering gain on the pusher's lateral error
+PUSH_GAIN_LATERAL = 8.0  # 1/s: steering speed per metre of the pusher's lateral error
+PUSH_TARGET_MOVED = 0.005  # push to an object: stop once that object has moved this much
+PUSH_BACK_OFF = 0.015  # the pusher backs off this far before lifting
 
 # --- observation ---------------------------------------------------------------------------
 SUPPORT_NORMAL_Z = 0.6  # a contact supports when its normal is this vertical

@@ -89,3 +89,57 @@ def free_point(
         if all(point_distance(f, point) >= need + gap for f in others):
             return point
     return None
+
+
+def _axes(yaw: float) -> tuple[np.ndarray, np.ndarray]:
+    c, s = math.cos(yaw), math.sin(yaw)
+    return np.array([c, s]), np.array([-s, c])
+
+
+def separations(points: np.ndarray, yaw: float, hx: float, hy: float, other: Footprint) -> np.ndarray:
+    """Separating-axis gap between a rectangle placed at each of ``points`` and ``other``."""
+    probe = Footprint(0.0, 0.0, yaw, hx, hy)
+    delta = np.array([other.x, other.y]) - points
+    gap = np.full(len(points), -np.inf)
+    for axis in (*_axes(yaw), *other.axes()):
+        reach = probe.support(axis) + other.support(axis)
+        gap = np.maximum(gap, np.abs(delta @ axis) - reach)
+    return gap
+
+
+def extent(yaw: float, hx: float, hy: float) -> tuple[float, float]:
+    """World-axis half extents of a rotated rectangle."""
+    c, s = abs(math.cos(yaw)), abs(math.sin(yaw))
+    return c * hx + s * hy, s * hx + c * hy
+
+
+def first_free(
+    points: Sequence[tuple[float, float]],
+    shapes: Sequence[Sequence[tuple[float, float, float]]],
+    others: Sequence[Footprint],
+    gap: float,
+    inside: Footprint,
+) -> tuple[tuple[float, float], int] | None:
+    """The first point (and the index of the shape set) where every rectangle of one shape set
+    (yaw, hx, hy, centred on the point) lies inside ``inside`` and keeps ``gap`` from ``others``.
+    """
+    if not points:
+        return None
+    pts = np.asarray(points, dtype=float)
+    ax, ay = inside.axes()
+    rel = pts - (inside.x, inside.y)
+    local = np.stack([rel @ ax, rel @ ay], axis=1)
+    best_index, best_choice = len(pts), -1
+    for choice, rects in enumerate(shapes):
+        ok = np.ones(len(pts), dtype=bool)
+        for yaw, hx, hy in rects:
+            ex, ey = extent(yaw - inside.yaw, hx, hy)
+            ok &= (np.abs(local[:, 0]) + ex <= inside.hx) & (np.abs(local[:, 1]) + ey <= inside.hy)
+            for other in others:
+                ok &= separations(pts, yaw, hx, hy, other) >= gap
+        hits = np.flatnonzero(ok)
+        if len(hits) and hits[0] < best_index:
+            best_index, best_choice = int(hits[0]), choice
+    if best_choice < 0:
+        return None
+    return (float(pts[best_index][0]), float(pts[best_index][1])), best_choice

@@ -13,15 +13,19 @@ from dataclasses import dataclass
 import numpy as np
 
 from sim_host import constants as C
-from sim_host.geometry import Footprint, free_point, separation, spiral
+from sim_host.geometry import Footprint, first_free, point_distance, separation, spiral
 from sim_host.hand import TICK, Hand, wrap
 from sim_host.parse import Skill, entity
 from sim_host.regions import on_table, region_point
 from sim_host.sim import HAND_OWNER, TABLE_OWNER, Sim
 
+import os
+
+_DEBUG = bool(os.environ.get("SIM_DEBUG"))
 PUSHER_HALF = 2 * C.FINGER_HALF_THICKNESS  # closed fingers: half thickness along the push
 PUSH_Z = C.TCP_MIN_Z + 0.002
 CLEAR_ENOUGH = 0.03  # finger clearance beyond which grasp candidates count as equal
+GRASP_SHIFT_MAX = C.GRASP_CLEARANCE - 0.004  # TCP offset toward the freer finger, at most
 ON_TOP_SLACK = 0.01  # an object whose bottom is this close to another's top may rest on it
 PLACE_TURNS = (0.0, math.pi / 2, -math.pi / 2, math.pi / 4, -math.pi / 4)  # hand turns tried
 
@@ -113,27 +117,32 @@ class Skills:
     # --- pick -----------------------------------------------------------------------------
 
     def _grasp_choice(self, obj: int) -> tuple[float, np.ndarray, float]:
-        """Hand yaw, grasp centre and object width of the grasp whose fingers clear most."""
+        """Hand yaw, TCP point and object width of the grasp whose fingers clear neighbours
+        most; the TCP may shift a little toward the freer finger (GRASP_SHIFT_MAX)."""
         spec = self.sim.spec(obj)
         yaw0 = self.sim.yaw(obj)
         p = self.sim.position(obj)[:2]
         c, s = math.cos(yaw0), math.sin(yaw0)
-        neighbours = [self.footprint(k) for k in self.others(obj) if self.sim.held() != k]
+        neighbours = [self.footprint(k) for k in self.others(obj)]
         current = float(self.hand.target[3])
+        finger_r = math.hypot(C.FINGER_HALF_THICKNESS, C.FINGER_HALF_WIDTH)
         best: tuple[tuple[float, float, float], float, np.ndarray, float] | None = None
         for axis in spec.grasp_axes:
-            centre = p + np.array([c * axis.offset[0] - s * axis.offset[1], s * axis.offset[0] + c * axis.offset[1]])
+            off = axis.offset
+            centre = p + np.array([c * off[0] - s * off[1], s * off[0] + c * off[1]])
             yaw = _half_turn(yaw0 + axis.angle, current)
             d = np.array([math.cos(yaw), math.sin(yaw)])
             reach = axis.width / 2 + C.GRASP_CLEARANCE + C.FINGER_HALF_THICKNESS
-            clearance = CLEAR_ENOUGH
-            for finger in (centre + reach * d, centre - reach * d):
-                for f in neighbours:
-                    dist = _point_to_footprint(f, finger) - math.hypot(C.FINGER_HALF_THICKNESS, C.FINGER_HALF_WIDTH)
-                    clearance = min(clearance, dist)
-            key = (round(clearance, 3), -axis.width, -abs(wrap(yaw - current)))
+            room = []
+            for side in (1.0, -1.0):
+                finger = centre + side * reach * d
+                dists = [point_distance(f, finger) - finger_r for f in neighbours]
+                room.append(min([CLEAR_ENOUGH, *dists]))
+            shift = float(np.clip((room[0] - room[1]) / 2, -GRASP_SHIFT_MAX, GRASP_SHIFT_MAX))
+            clearance = min(room[0] - shift, room[1] + shift)
+            key = (round(min(clearance, CLEAR_ENOUGH), 3), -axis.width, -abs(wrap(yaw - current)))
             if best is None or key > best[0]:
-                best = (key, yaw, centre, axis.width)
+                best = (key, yaw, centre + shift * d, axis.width)
         assert best is not None
         return best[1], best[2], best[3]
 
@@ -191,11 +200,6 @@ class Skills:
         return OK
 
     # --- place ----------------------------------------------------------------------------
-
-    def _need(self, obj: int) -> float:
-        """Radius of floor room an object needs to be put down, fingers included."""
-        grip = self.sim.finger_gap() / 2 + C.RELEASE_OPENING + 2 * C.FINGER_HALF_THICKNESS
-        return max(self.footprint(obj).radius, grip)
 
     def _turn_for(self, obj: int, xy: np.ndarray, surface: float, support: int, preferred: float) -> float:
         """The hand turn whose held-object and finger footprints at ``xy`` clear neighbours most;
@@ -338,40 +342,59 @@ class Skills:
         ix, iy, floor = spec.interior  # type: ignore[misc]
         f = self.footprint(receptacle)
         inner = Footprint(f.x, f.y, f.yaw, ix, iy)
-        need = self._need(obj)
         contents = [self.footprint(k) for k in self.others(obj, receptacle) if self._inside(k, receptacle)]
-        spots = spiral((f.x, f.y), max(ix, iy), C.PLACE_SEARCH_STEP)
-        spot = free_point(
-            spots, need, contents, C.PLACE_FREE_GAP / 2,
-            allowed=lambda q: inner.contains(q, margin=-(need + C.RECEPTACLE_WALL_GAP)),
-        )  # fmt: skip
-        if spot is None:
+        room = Footprint(f.x, f.y, f.yaw, ix - C.RECEPTACLE_WALL_GAP, iy - C.RECEPTACLE_WALL_GAP)
+        found = self._spot(obj, (f.x, f.y), max(ix, iy), room, contents, C.PLACE_FREE_GAP / 2)
+        if found is None:
             return fail(f"full: no room for {entity(obj)} in {entity(receptacle)}")
+        spot, turn = found
         surface = float(self.sim.position(receptacle)[2]) + floor
-        result = self._put_down(obj, np.array(spot), surface, receptacle)
+        result = self._put_down(obj, np.array(spot), surface, receptacle, turn)
         if result is not None:
             return result
         if self._inside(obj, receptacle):
             return OK
         return fail(f"missed: {entity(obj)} is not in {entity(receptacle)}")
 
-    def _table_spot(self, obj: int, point: np.ndarray, radius: float) -> tuple[float, float] | None:
-        need = self._need(obj)
+    def _spot(
+        self,
+        obj: int,
+        centre: tuple[float, float] | np.ndarray,
+        radius: float,
+        room: Footprint,
+        others: list[Footprint],
+        gap: float,
+    ) -> tuple[tuple[float, float], float] | None:
+        """Nearest free point to ``centre`` (and the hand turn) for the held ``obj`` and the
+        open fingers around it, inside ``room`` and ``gap`` clear of ``others``."""
+        fp = self.footprint(obj)
+        hand_yaw = float(self.sim.hand()[3])
+        reach = self.sim.finger_gap() / 2 + C.RELEASE_OPENING + 2 * C.FINGER_HALF_THICKNESS
+        shapes = [
+            [(fp.yaw + turn, fp.hx, fp.hy), (hand_yaw + turn, reach, C.FINGER_HALF_WIDTH)]
+            for turn in PLACE_TURNS
+        ]
+        points = spiral(centre, radius, C.PLACE_SEARCH_STEP)
+        found = first_free(points, shapes, others, gap, room)
+        if found is None:
+            return None
+        return found[0], PLACE_TURNS[found[1]]
+
+    def _table_spot(self, obj: int, point: np.ndarray, radius: float) -> tuple[tuple[float, float], float] | None:
         others = [self.footprint(k) for k in self.others(obj)]
-        return free_point(
-            spiral(point, radius, C.PLACE_SEARCH_STEP), need, others, C.PLACE_FREE_GAP,
-            allowed=lambda q: on_table(q, self.footprint(obj).radius),
-        )  # fmt: skip
+        room = Footprint(0.0, 0.0, 0.0, C.TABLE_HALF_X - C.TABLE_EDGE_MARGIN, C.TABLE_HALF_Y - C.TABLE_EDGE_MARGIN)
+        return self._spot(obj, point, radius, room, others, C.PLACE_FREE_GAP)
 
     def place_at(self, obj: int, point: np.ndarray, label: str, radius: float = C.PLACE_SEARCH_RADIUS) -> Outcome:
         if (bad := self._holding_check(obj)) is not None:
             return bad
         if not on_table(point):
             return fail(f"unreachable: {label} is off the table")
-        spot = self._table_spot(obj, point, radius)
-        if spot is None:
+        found = self._table_spot(obj, point, radius)
+        if found is None:
             return fail(f"no room at {label}")
-        result = self._put_down(obj, np.array(spot), 0.0, TABLE_OWNER)
+        spot, turn = found
+        result = self._put_down(obj, np.array(spot), 0.0, TABLE_OWNER, turn)
         if result is not None:
             return result
         if not self.sim.on_table(obj) or self.sim.resting_on(obj) is not None:
@@ -408,26 +431,30 @@ class Skills:
             if not on_table(point):
                 return fail("unreachable: the point is off the table")
         hand.set_fingers(0.0)
+        target_start = sim.position(target)[:2] if target is not None else None
         pushing = False
         approaches = 0
         ticks = 0
         while ticks * TICK < C.PUSH_TIME_MAX:
             fp = self.footprint(obj)
             p = np.array([fp.x, fp.y])
+            if sim.position(obj)[2] < C.OFF_TABLE_Z:
+                break
             if target is not None:
                 tf = self.footprint(target)
+                if np.linalg.norm(sim.position(target)[:2] - target_start) > C.PUSH_TARGET_MOVED:
+                    break  # the target started to move: they touch
                 to = np.array([tf.x, tf.y]) - p
                 d = to / max(float(np.linalg.norm(to)), 1e-9)
-                touch = fp.support(d) + tf.support(-d)
-                goal = np.array([tf.x, tf.y]) - d * (touch + C.PUSH_TOUCH_GAP)
-                tolerance = C.PUSH_TOUCH_TOLERANCE / 2
+                dist = float(np.linalg.norm(to)) - fp.support(d) - tf.support(-d) - C.PUSH_TOUCH_GAP
+                if dist <= 0.0:
+                    break
             else:
-                goal, tolerance = point, C.PUSH_TOLERANCE
-            to_goal = goal - p
-            dist = float(np.linalg.norm(to_goal))
-            if dist < tolerance:
-                break
-            d = to_goal / dist
+                to = point - p
+                dist = float(np.linalg.norm(to))
+                if dist < C.PUSH_TOLERANCE:
+                    break
+                d = to / dist
             r = fp.support(d)
             contact = p - d * (r + PUSHER_HALF)
             e = sim.hand()[:2]
@@ -438,10 +465,16 @@ class Skills:
             off_line = abs(lateral) > C.PUSH_LATERAL_LIMIT * max(width, 0.01)
             if not pushing or along > -0.5 * r or off_line:
                 approaches += 1
+                if _DEBUG:
+                    print(
+                        f"  approach {approaches}: along={along:.3f} r={r:.3f} lateral={lateral:.3f} "
+                        f"width={width:.3f} dist={dist:.3f} t={ticks * TICK:.2f}"
+                    )
                 if approaches > C.PUSH_MAX_APPROACHES:
                     break
                 pre = p - d * (r + PUSHER_HALF + C.PUSH_APPROACH_GAP)
                 if not self._reachable(pre):
+                    self._lift()
                     return fail("unreachable")
                 yaw = _half_turn(math.atan2(d[1], d[0]), float(hand.target[3]))
                 self._travel(pre, yaw, None)
@@ -454,25 +487,28 @@ class Skills:
                 continue
             speed = float(np.clip(C.PUSH_SLOWDOWN * dist, C.PUSH_MIN_SPEED, C.PUSH_SPEED))
             normal = np.array([-d[1], d[0]])
-            steer = float((contact - e) @ normal) * C.PUSH_GAIN_LATERAL / TICK * 0.1
-            velocity = d * speed + normal * float(np.clip(steer, -speed, speed))
+            steer = float(np.clip(C.PUSH_GAIN_LATERAL * float((contact - e) @ normal), -speed, speed))
+            velocity = d * speed + normal * steer
             new = hand.target[:2] + velocity * TICK
             lead = new - e
             if np.linalg.norm(lead) > C.PUSH_LEAD:
                 new = e + lead / np.linalg.norm(lead) * C.PUSH_LEAD
             hand.target[:2] = new
             yaw_goal = _half_turn(math.atan2(d[1], d[0]), float(hand.target[3]))
-            step = float(np.clip(yaw_goal - hand.target[3], -C.YAW_SPEED * TICK, C.YAW_SPEED * TICK))
-            hand.target[3] += step
-            hand.tick(np.array([velocity[0], velocity[1], 0.0, step / TICK]))
+            turn = float(np.clip(yaw_goal - hand.target[3], -C.YAW_SPEED * TICK, C.YAW_SPEED * TICK))
+            hand.target[3] += turn
+            hand.tick(np.array([velocity[0], velocity[1], 0.0, turn / TICK]))
             ticks += 1
         # back off along the push line, then up
         e = sim.hand()
-        back = e[:2] - (self.sim.position(obj)[:2] - e[:2]) / max(np.linalg.norm(self.sim.position(obj)[:2] - e[:2]), 1e-9) * 0.015
+        away = e[:2] - sim.position(obj)[:2]
+        back = e[:2] + away / max(float(np.linalg.norm(away)), 1e-9) * C.PUSH_BACK_OFF
         hand.target[:3] = e[:3]
         hand.move([back[0], back[1], e[2]], speed=C.DESCEND_SPEED, stall_guard=False)
         self._lift()
         hand.settle()
+        if sim.position(obj)[2] < C.OFF_TABLE_Z:
+            return fail(f"fell: {entity(obj)} went off the table")
         return self._push_result(obj, skill, target)
 
     def _push_result(self, obj: int, skill: Skill, target: int | None) -> Outcome:
@@ -510,12 +546,6 @@ class Skills:
             return self.place_on(skill.obj, skill.target)
         point = np.array(skill.point if skill.point is not None else region_point(skill.region or ""))
         return self.place_at(skill.obj, point, skill.region or f"[{point[0]:.2f}, {point[1]:.2f}]")
-
-
-def _point_to_footprint(f: Footprint, point: np.ndarray) -> float:
-    from sim_host.geometry import point_distance
-
-    return point_distance(f, point)
 
 
 __all__ = ["OK", "TABLE_OWNER", "Outcome", "Skills", "fail"]

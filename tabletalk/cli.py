@@ -46,8 +46,12 @@ def cmd_bench_bus(args: argparse.Namespace) -> int:
     if args.peer:
         bench.peer_main(_bus_config(args))
         return 0
+    from bus.liveliness import LiveService
+    from tabletalk.local_graph import LocalGraph
+
     progress = (lambda line: print(line, file=sys.stderr)) if args.json else print
-    result = bench.run(args.messages, args.requests, progress=progress)
+    with LocalGraph([["bench", "bus", "--peer"]], [LiveService("benchpeer", "bench")]) as graph:
+        result = bench.run(graph.session, args.messages, args.requests, progress=progress)
     print(msgspec.json.encode(result).decode() if args.json else bench.format_table(result))
     return 0
 
@@ -68,6 +72,22 @@ def cmd_sim(args: argparse.Namespace) -> int:
     from tabletalk import sim_commands
 
     return sim_commands.main(_bus_config(args), args.robot, args.action, args)
+
+
+def cmd_eval(args: argparse.Namespace) -> int:
+    from tabletalk import eval_command
+    from tasks.evaluate import EvalConfig
+
+    try:
+        config = EvalConfig(
+            planner=args.planner, suite=args.suite, objects=args.objects,
+            episodes=args.episodes, seed=args.seed, split=args.split,
+        )  # fmt: skip
+    except ValueError as error:
+        raise SystemExit(f"tabletalk eval: {error}") from None
+    return eval_command.main(
+        _bus_config(args), config, args.workers, args.robot, args.json, args.failures
+    )
 
 
 def _positive_int(text: str) -> int:
@@ -125,6 +145,21 @@ def build_parser() -> argparse.ArgumentParser:
     q = sim_sub.add_parser("do", help='run one skill, e.g. "pick <obj_2>"')
     q.add_argument("skill", help='skill text, e.g. "place <obj_2> on <obj_4>"')
     q.add_argument("--json", action="store_true", help="print the SkillResult as JSON")
+
+    p = sub.add_parser("eval", help="run benchmark episodes closed loop and print the table")
+    p.add_argument("--planner", choices=["oracle", "random"], default="oracle")
+    p.add_argument("--suite", default="all", help="tamp|langtable|mobile|tidy|constraints|all")
+    p.add_argument("--objects", default="3-5", help="3-5, 6 or 8 objects per scene")
+    p.add_argument("--episodes", type=_positive_int, default=20, help="episodes per task and count")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument(
+        "--split", default="test", choices=["test", "train", "color", "paraphrase", "disturb"]
+    )
+    p.add_argument("--workers", type=_positive_int, default=2, help="private sim processes")
+    p.add_argument("--robot", help="use this running sim instead of private ones")
+    p.add_argument("--failures", action="store_true", help="also list the failed episodes")
+    p.add_argument("--json", action="store_true", help="machine-readable output (see README)")
+    p.set_defaults(func=cmd_eval)
 
     bench = sub.add_parser("bench", help="benchmarks, each against a baseline from the same run")
     bench_sub = bench.add_subparsers(dest="bench", required=True, metavar="BENCH")

@@ -20,7 +20,8 @@ class ServiceSpec:
 
 
 ROUTER = ServiceSpec("router", ("router",))
-SERVICES: tuple[ServiceSpec, ...] = ()  # filled as sim, model, profiles, assistant arrive
+SIM = ServiceSpec("sim", ("sim", "--robot", "sim"))
+SERVICES: tuple[ServiceSpec, ...] = (SIM,)  # model, profiles, assistant join as they arrive
 
 
 def graph() -> tuple[ServiceSpec, ...]:

@@ -25,9 +25,9 @@ from tasks.thresholds import SORT_TOLERANCE
 from tasks.tidy import TidyGoal
 
 DONE = "done"
-# two slots per corner on its diagonal: one just outside the corner point (the table edge
-# leaves ~2 cm), one inside; far enough apart that the sim's free-room test accepts both
-SORT_SLOTS = ((0.017, 0.017), (-0.045, -0.045))  # (outward x, outward y) offsets from the point
+# two slots per corner in a row along its long (top/bottom) edge, just inside the table's
+# usable band, far enough apart that the sim's free-room test accepts both
+SORT_SLOTS = ((0.017, -0.005), (-0.062, -0.005))  # (outward x, outward y) offsets from the point
 SORT_SETTLED = SORT_TOLERANCE - 0.005  # a block this close to its corner is left alone
 SLOT_TIGHT = 0.01  # a settled block farther than this from every slot may block a second one
 SQUAT_RADIUS = 0.15  # a block this close to another colour's corner is in the way
@@ -57,7 +57,7 @@ class OraclePlanner:
         if isinstance(goal, PushPairGoal):
             return _push_pair(task, episode, obs, history)
         if isinstance(goal, SortGoal):
-            return _sort(obs, goal)
+            return _sort(obs, goal, history)
         if isinstance(goal, ClusterGoal):
             return _cluster(obs, goal)
         if isinstance(goal, TidyGoal):
@@ -176,7 +176,7 @@ def _free_slot(obs: Observation, corner: str, moving: int) -> tuple[float, float
     return None
 
 
-def _sort(obs: Observation, goal: SortGoal) -> str:
+def _sort(obs: Observation, goal: SortGoal, history: list[StepRecord]) -> str:
     assignment = goal.corners or best_assignment(obs, goal.colors)
     held = W.held(obs)
     if held is not None:
@@ -201,9 +201,11 @@ def _sort(obs: Observation, goal: SortGoal) -> str:
         def slot_gap(o, slots=slots) -> float:
             return min(W.distance_xy(o.position, slot) for slot in slots)
 
+        just_placed = history[-1].step.split()[1] if history else ""
         blockers = [  # anything near a slot but not in one, except blocks still waiting
             o for o in W.blocks(obs)
             if SLOT_TIGHT < slot_gap(o) < SLOT_FREE and (o.color != color or settled(o))
+            and o.entity != just_placed
         ]  # fmt: skip
         if blockers:
             return f"pick {_e(min(blockers, key=slot_gap).id)}"

@@ -18,7 +18,7 @@ from bus.sim_messages import Disturbance, Observation, ResetRequest, SkillResult
 from tasks.base import Episode, Rejected, Split, StepRecord, Task
 from tasks.oracle import DONE
 
-MAX_RESAMPLES = 20
+MAX_RESAMPLES = 60
 SPLIT_SEED_OFFSET = {"train": 1_000_000, "test": 0, "color": 2_000_000, "paraphrase": 3_000_000,
                      "disturb": 4_000_000}  # fmt: skip
 DISTURB_AFTER_STEPS = 1
@@ -37,6 +37,10 @@ class Planner(Protocol):
     def next_step(
         self, task: Task, episode: Episode, obs: Observation, history: list[StepRecord]
     ) -> str: ...
+
+
+class SceneRefused(Exception):
+    """The sim could not build a sampled scene (e.g. no room): the draw is resampled."""
 
 
 class SkillRefused(Exception):
@@ -82,10 +86,10 @@ def start_episode(
         episode = task.sample(rng, n_objects, split, seed)
         if split == "disturb" and task.kind == "plan":
             episode.disturb_after = DISTURB_AFTER_STEPS
-        obs = sim.reset(ResetRequest(seed=seed * 31 + attempt, scene=episode.scene))
         try:
+            obs = sim.reset(ResetRequest(seed=seed * 31 + attempt, scene=episode.scene))
             task.bind(episode, obs)
-        except Rejected as why:
+        except (Rejected, SceneRefused) as why:
             last = str(why)
             continue
         return episode, obs

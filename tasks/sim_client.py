@@ -17,7 +17,7 @@ from bus.sim_messages import (
     SkillResult,
     StateRequest,
 )
-from tasks.runner import SkillRefused
+from tasks.runner import SceneRefused, SkillRefused
 
 RESET_TIMEOUT_S = 30.0
 SKILL_TIMEOUT_S = 60.0
@@ -33,8 +33,11 @@ class BusSimClient:
 
     def reset(self, req: ResetRequest) -> Observation:
         key = keys.sim(self.robot, "reset")
-        return request(self.session, key, req, Observation, service=self.service,
-                       timeout_s=RESET_TIMEOUT_S)  # fmt: skip
+        try:
+            return request(self.session, key, req, Observation, service=self.service,
+                           timeout_s=RESET_TIMEOUT_S)  # fmt: skip
+        except ServiceError as error:
+            raise SceneRefused(error.reply.error) from None
 
     def skill(self, text: str) -> SkillResult:
         try:

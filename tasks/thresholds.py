@@ -21,7 +21,7 @@ SIDE_MARGIN = 0.02  # q2: object centre at least this far from the left/centre/r
 CENTER_BAND = 0.08  # q2: |x| below this is "center"
 RELATION_MARGIN = 0.04  # q3: the two objects differ by at least this along the asked axis
 # t3 scenes: blocks keep this far from the left/right divide so sides are unambiguous
-SIDE_DIVIDE_MARGIN = 0.06
+SIDE_DIVIDE_MARGIN = 0.04
 # step budgets, counted in skills
 QA_STEP_BUDGET = 0
 GRASP_STEP_BUDGET = 8

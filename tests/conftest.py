@@ -19,6 +19,7 @@ from bus.liveliness import list_alive
 from bus.session import ROUTER_ENV, BusConfig, open_session
 
 REPO = Path(__file__).resolve().parent.parent
+os.environ.setdefault("MUJOCO_GL", "egl")  # offscreen rendering on the CPU (Mesa)
 READY_TIMEOUT_S = 20.0
 
 

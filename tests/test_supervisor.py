@@ -44,7 +44,8 @@ def test_doctor_without_a_router_says_so(procs):
 
 
 def test_doctor_lists_the_router(router, procs):
-    code, report = _doctor(procs)
+    result = procs.run("doctor", "--json", "--expect", "router")
+    code, report = result.returncode, json.loads(result.stdout)
     assert code == 0 and report["ok"] and report["missing"] == []
     (service,) = report["services"]
     assert service["role"] == "router" and service["rtt_ms"] > 0 and service["pid"] > 0

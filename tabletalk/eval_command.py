@@ -1,0 +1,56 @@
+"""`tabletalk eval`: wires planners and simulators for tasks.evaluate.
+
+Without --robot it starts a private graph (a router and --workers sim processes) so the run
+is reproducible and leaves any running stack alone; with --robot it uses that running sim.
+"""
+
+from __future__ import annotations
+
+import sys
+
+import msgspec
+
+from bus.liveliness import LiveService
+from bus.session import BusConfig, open_session
+from tabletalk.local_graph import LocalGraph
+from tasks.evaluate import EvalConfig, EvalReport, evaluate, format_table
+from tasks.oracle import OraclePlanner
+from tasks.random_planner import RandomPlanner
+from tasks.sim_client import BusSimClient
+
+PLANNERS = {"oracle": lambda seed: OraclePlanner(), "random": lambda seed: RandomPlanner(seed)}
+
+
+def _print(report: EvalReport, as_json: bool, show_failures: bool) -> None:
+    if as_json:
+        shown = report if show_failures else msgspec.structs.replace(report, failures=[])
+        print(msgspec.json.encode(shown).decode())
+        return
+    print(format_table(report))
+    if show_failures:
+        for f in report.failures:
+            steps = "; ".join(f"{s} ({r or 'ok'})" for s, r in zip(f.steps, f.reasons, strict=True))
+            outcome = steps or f"answered {f.predicted!r}, expected {f.expected!r}"
+            print(f"  FAIL {f.task} n={f.n_objects} seed={f.seed}: {f.question} -> {outcome}")
+
+
+def main(
+    bus: BusConfig, config: EvalConfig, workers: int, robot: str | None, as_json: bool,
+    show_failures: bool,
+) -> int:  # fmt: skip
+    make_planner = PLANNERS[config.planner]
+
+    def progress(line: str) -> None:
+        print(line, file=sys.stderr, flush=True)
+
+    if robot is not None:
+        with open_session(bus) as session:
+            report = evaluate(config, [BusSimClient(session, robot)], make_planner, progress)
+    else:
+        robots = [f"eval{i}" for i in range(workers)]
+        services = [["sim", "--robot", r, "--publish-hz", "0", "--camera-hz", "0"] for r in robots]
+        with LocalGraph(services, [LiveService("sim", r) for r in robots]) as graph:
+            sims = [BusSimClient(graph.session, r) for r in robots]
+            report = evaluate(config, sims, make_planner, progress)
+    _print(report, as_json, show_failures)
+    return 0

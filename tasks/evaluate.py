@@ -1,0 +1,126 @@
+"""Run a suite: every task, N episodes each (object counts in turn), spread over one or more
+simulators and scored into one table. Each simulator gets its own thread."""
+
+from __future__ import annotations
+
+import queue
+import threading
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import msgspec
+
+from tasks.base import Split
+from tasks.runner import (
+    EpisodeResult,
+    Planner,
+    SimClient,
+    TaskScore,
+    episode_seed,
+    run_episode,
+    score,
+)
+from tasks.suites import object_counts, suite_tasks
+
+PROGRESS_EVERY_S = 2.0
+
+
+class EvalReport(msgspec.Struct):
+    planner: str
+    suite: str
+    objects: str
+    seed: int
+    split: str
+    episodes: int  # per task, object counts taken in turn
+    results: dict[str, TaskScore]
+    failures: list[EpisodeResult] = []
+
+
+@dataclass(frozen=True)
+class EvalConfig:
+    planner: str
+    suite: str
+    objects: str
+    episodes: int
+    seed: int = 0
+    split: Split = "test"
+
+    def __post_init__(self) -> None:
+        suite_tasks(self.suite)  # ValueError names an unknown suite
+        object_counts(self.objects)
+        if self.episodes < 1:
+            raise ValueError(f"bad episode count {self.episodes}: need at least 1")
+
+
+def evaluate(
+    config: EvalConfig,
+    sims: list[SimClient],
+    make_planner: Callable[[int], Planner],
+    progress: Callable[[str], None] = lambda _: None,
+) -> EvalReport:
+    tasks = suite_tasks(config.suite)
+    jobs: queue.Queue[tuple[str, int, int]] = queue.Queue()
+    counts = object_counts(config.objects)
+    for task in tasks:
+        for index in range(config.episodes):
+            jobs.put((task.id, counts[index % len(counts)], index))
+    total = jobs.qsize()
+    by_id = {t.id: t for t in tasks}
+    results: list[EpisodeResult] = []
+    errors: list[BaseException] = []
+    lock = threading.Lock()
+
+    def worker(sim: SimClient, worker_index: int) -> None:
+        planner = make_planner(config.seed * 1000 + worker_index)
+        while not errors:
+            try:
+                task_id, n, index = jobs.get_nowait()
+            except queue.Empty:
+                return
+            seed = episode_seed(task_id, n, index, config.seed, config.split)
+            try:
+                result = run_episode(by_id[task_id], planner, sim, n, config.split, seed)
+            except BaseException as error:
+                errors.append(error)
+                return
+            with lock:
+                results.append(result)
+
+    threads = [
+        threading.Thread(target=worker, args=(s, i), daemon=True) for i, s in enumerate(sims)
+    ]
+    start = time.monotonic()
+    for thread in threads:
+        thread.start()
+    while any(t.is_alive() for t in threads):
+        for thread in threads:
+            thread.join(timeout=PROGRESS_EVERY_S / len(threads))
+        done = len(results)
+        rate = done / max(time.monotonic() - start, 1e-9)
+        eta = (total - done) / rate if rate else float("inf")
+        progress(f"{done}/{total} episodes  {rate:.1f}/s  eta {eta:.0f} s")
+    if errors:
+        raise errors[0]
+    scores = {}
+    for task in tasks:
+        mine = [r for r in results if r.task == task.id]
+        scores[task.id] = score(task, mine)
+    return EvalReport(
+        planner=make_planner(0).name, suite=config.suite, objects=config.objects, seed=config.seed,
+        split=config.split, episodes=config.episodes, results=scores,
+        failures=sorted((r for r in results if not r.score), key=lambda r: (r.task, r.seed)),
+    )  # fmt: skip
+
+
+def format_table(report: EvalReport) -> str:
+    tasks = {t.id: t for t in suite_tasks(report.suite)}
+    lines = [
+        f"planner {report.planner}  suite {report.suite}  objects {report.objects}  "
+        f"split {report.split}  seed {report.seed}  episodes/task {report.episodes}",
+        f"{'task':<5} {'family':<22} {'metric':<9} {'value':>7} {'n':>5}",
+    ]
+    for task_id, s in report.results.items():
+        value = f"{s.value:.3f}" if s.metric == "f1" else f"{100 * s.value:.1f}%"
+        lines.append(f"{task_id:<5} {tasks[task_id].title:<22} {s.metric:<9} {value:>7} {s.n:>5}")
+    return "\n".join(lines)
