@@ -116,7 +116,7 @@ class CameraMeta(Message):
     sim_time: float
     width: int
     height: int
-    kind: Literal["rgb", "segmentation"] = "rgb"  # segmentation: object id per pixel, 0 = none
+    kind: Literal["rgb", "segmentation"] = "rgb"  # segmentation: id per pixel, 0 none, 255 hand
 
 
 class Disturbance(Message):

@@ -114,6 +114,9 @@ PUSH_MAX_APPROACHES = 5
 PUSH_GAIN_LATERAL = 8.0  # 1/s: steering speed per metre of the pusher's lateral error
 PUSH_TARGET_MOVED = 0.005  # push to an object: stop once that object has moved this much
 PUSH_BACK_OFF = 0.015  # the pusher backs off this far before lifting
+PUSH_CORRIDOR_MARGIN = 0.01  # objects this close to the straight push path get routed around
+PUSH_DETOUR_GAP = 0.03  # a waypoint passes an obstacle with this much room
+PUSH_WAYPOINT_TOLERANCE = 0.03  # a waypoint counts as reached this close
 
 # --- observation ---------------------------------------------------------------------------
 SUPPORT_NORMAL_Z = 0.6  # a contact supports when its normal is this vertical

@@ -38,6 +38,17 @@ def wrap(angle: float) -> float:
     return math.atan2(math.sin(angle), math.cos(angle))
 
 
+def half_turn(angle: float, near: float) -> float:
+    """The angle equal to ``angle`` modulo pi nearest ``near`` (the fingers are symmetric),
+    kept inside the yaw joint's range."""
+    out = near + math.atan2(math.sin(2 * (angle - near)), math.cos(2 * (angle - near))) / 2
+    if out > C.HAND_RANGE_YAW[1] - 0.2:
+        out -= math.pi
+    elif out < C.HAND_RANGE_YAW[0] + 0.2:
+        out += math.pi
+    return out
+
+
 def _min_jerk(tau: float) -> tuple[float, float]:
     """Position and velocity (per unit duration) of the minimum-jerk profile at 0 <= tau <= 1."""
     tau = min(max(tau, 0.0), 1.0)

@@ -160,7 +160,8 @@ def publish_frames(session: zenoh.Session, server: SimServer) -> None:
             robot=robot, camera=name, step=obs.step, sim_time=obs.sim_time,
             width=pixels.shape[1], height=pixels.shape[0], kind=kind,
         )  # fmt: skip
-        image = pixels if kind == "rgb" else np.clip(pixels, 0, 255).astype(np.uint8)
+        # segmentation: object id per pixel, 0 background, 255 the gripper
+        image = pixels if kind == "rgb" else np.where(pixels < 0, 255, pixels).astype(np.uint8)
         session.put(
             keys.sim_camera(robot, name), _png(image), encoding=zenoh.Encoding.IMAGE_PNG,
             attachment=encode(meta),

@@ -8,49 +8,22 @@ from the physical state afterwards. Nothing is welded, and no object pose is eve
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
 
 import numpy as np
 
 from sim_host import constants as C
 from sim_host.geometry import Footprint, first_free, point_distance, separation, spiral
-from sim_host.hand import TICK, Hand, wrap
+from sim_host.hand import TICK, Hand, half_turn, wrap
+from sim_host.outcome import OK, Outcome, fail
+from sim_host.push import push as push_skill
 from sim_host.parse import Skill, entity
 from sim_host.regions import on_table, region_point
 from sim_host.sim import HAND_OWNER, TABLE_OWNER, Sim
 
-import os
-
-_DEBUG = bool(os.environ.get("SIM_DEBUG"))
-PUSHER_HALF = 2 * C.FINGER_HALF_THICKNESS  # closed fingers: half thickness along the push
-PUSH_Z = C.TCP_MIN_Z + 0.002
 CLEAR_ENOUGH = 0.03  # finger clearance beyond which grasp candidates count as equal
 GRASP_SHIFT_MAX = C.GRASP_CLEARANCE - 0.004  # TCP offset toward the freer finger, at most
 ON_TOP_SLACK = 0.01  # an object whose bottom is this close to another's top may rest on it
 PLACE_TURNS = (0.0, math.pi / 2, -math.pi / 2, math.pi / 4, -math.pi / 4)  # hand turns tried
-
-
-@dataclass(frozen=True)
-class Outcome:
-    ok: bool
-    reason: str = ""
-
-
-OK = Outcome(True)
-
-
-def fail(reason: str) -> Outcome:
-    return Outcome(False, reason)
-
-
-def _half_turn(angle: float, near: float) -> float:
-    """The angle equal to ``angle`` modulo pi that is nearest ``near`` (fingers are symmetric)."""
-    out = near + math.atan2(math.sin(2 * (angle - near)), math.cos(2 * (angle - near))) / 2
-    if out > C.HAND_RANGE_YAW[1] - 0.2:
-        out -= math.pi
-    elif out < C.HAND_RANGE_YAW[0] + 0.2:
-        out += math.pi
-    return out
 
 
 class Skills:
@@ -130,7 +103,7 @@ class Skills:
         for axis in spec.grasp_axes:
             off = axis.offset
             centre = p + np.array([c * off[0] - s * off[1], s * off[0] + c * off[1]])
-            yaw = _half_turn(yaw0 + axis.angle, current)
+            yaw = half_turn(yaw0 + axis.angle, current)
             d = np.array([math.cos(yaw), math.sin(yaw)])
             reach = axis.width / 2 + C.GRASP_CLEARANCE + C.FINGER_HALF_THICKNESS
             room = []
@@ -413,121 +386,7 @@ class Skills:
     # --- push -----------------------------------------------------------------------------
 
     def push(self, obj: int, skill: Skill) -> Outcome:
-        sim, hand = self.sim, self.hand
-        held = sim.held()
-        if held is not None:
-            return fail(f"holding {entity(held)}: place it first")
-        if sim.spec(obj).kind == "receptacle":
-            return fail(f"too large: {entity(obj)} is a receptacle")
-        if sim.resting_on(obj) is not None or not sim.on_table(obj):
-            under = sim.resting_on(obj)
-            where = f"rests on {entity(under)}" if under else "is not on the table"
-            return fail(f"not on the table: {entity(obj)} {where}")
-        target = skill.target
-        if target == obj:
-            return fail(f"cannot push {entity(obj)} to itself")
-        if skill.point is not None or skill.region is not None:
-            point = np.array(skill.point if skill.point is not None else region_point(skill.region or ""))
-            if not on_table(point):
-                return fail("unreachable: the point is off the table")
-        hand.set_fingers(0.0)
-        target_start = sim.position(target)[:2] if target is not None else None
-        pushing = False
-        approaches = 0
-        ticks = 0
-        while ticks * TICK < C.PUSH_TIME_MAX:
-            fp = self.footprint(obj)
-            p = np.array([fp.x, fp.y])
-            if sim.position(obj)[2] < C.OFF_TABLE_Z:
-                break
-            if target is not None:
-                tf = self.footprint(target)
-                if np.linalg.norm(sim.position(target)[:2] - target_start) > C.PUSH_TARGET_MOVED:
-                    break  # the target started to move: they touch
-                to = np.array([tf.x, tf.y]) - p
-                d = to / max(float(np.linalg.norm(to)), 1e-9)
-                dist = float(np.linalg.norm(to)) - fp.support(d) - tf.support(-d) - C.PUSH_TOUCH_GAP
-                if dist <= 0.0:
-                    break
-            else:
-                to = point - p
-                dist = float(np.linalg.norm(to))
-                if dist < C.PUSH_TOLERANCE:
-                    break
-                d = to / dist
-            r = fp.support(d)
-            contact = p - d * (r + PUSHER_HALF)
-            e = sim.hand()[:2]
-            rel = e - p
-            along = float(rel @ d)
-            lateral = float(d[0] * rel[1] - d[1] * rel[0])
-            width = fp.support(np.array([-d[1], d[0]]))
-            off_line = abs(lateral) > C.PUSH_LATERAL_LIMIT * max(width, 0.01)
-            if not pushing or along > -0.5 * r or off_line:
-                approaches += 1
-                if _DEBUG:
-                    print(
-                        f"  approach {approaches}: along={along:.3f} r={r:.3f} lateral={lateral:.3f} "
-                        f"width={width:.3f} dist={dist:.3f} t={ticks * TICK:.2f}"
-                    )
-                if approaches > C.PUSH_MAX_APPROACHES:
-                    break
-                pre = p - d * (r + PUSHER_HALF + C.PUSH_APPROACH_GAP)
-                if not self._reachable(pre):
-                    self._lift()
-                    return fail("unreachable")
-                yaw = _half_turn(math.atan2(d[1], d[0]), float(hand.target[3]))
-                self._travel(pre, yaw, None)
-                motion = hand.move([pre[0], pre[1], PUSH_Z], speed=C.DESCEND_SPEED)
-                if motion.stalled:
-                    reason = self._blocked(obj, motion.touched)
-                    self._lift()
-                    return fail(reason)
-                pushing = True
-                continue
-            speed = float(np.clip(C.PUSH_SLOWDOWN * dist, C.PUSH_MIN_SPEED, C.PUSH_SPEED))
-            normal = np.array([-d[1], d[0]])
-            steer = float(np.clip(C.PUSH_GAIN_LATERAL * float((contact - e) @ normal), -speed, speed))
-            velocity = d * speed + normal * steer
-            new = hand.target[:2] + velocity * TICK
-            lead = new - e
-            if np.linalg.norm(lead) > C.PUSH_LEAD:
-                new = e + lead / np.linalg.norm(lead) * C.PUSH_LEAD
-            hand.target[:2] = new
-            yaw_goal = _half_turn(math.atan2(d[1], d[0]), float(hand.target[3]))
-            turn = float(np.clip(yaw_goal - hand.target[3], -C.YAW_SPEED * TICK, C.YAW_SPEED * TICK))
-            hand.target[3] += turn
-            hand.tick(np.array([velocity[0], velocity[1], 0.0, turn / TICK]))
-            ticks += 1
-        # back off along the push line, then up
-        e = sim.hand()
-        away = e[:2] - sim.position(obj)[:2]
-        back = e[:2] + away / max(float(np.linalg.norm(away)), 1e-9) * C.PUSH_BACK_OFF
-        hand.target[:3] = e[:3]
-        hand.move([back[0], back[1], e[2]], speed=C.DESCEND_SPEED, stall_guard=False)
-        self._lift()
-        hand.settle()
-        if sim.position(obj)[2] < C.OFF_TABLE_Z:
-            return fail(f"fell: {entity(obj)} went off the table")
-        return self._push_result(obj, skill, target)
-
-    def _push_result(self, obj: int, skill: Skill, target: int | None) -> Outcome:
-        fp = self.footprint(obj)
-        p = np.array([fp.x, fp.y])
-        if target is not None:
-            tf = self.footprint(target)
-            to = np.array([tf.x, tf.y]) - p
-            dist = float(np.linalg.norm(to))
-            gap = dist - fp.support(to / max(dist, 1e-9)) - tf.support(-to / max(dist, 1e-9))
-            if gap <= C.PUSH_TOUCH_TOLERANCE:
-                return OK
-            return fail(f"stuck: {entity(obj)} stopped {gap:.2f} m short of {entity(target)}")
-        point = np.array(skill.point if skill.point is not None else region_point(skill.region or ""))
-        miss = float(np.linalg.norm(point - p))
-        if miss <= 2 * C.PUSH_TOLERANCE:
-            return OK
-        label = skill.region or "the point"
-        return fail(f"stuck: {entity(obj)} stopped {miss:.2f} m from {label}")
+        return push_skill(self, obj, skill)
 
     # --- dispatch -------------------------------------------------------------------------
 
@@ -548,4 +407,4 @@ class Skills:
         return self.place_at(skill.obj, point, skill.region or f"[{point[0]:.2f}, {point[1]:.2f}]")
 
 
-__all__ = ["OK", "TABLE_OWNER", "Outcome", "Skills", "fail"]
+__all__ = ["OK", "Outcome", "Skills", "fail"]

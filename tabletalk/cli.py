@@ -90,6 +90,17 @@ def cmd_eval(args: argparse.Namespace) -> int:
     )
 
 
+def cmd_bench_sim(args: argparse.Namespace) -> int:
+    import msgspec
+
+    from tabletalk import bench_sim
+
+    progress = (lambda line: print(line, file=sys.stderr)) if args.json else print
+    result = bench_sim.run(args.episodes, progress)
+    print(msgspec.json.encode(result).decode() if args.json else bench_sim.format_table(result))
+    return 0
+
+
 def _positive_int(text: str) -> int:
     value = int(text)
     if value <= 0:
@@ -169,6 +180,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--requests", type=_positive_int, default=2000, help="round trips to time")
     p.add_argument("--peer", action="store_true", help=argparse.SUPPRESS)
     p.set_defaults(func=cmd_bench_bus)
+    p = bench_sub.add_parser("sim", help="physics, skills, rendering and oracle episodes")
+    p.add_argument("--json", action="store_true", help="machine-readable output (see README)")
+    p.add_argument("--episodes", type=_positive_int, default=40, help="oracle episodes to time")
+    p.set_defaults(func=cmd_bench_sim)
     return parser
 
 

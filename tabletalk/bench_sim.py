@@ -1,0 +1,178 @@
+"""`tabletalk bench sim`: physics, skills, rendering and oracle episodes, each beside a
+baseline measured in the same run (an empty table, a bare MuJoCo render, the same episodes
+in-process instead of over the bus)."""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+
+import msgspec
+import mujoco
+
+from bus.liveliness import LiveService
+from sim_host.env import TabletopEnv
+from tabletalk.local_graph import LocalGraph
+from tasks.oracle import OraclePlanner
+from tasks.runner import SkillRefused, episode_seed, run_episode
+from tasks.sim_client import BusSimClient
+from tasks.suites import all_tasks
+
+PHYSICS_STEPS = 4000
+SKILL_SCENES = 10
+RENDER_FRAMES = 30
+EPISODE_TASKS = ("p1", "p2", "l1", "t2")
+OBJECTS = 6
+
+
+class Ratio(msgspec.Struct):
+    value: float
+    baseline: float
+    ratio: float
+
+
+class SkillTiming(msgspec.Struct):
+    wall_ms: float
+    sim_ms: float
+    n: int
+
+
+class SimBench(msgspec.Struct):
+    physics_steps_per_s: Ratio  # baseline: the empty table
+    real_time_factor: float  # simulated seconds per wall second during skills
+    skills: dict[str, SkillTiming]
+    render_ms: dict[str, Ratio]  # baseline: one bare RGB render of the same model
+    oracle_episodes_per_min: Ratio  # baseline: the same episodes in-process
+
+
+class LocalSim:
+    """The runner's SimClient on an in-process TabletopEnv (for the baseline)."""
+
+    def __init__(self, env: TabletopEnv) -> None:
+        self.env = env
+
+    def reset(self, request):
+        return self.env.reset_request(request)
+
+    def skill(self, text: str):
+        try:
+            return self.env.do(text)
+        except ValueError as error:
+            raise SkillRefused(str(error)) from None
+
+    def disturb(self, disturbance):
+        return self.env.disturb(disturbance)
+
+
+def _steps_per_s(env: TabletopEnv) -> float:
+    model, data = env.sim.model, env.sim.data
+    start = time.perf_counter()
+    for _ in range(PHYSICS_STEPS):
+        mujoco.mj_step(model, data)
+    return PHYSICS_STEPS / (time.perf_counter() - start)
+
+
+def _skills(env: TabletopEnv) -> tuple[dict[str, SkillTiming], float]:
+    plan = {
+        "pick": "pick <obj_1>",
+        "place": "place <obj_1> on <obj_2>",
+        "push": "push <obj_3> to center",
+    }
+    wall = {k: 0.0 for k in plan}
+    sim = {k: 0.0 for k in plan}
+    for seed in range(SKILL_SCENES):
+        env.reset(seed=seed, n_objects=4)
+        for name, text in plan.items():
+            t0, s0 = time.perf_counter(), env.sim.data.time
+            env.do(text)
+            wall[name] += time.perf_counter() - t0
+            sim[name] += env.sim.data.time - s0
+    timings = {
+        k: SkillTiming(1000 * wall[k] / SKILL_SCENES, 1000 * sim[k] / SKILL_SCENES, SKILL_SCENES)
+        for k in plan
+    }
+    return timings, sum(sim.values()) / sum(wall.values())
+
+
+def _render(env: TabletopEnv, size: int) -> Ratio:
+    env.render(size, size)  # warm the renderer cache
+    start = time.perf_counter()
+    for _ in range(RENDER_FRAMES):
+        env.render(size, size)
+    ours = 1000 * (time.perf_counter() - start) / RENDER_FRAMES
+    renderer = mujoco.Renderer(env.sim.model, height=size, width=size)
+    try:
+        renderer.update_scene(env.sim.data, camera="top")
+        renderer.render()
+        start = time.perf_counter()
+        for _ in range(RENDER_FRAMES):
+            renderer.update_scene(env.sim.data, camera="top")
+            renderer.render()
+        bare = 1000 * (time.perf_counter() - start) / RENDER_FRAMES
+    finally:
+        renderer.close()
+    return Ratio(ours, bare, ours / bare)
+
+
+def _episodes_per_min(sim, episodes: int) -> float:
+    tasks, planner = all_tasks(), OraclePlanner()
+    start = time.perf_counter()
+    for i in range(episodes):
+        task_id = EPISODE_TASKS[i % len(EPISODE_TASKS)]
+        run_episode(
+            tasks[task_id],
+            planner,
+            sim,
+            OBJECTS,
+            "test",
+            episode_seed(task_id, OBJECTS, i, 0, "test"),
+        )
+    return 60 * episodes / (time.perf_counter() - start)
+
+
+def run(episodes: int, progress: Callable[[str], None]) -> SimBench:
+    env = TabletopEnv("bench")
+    progress("physics ...")
+    env.reset(seed=0, n_objects=1)
+    empty = _steps_per_s(env)
+    env.reset(seed=0, n_objects=8)
+    full = _steps_per_s(env)
+    progress("skills ...")
+    skills, rtf = _skills(env)
+    progress("render ...")
+    env.reset(seed=0, n_objects=8)
+    render = {str(size): _render(env, size) for size in (64, 128)}
+    progress(f"oracle episodes x {episodes} in-process and over the bus ...")
+    local = _episodes_per_min(LocalSim(env), episodes)
+    env.close()
+    with LocalGraph(
+        [["sim", "--robot", "bench", "--camera-hz", "0"]], [LiveService("sim", "bench")]
+    ) as g:
+        bus = _episodes_per_min(BusSimClient(g.session, "bench"), episodes)
+    return SimBench(
+        physics_steps_per_s=Ratio(full, empty, full / empty),
+        real_time_factor=rtf,
+        skills=skills,
+        render_ms=render,
+        oracle_episodes_per_min=Ratio(bus, local, bus / local),
+    )
+
+
+def _row(label: str, value: float, baseline: float | None = None, note: str = "") -> str:
+    tail = f" {baseline:>12,.2f} {value / baseline:>7.2f}  {note}" if baseline else ""
+    return f"{label:<34} {value:>12,.2f}{tail}"
+
+
+def format_table(b: SimBench) -> str:
+    p, e = b.physics_steps_per_s, b.oracle_episodes_per_min
+    lines = [
+        f"{'figure':<34} {'value':>12} {'baseline':>12} {'ratio':>7}",
+        _row("physics steps/s (8 objects)", p.value, p.baseline, "(empty table)"),
+        _row("real-time factor during skills", b.real_time_factor),
+    ]
+    for name, t in b.skills.items():
+        lines.append(_row(f"{name} wall ms", t.wall_ms) + f"   ({t.sim_ms:.0f} ms simulated)")
+    for size, r in b.render_ms.items():
+        lines.append(_row(f"render rgb+seg ms @ {size} px", r.value, r.baseline, "(bare rgb)"))
+    lines.append(_row("oracle episodes/min over the bus", e.value, e.baseline, "(in-process)"))
+    return "\n".join(lines)
