@@ -1,0 +1,47 @@
+"""`tabletalk eval` end to end: private sim processes, the oracle and the random floor."""
+
+from __future__ import annotations
+
+import json
+
+from tasks.suites import SUITES
+
+EPISODES = "6"
+
+
+def _eval(procs, *args: str) -> dict:
+    result = procs.run("eval", "--json", "--episodes", EPISODES, *args, timeout=600)
+    assert result.returncode == 0, result.stderr[-2000:]
+    return json.loads(result.stdout)
+
+
+def test_oracle_answers_and_plans_tamp(procs):
+    report = _eval(procs, "--planner", "oracle", "--suite", "tamp", "--objects", "3-5")
+    assert report["planner"] == "oracle" and report["suite"] == "tamp"
+    assert set(report["results"]) == set(SUITES["tamp"])
+    for task_id, result in report["results"].items():
+        assert result["n"] == int(EPISODES), task_id
+        assert result["metric"] == ("accuracy" if task_id.startswith("q") else "success")
+        assert result["value"] == 1.0, (task_id, result)
+
+
+def test_random_planner_is_a_floor(procs):
+    report = _eval(procs, "--planner", "random", "--suite", "tamp", "--objects", "6")
+    values = [r["value"] for r in report["results"].values()]
+    assert sum(values) / len(values) < 0.7
+
+
+def test_mobile_f1_and_the_disturb_split(procs):
+    mobile = _eval(procs, "--suite", "mobile", "--objects", "8")
+    assert {r["metric"] for r in mobile["results"].values()} == {"f1"}
+    assert all(r["value"] == 1.0 for r in mobile["results"].values())
+    disturbed = _eval(procs, "--suite", "tamp", "--split", "disturb", "--objects", "3-5")
+    assert disturbed["split"] == "disturb"
+    assert disturbed["results"]["p2"]["value"] == 1.0
+
+
+def test_bad_arguments_are_named(procs):
+    result = procs.run("eval", "--suite", "everything")
+    assert result.returncode != 0 and "unknown suite 'everything'" in result.stderr
+    result = procs.run("eval", "--objects", "7")
+    assert result.returncode != 0 and "unknown object count '7'" in result.stderr
