@@ -82,6 +82,8 @@ class ResetRequest(Message):
     seed: int = 0
     objects: int = 5
     scene: Scene | None = None
+    household: int = 0  # how many of the ``objects`` are household objects instead of blocks
+    receptacles: int = 0  # bins / trays added on top of ``objects``
 
 
 class SkillRequest(Message):

@@ -82,6 +82,7 @@ class ObjectSpec:
     round: bool = False  # gets rolling friction so it comes to rest
     meshes: dict[str, tuple[float, ...]] = field(default_factory=dict)
     interior: tuple[float, float, float] | None = None  # receptacle: inner hx, hy, floor top z
+    grasp_z: float = 0.0  # body-frame height to squeeze at: the widest part, not a waist
 
     @property
     def footprint_radius(self) -> float:
@@ -119,7 +120,10 @@ def _triangle_axes(radius: float) -> tuple[GraspAxis, ...]:
     axes = []
     for angle in (90.0, 210.0, 330.0):
         a = math.radians(angle)
-        centre = (centroid[0] + 0.25 * radius * math.cos(a), centroid[1] + 0.25 * radius * math.sin(a))
+        centre = (
+            centroid[0] + 0.25 * radius * math.cos(a),
+            centroid[1] + 0.25 * radius * math.sin(a),
+        )
         axes.append(GraspAxis(a, (round(centre[0], 6), round(centre[1], 6)), 1.5 * radius))
     return tuple(axes)
 
@@ -196,7 +200,11 @@ def _geom_bounds(geom: GeomSpec, meshes: dict[str, tuple[float, ...]]) -> tuple[
     else:
         raise ValueError(f"unsupported geom type {geom.type!r}")
     p = geom.pos
-    return (p[0] - ext[0], p[1] - ext[1], p[2] - ext[2]), (p[0] + ext[0], p[1] + ext[1], p[2] + ext[2])
+    return (p[0] - ext[0], p[1] - ext[1], p[2] - ext[2]), (
+        p[0] + ext[0],
+        p[1] + ext[1],
+        p[2] + ext[2],
+    )
 
 
 def _recentre(geoms: tuple[GeomSpec, ...]) -> tuple[tuple[GeomSpec, ...], Vec3]:
@@ -218,7 +226,12 @@ def _recentre(geoms: tuple[GeomSpec, ...]) -> tuple[tuple[GeomSpec, ...], Vec3]:
 
 
 def _household(
-    name: str, category: str, color: str, shape: str, geoms: tuple[GeomSpec, ...], round_: bool = False
+    name: str,
+    category: str,
+    color: str,
+    shape: str,
+    geoms: tuple[GeomSpec, ...],
+    round_: bool = False,
 ) -> ObjectSpec:
     geoms, half = _recentre(geoms)
     is_round = shape in ("sphere", "upright cylinder") and abs(half[0] - half[1]) < 1e-6
@@ -235,6 +248,7 @@ def _household(
         grasp_axes=axes,
         density=OBJECT_DENSITY,
         round=round_,
+        grasp_z=geoms[0].pos[2] if geoms[0].fromto is None else geoms[0].fromto[2],
     )
 
 
@@ -250,19 +264,30 @@ def _lying(type_: str, radius: float, half_length: float, color: str | None = No
 def _household_catalog() -> dict[str, ObjectSpec]:
     items = [
         # fruit (slightly flattened ellipsoids rest without rolling away)
-        _household("apple", "fruit", "red", "sphere", (_g("ellipsoid", 0.032, 0.032, 0.029),), True),
-        _household("orange", "fruit", "orange", "sphere", (_g("ellipsoid", 0.034, 0.034, 0.031),), True),
-        _household("lemon", "fruit", "yellow", "oval", (_g("ellipsoid", 0.036, 0.025, 0.024),), True),
+        _household(
+            "apple", "fruit", "red", "sphere", (_g("ellipsoid", 0.032, 0.032, 0.029),), True
+        ),
+        _household(
+            "orange", "fruit", "orange", "sphere", (_g("ellipsoid", 0.034, 0.034, 0.031),), True
+        ),
+        _household(
+            "lemon", "fruit", "yellow", "oval", (_g("ellipsoid", 0.036, 0.025, 0.024),), True
+        ),
         _household("banana", "fruit", "yellow", "long", (_lying("capsule", 0.016, 0.05),), True),
         _household(
             "pear",
             "fruit",
             "green",
             "sphere",
-            (_g("ellipsoid", 0.03, 0.03, 0.027), _g("sphere", 0.02, pos=(0, 0, 0.03))),
-            True,
+            (
+                _g("ellipsoid", 0.03, 0.03, 0.024),
+                _g("sphere", 0.014, pos=(0, 0, 0.022)),
+                _g("cylinder", 0.02, 0.003, pos=(0, 0, -0.021)),  # flat base: stands upright
+            ),
         ),
-        _household("plum", "fruit", "purple", "sphere", (_g("ellipsoid", 0.026, 0.026, 0.024),), True),
+        _household(
+            "plum", "fruit", "purple", "sphere", (_g("ellipsoid", 0.026, 0.026, 0.024),), True
+        ),
         # toys
         _household(
             "toy car",
@@ -286,10 +311,10 @@ def _household_catalog() -> dict[str, ObjectSpec]:
             "duck",
             (
                 _g("ellipsoid", 0.035, 0.026, 0.022),
-                _g("sphere", 0.016, pos=(0.02, 0, 0.03)),
-                _g("box", 0.008, 0.006, 0.003, pos=(0.041, 0, 0.028), color="orange"),
+                _g("sphere", 0.015, pos=(0.016, 0, 0.026)),
+                _g("box", 0.008, 0.006, 0.003, pos=(0.034, 0, 0.026), color="orange"),
+                _g("box", 0.026, 0.018, 0.003, pos=(0, 0, -0.019)),  # flat base: stands upright
             ),
-            True,
         ),
         _household(
             "toy robot",
@@ -304,8 +329,11 @@ def _household_catalog() -> dict[str, ObjectSpec]:
             "toy",
             "brown",
             "sphere",
-            (_g("ellipsoid", 0.03, 0.026, 0.026), _g("sphere", 0.02, pos=(0, 0, 0.038))),
-            True,
+            (
+                _g("ellipsoid", 0.03, 0.026, 0.026),
+                _g("sphere", 0.018, pos=(0, 0, 0.036)),
+                _g("box", 0.022, 0.018, 0.003, pos=(0, 0, -0.023)),  # flat base: sits upright
+            ),
         ),
         # dishes
         _household(
@@ -322,7 +350,9 @@ def _household_catalog() -> dict[str, ObjectSpec]:
         _household("pencil", "stationery", "yellow", "long", (_lying("cylinder", 0.007, 0.07),)),
         _household("eraser", "stationery", "pink", "box", (_g("box", 0.025, 0.012, 0.008),)),
         _household("marker", "stationery", "black", "long", (_lying("cylinder", 0.009, 0.06),)),
-        _household("glue stick", "stationery", "purple", "upright cylinder", (_g("cylinder", 0.013, 0.04),)),
+        _household(
+            "glue stick", "stationery", "purple", "upright cylinder", (_g("cylinder", 0.013, 0.04),)
+        ),
         _household("stapler", "stationery", "black", "box", (_g("box", 0.06, 0.018, 0.02),)),
         _household("notebook", "stationery", "blue", "box", (_g("box", 0.06, 0.045, 0.006),)),
         # electronics and bathroom
@@ -349,8 +379,8 @@ def make_household(name: str) -> ObjectSpec:
 
 RECEPTACLE_TYPES: dict[str, tuple[float, float, float]] = {
     # inner half x, inner half y, wall height
-    "bin": (0.09, 0.09, 0.05),
-    "tray": (0.11, 0.08, 0.02),
+    "bin": (0.12, 0.12, 0.05),
+    "tray": (0.14, 0.09, 0.025),
 }
 RECEPTACLE_COLORS = ("blue", "green", "red", "gray", "brown", "white")
 WALL_HALF_THICKNESS = 0.005

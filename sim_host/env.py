@@ -13,18 +13,19 @@ import numpy as np
 
 from bus.sim_messages import Disturbance, Observation, ResetRequest, Scene, SkillResult
 from sim_host import constants as C
-from sim_host.geometry import Footprint, free_point, spiral
+from sim_host.geometry import free_point, spiral
 from sim_host.hand import Hand
 from sim_host.observe import observe
 from sim_host.parse import entity, parse_skill
-from sim_host.render import Camera
 from sim_host.regions import on_table
+from sim_host.render import Camera
 from sim_host.scene import Placement, sample_scene, scene_placements
 from sim_host.sim import Pose, Sim
 from sim_host.skills import Skills
 
 RESET_DROP = 0.0005  # objects start this far above their support and settle onto it
 MOVE_SEARCH_RADIUS = 0.1  # a 'move' disturbance looks this far for free room
+HAND_CLEARANCE = 0.01  # a moved object keeps this far from the fingers
 
 
 class TabletopEnv:
@@ -37,6 +38,7 @@ class TabletopEnv:
         self.skills: Skills | None = None
         self.camera: Camera | None = None
         self.steps = 0
+        self.disturbances = 0
         self.reset()
 
     # --- reset ----------------------------------------------------------------------------
@@ -60,7 +62,13 @@ class TabletopEnv:
         return self.observe()
 
     def reset_request(self, request: ResetRequest) -> Observation:
-        return self.reset(request.seed, request.objects, request.scene)
+        return self.reset(
+            request.seed,
+            request.objects,
+            request.scene,
+            n_household=request.household,
+            n_receptacles=request.receptacles,
+        )
 
     def _build(self, placements: list[Placement]) -> None:
         if self.camera is not None:
@@ -98,6 +106,7 @@ class TabletopEnv:
         self.skills = Skills(sim, hand)
         self.camera = Camera(sim)
         self.steps = 0
+        self.disturbances = 0
 
     # --- skills ---------------------------------------------------------------------------
 
@@ -121,7 +130,7 @@ class TabletopEnv:
         )
 
     def observe(self) -> Observation:
-        return observe(self._sim(), self.robot, self.steps)
+        return observe(self._sim(), self.robot, self.steps, self.disturbances)
 
     # --- disturbances ---------------------------------------------------------------------
 
@@ -142,6 +151,7 @@ class TabletopEnv:
             self._move(obj, disturbance.to)
         else:
             raise ValueError(f"unknown disturbance kind {disturbance.kind!r} (known: push, move)")
+        self.disturbances += 1
         hand.settle()
         return self.observe()
 
@@ -158,9 +168,12 @@ class TabletopEnv:
         f = self.skills.footprint(obj)
         others = [self.skills.footprint(k) for k in sim.objects() if k != obj]
         spot = free_point(
-            spiral(to, MOVE_SEARCH_RADIUS, C.PLACE_SEARCH_STEP), f.radius, others, C.PLACE_FREE_GAP / 2,
-            allowed=lambda q: on_table(q, f.radius) and not _under_hand(sim, q, f),
-        )  # fmt: skip
+            spiral(to, MOVE_SEARCH_RADIUS, C.PLACE_SEARCH_STEP),
+            f.radius,
+            others,
+            C.PLACE_FREE_GAP / 2,
+            allowed=lambda q: on_table(q, f.radius) and not _under_hand(sim, q, obj),
+        )
         if spot is None:
             raise ValueError(f"no free room near {list(to)} to move {entity(obj)} to")
         hz = sim.half[obj - 1][2]
@@ -169,7 +182,9 @@ class TabletopEnv:
 
     # --- camera ---------------------------------------------------------------------------
 
-    def render(self, width: int = 320, height: int = 240, camera: str = "top") -> tuple[np.ndarray, np.ndarray]:
+    def render(
+        self, width: int = 320, height: int = 240, camera: str = "top"
+    ) -> tuple[np.ndarray, np.ndarray]:
         assert self.camera is not None
         return self.camera.render(width, height, camera)
 
@@ -178,8 +193,12 @@ class TabletopEnv:
             self.camera.close()
 
 
-def _under_hand(sim: Sim, point: tuple[float, float], f: Footprint) -> bool:
-    """Whether an object put at ``point`` would intersect the (low) hand."""
+def _under_hand(sim: Sim, point: tuple[float, float], obj: int) -> bool:
+    """Whether ``obj`` set down at ``point`` would intersect the fingers hanging there."""
     hand = sim.hand()
-    low = hand[2] - C.FINGER_TIP_DEPTH < 2 * float(sim.half[0][2]) + 0.05 if sim.n else False
-    return bool(low and math.hypot(point[0] - hand[0], point[1] - hand[1]) < f.radius + 0.05)
+    height = 2 * float(sim.half[obj - 1][2])
+    if hand[2] - C.FINGER_TIP_DEPTH > height + HAND_CLEARANCE:
+        return False
+    reach = sim.finger_gap() / 2 + 2 * C.FINGER_HALF_THICKNESS
+    radius = float(np.hypot(*sim.half[obj - 1][:2]))
+    return math.hypot(point[0] - hand[0], point[1] - hand[1]) < radius + reach + HAND_CLEARANCE

@@ -96,7 +96,9 @@ def _axes(yaw: float) -> tuple[np.ndarray, np.ndarray]:
     return np.array([c, s]), np.array([-s, c])
 
 
-def separations(points: np.ndarray, yaw: float, hx: float, hy: float, other: Footprint) -> np.ndarray:
+def separations(
+    points: np.ndarray, yaw: float, hx: float, hy: float, other: Footprint
+) -> np.ndarray:
     """Separating-axis gap between a rectangle placed at each of ``points`` and ``other``."""
     probe = Footprint(0.0, 0.0, yaw, hx, hy)
     delta = np.array([other.x, other.y]) - points

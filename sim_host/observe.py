@@ -50,7 +50,7 @@ def gripper_state(sim: Sim, held: int | None) -> GripperState:
     )
 
 
-def observe(sim: Sim, robot: str, step: int) -> Observation:
+def observe(sim: Sim, robot: str, step: int, disturbances: int = 0) -> Observation:
     held = sim.held()
     return Observation(
         robot=robot,
@@ -59,4 +59,5 @@ def observe(sim: Sim, robot: str, step: int) -> Observation:
         objects=[object_state(sim, k, held) for k in sim.objects()],
         gripper=gripper_state(sim, held),
         regions=_REGIONS,
+        disturbances=disturbances,
     )

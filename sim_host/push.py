@@ -91,7 +91,10 @@ class Pusher:
             f = skills.footprint(k)
             rel = np.array([f.x, f.y]) - p
             t = float(rel @ u)
-            if 0.0 < t < length and abs(float(rel @ n)) < f.radius + me.radius + C.PUSH_CORRIDOR_MARGIN:
+            if (
+                0.0 < t < length
+                and abs(float(rel @ n)) < f.radius + me.radius + C.PUSH_CORRIDOR_MARGIN
+            ):
                 blockers.append((t, f))
         if not blockers:
             return None
@@ -111,7 +114,7 @@ class Pusher:
 
     def run(self, aim: Aim) -> str | None:
         """Push until ``aim`` says arrived; None on arrival or a failure reason."""
-        sim, hand, skills = self.sim, self.hand, self.skills
+        sim, skills = self.sim, self.skills
         while self.ticks * TICK < C.PUSH_TIME_MAX:
             if sim.position(self.obj)[2] < C.OFF_TABLE_Z:
                 return f"fell: {entity(self.obj)} went off the table"
@@ -205,7 +208,9 @@ def push(skills: Skills, obj: int, skill: Skill) -> Outcome:
         goal = np.array([tf.x, tf.y])
         label = entity(target)
     else:
-        goal = np.array(skill.point if skill.point is not None else region_point(skill.region or ""))
+        goal = np.array(
+            skill.point if skill.point is not None else region_point(skill.region or "")
+        )
         label = skill.region or "the point"
         if not on_table(goal):
             return fail("unreachable: the point is off the table")
@@ -217,7 +222,11 @@ def push(skills: Skills, obj: int, skill: Skill) -> Outcome:
     if waypoint is not None:
         reason = pusher.run(pusher.aim_point(waypoint, C.PUSH_WAYPOINT_TOLERANCE))
     if reason is None:
-        final = pusher.aim_object(target) if target is not None else pusher.aim_point(goal, C.PUSH_TOLERANCE)
+        final = (
+            pusher.aim_object(target)
+            if target is not None
+            else pusher.aim_point(goal, C.PUSH_TOLERANCE)
+        )
         reason = pusher.run(final)
     pusher.finish()
     if sim.position(obj)[2] < C.OFF_TABLE_Z:

@@ -32,7 +32,9 @@ class Camera:
             self._renderers[key] = mujoco.Renderer(self.sim.model, height=height, width=width)
         return self._renderers[key]
 
-    def render(self, width: int = 320, height: int = 240, camera: str = "top") -> tuple[np.ndarray, np.ndarray]:
+    def render(
+        self, width: int = 320, height: int = 240, camera: str = "top"
+    ) -> tuple[np.ndarray, np.ndarray]:
         """(H, W, 3) uint8 RGB and (H, W) int32 object ids (0 background, -1 gripper)."""
         if camera not in CAMERAS:
             raise ValueError(f"unknown camera {camera!r} (known: {', '.join(CAMERAS)})")

@@ -156,7 +156,9 @@ def _check_supports(objects: Sequence[SceneObject], specs: Sequence[ObjectSpec])
         if obj.on is None:
             continue
         if not 0 <= obj.on < n or obj.on == i:
-            raise ValueError(f"{_label(i)}: 'on' must name another scene index in 0..{n - 1}, got {obj.on}")
+            raise ValueError(
+                f"{_label(i)}: 'on' must name another scene index in 0..{n - 1}, got {obj.on}"
+            )
         if specs[i].kind == "receptacle":
             raise ValueError(f"{_label(i)}: a receptacle must stand on the table, not on {obj.on}")
     for i in range(n):  # no cycles
@@ -171,7 +173,8 @@ def _check_supports(objects: Sequence[SceneObject], specs: Sequence[ObjectSpec])
             on = objects[i].on
             if on is not None and on == objects[j].on and specs[on].kind != "receptacle":
                 raise ValueError(
-                    f"{_label(i)} and {_label(j)} are both on scene object {on}; one thing per support"
+                    f"{_label(i)} and {_label(j)} are both on scene object {on}; "
+                    "one thing per support"
                 )
 
 
@@ -184,7 +187,8 @@ def _spot_on(
         if obj.position is not None:
             if not base.footprint().contains(obj.position):
                 raise ValueError(
-                    f"{_label(index)}: position {list(obj.position)} is not over the object it is on"
+                    f"{_label(index)}: position {list(obj.position)} "
+                    "is not over the object it is on"
                 )
             return float(obj.position[0]), float(obj.position[1])
         return base.x, base.y
@@ -193,7 +197,9 @@ def _spot_on(
     r = spec.footprint_radius
     if obj.position is not None:
         if not inner.contains(obj.position, margin=-r):
-            raise ValueError(f"{_label(index)}: position {list(obj.position)} is not inside its receptacle")
+            raise ValueError(
+                f"{_label(index)}: position {list(obj.position)} is not inside its receptacle"
+            )
         return float(obj.position[0]), float(obj.position[1])
     for _ in range(C.SAMPLE_TRIES):
         local = rng.uniform(-1, 1, 2) * np.maximum([ix - r, iy - r], 0.0)

@@ -15,7 +15,14 @@ import numpy as np
 
 from sim_host import constants as C
 from sim_host.catalog import ObjectSpec
-from sim_host.world import FINGER_GEOMS, FINGER_JOINTS, HAND_GEOMS, HAND_JOINTS, body_name, build_mjcf
+from sim_host.world import (
+    FINGER_GEOMS,
+    FINGER_JOINTS,
+    HAND_GEOMS,
+    HAND_JOINTS,
+    body_name,
+    build_mjcf,
+)
 
 TABLE_OWNER = 0  # owner id of the table geom in contact queries
 HAND_OWNER = -1  # owner id of palm and fingers
@@ -48,7 +55,10 @@ class Sim:
         m = self.model
         self.n = len(self.specs)
         self.body_ids = np.array(
-            [mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, body_name(i + 1)) for i in range(self.n)]
+            [
+                mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, body_name(i + 1))
+                for i in range(self.n)
+            ]
         )
         self.qpos_adr = np.array([m.jnt_qposadr[m.body_jntadr[b]] for b in self.body_ids])
         self.qvel_adr = np.array([m.jnt_dofadr[m.body_jntadr[b]] for b in self.body_ids])

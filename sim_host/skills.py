@@ -12,15 +12,17 @@ import math
 import numpy as np
 
 from sim_host import constants as C
+from sim_host.catalog import MAX_GRASP_WIDTH, GraspAxis
 from sim_host.geometry import Footprint, first_free, point_distance, separation, spiral
 from sim_host.hand import TICK, Hand, half_turn, wrap
 from sim_host.outcome import OK, Outcome, fail
-from sim_host.push import push as push_skill
 from sim_host.parse import Skill, entity
+from sim_host.push import push as push_skill
 from sim_host.regions import on_table, region_point
 from sim_host.sim import HAND_OWNER, TABLE_OWNER, Sim
 
 CLEAR_ENOUGH = 0.03  # finger clearance beyond which grasp candidates count as equal
+TILTED = 0.3  # rad: objects tilted more than this are grasped by their rotated bounding box
 GRASP_SHIFT_MAX = C.GRASP_CLEARANCE - 0.004  # TCP offset toward the freer finger, at most
 ON_TOP_SLACK = 0.01  # an object whose bottom is this close to another's top may rest on it
 PLACE_TURNS = (0.0, math.pi / 2, -math.pi / 2, math.pi / 4, -math.pi / 4)  # hand turns tried
@@ -93,14 +95,15 @@ class Skills:
         """Hand yaw, TCP point and object width of the grasp whose fingers clear neighbours
         most; the TCP may shift a little toward the freer finger (GRASP_SHIFT_MAX)."""
         spec = self.sim.spec(obj)
-        yaw0 = self.sim.yaw(obj)
+        axes = spec.grasp_axes if self.sim.tilt(obj) < TILTED else self._tilted_axes(obj)
+        yaw0 = self.sim.yaw(obj) if self.sim.tilt(obj) < TILTED else 0.0
         p = self.sim.position(obj)[:2]
         c, s = math.cos(yaw0), math.sin(yaw0)
         neighbours = [self.footprint(k) for k in self.others(obj)]
         current = float(self.hand.target[3])
         finger_r = math.hypot(C.FINGER_HALF_THICKNESS, C.FINGER_HALF_WIDTH)
         best: tuple[tuple[float, float, float], float, np.ndarray, float] | None = None
-        for axis in spec.grasp_axes:
+        for axis in axes:
             off = axis.offset
             centre = p + np.array([c * off[0] - s * off[1], s * off[0] + c * off[1]])
             yaw = half_turn(yaw0 + axis.angle, current)
@@ -119,8 +122,26 @@ class Skills:
         assert best is not None
         return best[1], best[2], best[3]
 
+    def _tilted_axes(self, obj: int) -> tuple[GraspAxis, ...]:
+        """Grasps of a toppled object: squeeze along the horizontal projections of its two
+        most horizontal body axes, across its rotated bounding box (world frame, yaw 0)."""
+        r = self.sim.rotation(obj)
+        half = self.sim.half[obj - 1]
+        vertical = int(np.argmax(np.abs(r[2, :])))
+        out = []
+        for i in range(3):
+            if i == vertical or np.linalg.norm(r[:2, i]) < 1e-6:
+                continue
+            u = r[:2, i] / np.linalg.norm(r[:2, i])
+            width = 2 * float(np.abs(u @ r[:2, :]) @ half)
+            if width <= MAX_GRASP_WIDTH:
+                out.append(GraspAxis(math.atan2(u[1], u[0]), (0.0, 0.0), width))
+        return tuple(out) or self.sim.spec(obj).grasp_axes
+
     def grasp_height(self, obj: int) -> float:
         z = float(self.sim.position(obj)[2])
+        if self.sim.tilt(obj) < TILTED:
+            z += self.sim.spec(obj).grasp_z
         bottom, top = self.sim.bottom(obj), self.sim.top(obj)
         return max(
             z,
@@ -137,7 +158,10 @@ class Skills:
         spec = sim.spec(obj)
         if not spec.grasp_axes:
             widest = 2 * min(spec.half_extents[:2])
-            return fail(f"too large: {entity(obj)} is {widest:.2f} m wide, the gripper opens {2 * C.MAX_FINGER_OPENING:.2f} m")
+            return fail(
+                f"too large: {entity(obj)} is {widest:.2f} m wide, "
+                f"the gripper opens {2 * C.MAX_FINGER_OPENING:.2f} m"
+            )
         p = sim.position(obj)
         if p[2] < C.OFF_TABLE_Z or not self._reachable(p[:2]):
             return fail("unreachable")
@@ -146,6 +170,7 @@ class Skills:
         hand.set_fingers(width + 2 * C.GRASP_CLEARANCE)
         self._travel(centre, yaw, None)
         hand.open(width + 2 * C.GRASP_CLEARANCE)
+
         def bumped() -> bool:  # the hand touched something other than the target
             return bool(sim.hand_contacts() - {obj})
 
@@ -174,7 +199,9 @@ class Skills:
 
     # --- place ----------------------------------------------------------------------------
 
-    def _turn_for(self, obj: int, xy: np.ndarray, surface: float, support: int, preferred: float) -> float:
+    def _turn_for(
+        self, obj: int, xy: np.ndarray, surface: float, support: int, preferred: float
+    ) -> float:
         """The hand turn whose held-object and finger footprints at ``xy`` clear neighbours most;
         ``preferred`` (e.g. lining a block up with the one below) wins when it clears enough."""
         sim = self.sim
@@ -182,7 +209,9 @@ class Skills:
         held_fp = self.footprint(obj)
         offset = np.array([held_fp.x, held_fp.y]) - tcp[:2]
         neighbours = [
-            self.footprint(k) for k in self.others(obj, support) if sim.top(k) > surface + ON_TOP_SLACK / 5
+            self.footprint(k)
+            for k in self.others(obj, support)
+            if sim.top(k) > surface + ON_TOP_SLACK / 5
         ]
         reach = sim.finger_gap() / 2 + C.RELEASE_OPENING + C.FINGER_HALF_THICKNESS
         best: tuple[tuple[float, bool, float], float] | None = None
@@ -196,7 +225,9 @@ class Skills:
             axis = np.array([math.cos(yaw), math.sin(yaw)])
             for side in (-1.0, 1.0):
                 f = tcp_xy + side * reach * axis
-                shapes.append(Footprint(f[0], f[1], yaw, C.FINGER_HALF_THICKNESS, C.FINGER_HALF_WIDTH))
+                shapes.append(
+                    Footprint(f[0], f[1], yaw, C.FINGER_HALF_THICKNESS, C.FINGER_HALF_WIDTH)
+                )
             clearance = min((separation(a, b) for a in shapes for b in neighbours), default=1.0)
             key = (round(min(clearance, C.PLACE_FREE_GAP), 3), delta == preferred, -abs(delta))
             if best is None or key > best[0]:
@@ -228,7 +259,9 @@ class Skills:
             return fail("unreachable")
         yaw = float(hand.target[3]) + turn
         if not C.HAND_RANGE_YAW[0] + 0.1 < yaw < C.HAND_RANGE_YAW[1] - 0.1:
-            yaw -= math.copysign(math.pi, yaw)  # same footprint: boxes are symmetric under a half turn
+            yaw -= math.copysign(
+                math.pi, yaw
+            )  # same footprint: boxes are symmetric under a half turn
         self._travel(goal, yaw, obj)
         # closed loop: correct for how the object actually sits in the fingers now
         offset = point(obj)[:2] - sim.hand()[:2]
@@ -243,7 +276,9 @@ class Skills:
         def touched() -> bool:
             return bool(sim.touching(obj) - {HAND_OWNER})
 
-        motion = hand.move([goal[0], goal[1], release_z + 0.03], speed=C.DESCEND_SPEED, guard=touched)
+        motion = hand.move(
+            [goal[0], goal[1], release_z + 0.03], speed=C.DESCEND_SPEED, guard=touched
+        )
         if not motion.guarded and not motion.stalled:
             motion = hand.move([goal[0], goal[1], release_z], speed=C.PLACE_SPEED, guard=touched)
         hit = sorted(k for k in sim.touching(obj) | motion.touched if k not in allowed and k != obj)
@@ -300,7 +335,7 @@ class Skills:
 
     def _inside(self, obj: int, receptacle: int) -> bool:
         spec = self.sim.spec(receptacle)
-        ix, iy, floor = spec.interior  # type: ignore[misc]
+        ix, iy, _ = spec.interior  # type: ignore[misc]
         f = self.footprint(receptacle)
         inner = Footprint(f.x, f.y, f.yaw, ix, iy)
         rim = self.sim.top(receptacle)
@@ -314,8 +349,9 @@ class Skills:
             return fail(f"not a receptacle: {entity(receptacle)} is a {spec.name}")
         ix, iy, floor = spec.interior  # type: ignore[misc]
         f = self.footprint(receptacle)
-        inner = Footprint(f.x, f.y, f.yaw, ix, iy)
-        contents = [self.footprint(k) for k in self.others(obj, receptacle) if self._inside(k, receptacle)]
+        contents = [
+            self.footprint(k) for k in self.others(obj, receptacle) if self._inside(k, receptacle)
+        ]
         room = Footprint(f.x, f.y, f.yaw, ix - C.RECEPTACLE_WALL_GAP, iy - C.RECEPTACLE_WALL_GAP)
         found = self._spot(obj, (f.x, f.y), max(ix, iy), room, contents, C.PLACE_FREE_GAP / 2)
         if found is None:
@@ -353,12 +389,22 @@ class Skills:
             return None
         return found[0], PLACE_TURNS[found[1]]
 
-    def _table_spot(self, obj: int, point: np.ndarray, radius: float) -> tuple[tuple[float, float], float] | None:
+    def _table_spot(
+        self, obj: int, point: np.ndarray, radius: float
+    ) -> tuple[tuple[float, float], float] | None:
         others = [self.footprint(k) for k in self.others(obj)]
-        room = Footprint(0.0, 0.0, 0.0, C.TABLE_HALF_X - C.TABLE_EDGE_MARGIN, C.TABLE_HALF_Y - C.TABLE_EDGE_MARGIN)
+        room = Footprint(
+            0.0,
+            0.0,
+            0.0,
+            C.TABLE_HALF_X - C.TABLE_EDGE_MARGIN,
+            C.TABLE_HALF_Y - C.TABLE_EDGE_MARGIN,
+        )
         return self._spot(obj, point, radius, room, others, C.PLACE_FREE_GAP)
 
-    def place_at(self, obj: int, point: np.ndarray, label: str, radius: float = C.PLACE_SEARCH_RADIUS) -> Outcome:
+    def place_at(
+        self, obj: int, point: np.ndarray, label: str, radius: float = C.PLACE_SEARCH_RADIUS
+    ) -> Outcome:
         if (bad := self._holding_check(obj)) is not None:
             return bad
         if not on_table(point):
@@ -403,7 +449,9 @@ class Skills:
             return self.place_in(skill.obj, skill.target)  # type: ignore[arg-type]
         if skill.target is not None:  # place at <obj>: next to it is not defined; put it on it
             return self.place_on(skill.obj, skill.target)
-        point = np.array(skill.point if skill.point is not None else region_point(skill.region or ""))
+        point = np.array(
+            skill.point if skill.point is not None else region_point(skill.region or "")
+        )
         return self.place_at(skill.obj, point, skill.region or f"[{point[0]:.2f}, {point[1]:.2f}]")
 
 

@@ -74,7 +74,12 @@ def _object_xml(index: int, spec: ObjectSpec) -> str:
 
 
 def _hand_xml() -> str:
-    t, w, tip, reach = C.FINGER_HALF_THICKNESS, C.FINGER_HALF_WIDTH, C.FINGER_TIP_DEPTH, C.FINGER_REACH
+    t, w, tip, reach = (
+        C.FINGER_HALF_THICKNESS,
+        C.FINGER_HALF_WIDTH,
+        C.FINGER_TIP_DEPTH,
+        C.FINGER_REACH,
+    )
     palm = C.PALM_HALF
     finger_half_h = (tip + reach + 2 * palm[2]) / 2
     finger_z = -tip + finger_half_h
@@ -84,7 +89,9 @@ def _hand_xml() -> str:
         'rgba="0.3 0.3 0.32 1"'
     )
 
-    def joint(name: str, axis: str, rng: tuple[float, float], damping: float, extra: str = "") -> str:
+    def joint(
+        name: str, axis: str, rng: tuple[float, float], damping: float, extra: str = ""
+    ) -> str:
         return (
             f'<joint name="{name}" type="slide" axis="{axis}" range="{_f(rng)}" '
             f'damping="{damping:g}" {extra}/>'
@@ -122,7 +129,9 @@ def _hand_xml() -> str:
 
 def _actuators_xml() -> str:
     lines = []
-    for name, rng in zip(HAND_JOINTS[:3], (C.HAND_RANGE_X, C.HAND_RANGE_Y, C.HAND_RANGE_Z), strict=True):
+    for name, rng in zip(
+        HAND_JOINTS[:3], (C.HAND_RANGE_X, C.HAND_RANGE_Y, C.HAND_RANGE_Z), strict=True
+    ):
         lines.append(
             f'<position name="{name}" joint="{name}" kp="{C.HAND_KP:g}" kv="{C.HAND_KV:g}" '
             f'ctrlrange="{_f(rng)}" '
@@ -174,7 +183,8 @@ def build_mjcf(specs: Sequence[ObjectSpec], model_name: str = "tabletalk") -> st
     <exclude body1="finger_left" body2="finger_right"/>
   </contact>
   <worldbody>
-    <light name="sun" pos="0.3 -0.4 1.5" dir="-0.2 0.25 -1" diffuse="0.5 0.5 0.5" castshadow="true"/>
+    <light name="sun" pos="0.3 -0.4 1.5" dir="-0.2 0.25 -1" diffuse="0.5 0.5 0.5"
+           castshadow="true"/>
     <camera name="top" pos="0 0 1.15" xyaxes="1 0 0 0 1 0" fovy="38"/>
     <camera name="front" pos="0 -0.95 0.75" xyaxes="1 0 0 0 0.62 0.785" fovy="45"/>
     <geom name="{TABLE_GEOM}" type="box" size="{hx:g} {hy:g} {th:g}" pos="0 0 {-th:g}"
