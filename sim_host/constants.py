@@ -91,9 +91,9 @@ SETTLE_TIME_MIN = 0.06
 RESET_SETTLE_TIME = 0.3
 
 # --- placement search ----------------------------------------------------------------------
-PLACE_SEARCH_RADIUS = 0.15  # a place "at" looks for free room this far from the point
+PLACE_SEARCH_RADIUS = 0.07  # a place "at" lands within this of the point, or fails "no room"
 PLACE_SEARCH_STEP = 0.01
-PLACE_FREE_GAP = 0.03  # gap kept between footprints when choosing free room (fingers fit)
+PLACE_FREE_GAP = 0.015  # gap kept between footprints when choosing free room (fingers fit)
 PLACE_AT_TOLERANCE = 0.03  # a place "at" succeeds when the object lands this close
 RECEPTACLE_WALL_GAP = 0.012  # kept between an object and a receptacle wall
 SAMPLE_GAP = 0.03  # gap between footprints in seeded random scenes
@@ -109,6 +109,7 @@ PUSH_LATERAL_LIMIT = 0.6  # re-approach when off the centre line by this fractio
 PUSH_TOLERANCE = 0.015  # push to a region: centre within this of the point
 PUSH_TOUCH_GAP = 0.004  # push to an object: aim for this gap between the two
 PUSH_TOUCH_TOLERANCE = 0.012  # ... and succeed within this of touching
+PUSH_CREEP_DISTANCE = 0.01  # past the boxes' estimate, keep pushing as if this far from contact
 PUSH_TIME_MAX = 6.0  # s of pushing before giving up
 PUSH_MAX_APPROACHES = 5
 PUSH_GAIN_LATERAL = 8.0  # 1/s: steering speed per metre of the pusher's lateral error

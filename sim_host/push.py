@@ -63,11 +63,14 @@ class Pusher:
         def aim() -> tuple[np.ndarray, float] | None:
             if np.linalg.norm(self.sim.position(target)[:2] - start) > C.PUSH_TARGET_MOVED:
                 return None  # the target started to move: they touch
+            if target in self.sim.touching(self.obj):
+                return None  # in contact: done, whatever the bounding boxes say
             fp, tf = self.skills.footprint(self.obj), self.skills.footprint(target)
             to = np.array([tf.x - fp.x, tf.y - fp.y])
             d = to / max(float(np.linalg.norm(to)), 1e-9)
-            dist = float(np.linalg.norm(to)) - fp.support(d) - tf.support(-d) - C.PUSH_TOUCH_GAP
-            return None if dist <= 0.0 else (d, dist)
+            # bounding boxes overestimate round or turned shapes: creep on until contact
+            gap = float(np.linalg.norm(to)) - fp.support(d) - tf.support(-d) - C.PUSH_TOUCH_GAP
+            return d, max(gap, C.PUSH_CREEP_DISTANCE)
 
         return aim
 
@@ -236,10 +239,7 @@ def push(skills: Skills, obj: int, skill: Skill) -> Outcome:
     fp = skills.footprint(obj)
     p = np.array([fp.x, fp.y])
     if target is not None:
-        tf = skills.footprint(target)
-        to = np.array([tf.x, tf.y]) - p
-        dist = max(float(np.linalg.norm(to)), 1e-9)
-        gap = dist - fp.support(to / dist) - tf.support(-to / dist)
+        gap = sim.gap(obj, target)
         if gap <= C.PUSH_TOUCH_TOLERANCE:
             return OK
         return fail(f"stuck: {entity(obj)} stopped {gap:.2f} m short of {label}")

@@ -162,6 +162,17 @@ class Sim:
 
     # --- contacts -------------------------------------------------------------------------
 
+    def gap(self, a: int, b: int, limit: float = 0.1) -> float:
+        """Smallest distance between the surfaces of objects ``a`` and ``b`` (capped at
+        ``limit``), from MuJoCo's geometry: exact for round and turned shapes alike."""
+        ga = np.flatnonzero(self.geom_owner == a)
+        gb = np.flatnonzero(self.geom_owner == b)
+        return min(
+            (mujoco.mj_geomDistance(self.model, self.data, int(i), int(j), limit, None)
+             for i in ga for j in gb),
+            default=limit,
+        )  # fmt: skip
+
     def contact_owners(self) -> np.ndarray:
         """(ncon, 2) owner ids of the two geoms of every active contact."""
         ncon = self.data.ncon

@@ -25,13 +25,11 @@ from tasks.thresholds import SORT_TOLERANCE
 from tasks.tidy import TidyGoal
 
 DONE = "done"
-# two slots per corner in a row along its long (top/bottom) edge, just inside the table's
-# usable band, far enough apart that the sim's free-room test accepts both
-SORT_SLOTS = ((0.017, -0.005), (-0.062, -0.005))  # (outward x, outward y) offsets from the point
 SORT_SETTLED = SORT_TOLERANCE - 0.005  # a block this close to its corner is left alone
-SLOT_TIGHT = 0.01  # a settled block farther than this from every slot may block a second one
+REGION_CLEAR = 0.11  # objects this close to a target point are moved away if it is full
+ON_POINT = 0.012  # a block this close to its corner point leaves room for a second one
+RECENT_STEPS = 4
 SQUAT_RADIUS = 0.15  # a block this close to another colour's corner is in the way
-SLOT_FREE = 0.077  # a slot is free when no other object centre is this close (sim's rule)
 CLUSTER_TOUCH = 0.07  # a member this close to the anchor is already with the group
 EDGE_SPOTS = ("center", "top", "bottom", "left", "right")
 PARKING = ("top_left", "top_right", "bottom_left", "bottom_right", "top", "bottom", "left", "right")
@@ -53,7 +51,7 @@ class OraclePlanner:
         if isinstance(goal, StackGoal):
             return _stack(obs, goal, episode.constraints)
         if isinstance(goal, PlaceGoal):
-            return _place(obs, goal)
+            return _place(obs, goal, history)
         if isinstance(goal, PushPairGoal):
             return _push_pair(task, episode, obs, history)
         if isinstance(goal, SortGoal):
@@ -143,15 +141,40 @@ def _stack(obs: Observation, goal: StackGoal, constraints: list[object]) -> str:
     return f"pick {_e(top)}"
 
 
-def _place(obs: Observation, goal: PlaceGoal) -> str:
+def _place(obs: Observation, goal: PlaceGoal, history: list[StepRecord]) -> str:
     held = W.held(obs)
+    point = obs.regions[goal.region]
     if at_place(obs, goal.target, goal.region) and held is None:
         return DONE
+    crowd = sorted(
+        (o for o in obs.objects
+         if o.id != goal.target and not o.in_gripper and W.is_clear(obs, o.id)
+         and W.distance_xy(o.position, point) < REGION_CLEAR),
+        key=lambda o: W.distance_xy(o.position, point),
+    )  # fmt: skip
     if held == goal.target:
+        last = history[-1] if history else None
+        if crowd and last is not None and not last.ok and last.step.startswith("place"):
+            return f"place {_e(held)} at {_parking_spot(obs, held, [point])}"  # clear it first
         return f"place {_e(goal.target)} at {goal.region}"
     if held is not None:
-        return f"place {_e(held)} on the table"
+        return f"place {_e(held)} at {_parking_spot(obs, held, [point])}"
+    if crowd and _place_failed_before(history, goal.target):
+        return f"pick {_e(crowd[0].id)}"
     return _clear_or_pick(obs, goal.target)
+
+
+def _recently_full(history: list[StepRecord], regions) -> list[str]:
+    """Regions a place was refused at ("no room") in the last few steps."""
+    recent = history[-RECENT_STEPS:]
+    return [
+        r for r in regions
+        if any(not h.ok and h.step.endswith(f" at {r}") and "no room" in h.reason for h in recent)
+    ]  # fmt: skip
+
+
+def _place_failed_before(history: list[StepRecord], obj: int) -> bool:
+    return any(not r.ok and r.step.startswith(f"place {_e(obj)} at") for r in history)
 
 
 def _push_pair(task: Task, episode: Episode, obs: Observation, history: list[StepRecord]) -> str:
@@ -161,61 +184,40 @@ def _push_pair(task: Task, episode: Episode, obs: Observation, history: list[Ste
     return f"push {_e(g.mover)} to {_e(g.partner)}"
 
 
-def _corner_slots(obs: Observation, corner: str) -> list[tuple[float, float]]:
-    """The two standard spots of a corner (see SORT_SLOTS)."""
-    cx, cy = obs.regions[corner]
-    sx, sy = math.copysign(1, cx), math.copysign(1, cy)  # away from the table centre
-    return [(cx + sx * ox, cy + sy * oy) for ox, oy in SORT_SLOTS]
-
-
-def _free_slot(obs: Observation, corner: str, moving: int) -> tuple[float, float] | None:
-    others = [o.position for o in obs.objects if o.id != moving]
-    for slot in _corner_slots(obs, corner):
-        if all(W.distance_xy(slot, p) > SLOT_FREE for p in others):
-            return slot
-    return None
-
-
 def _sort(obs: Observation, goal: SortGoal, history: list[StepRecord]) -> str:
+    """Corner by corner; the sim finds free room nearest the corner point. Blocks squatting
+    in another colour's corner move first, so every corner has room for its own."""
     assignment = goal.corners or best_assignment(obs, goal.colors)
     held = W.held(obs)
     if held is not None:
-        block = W.by_id(obs, held)
-        slot = _free_slot(obs, assignment[block.color], held)
-        if slot is None:  # its corner is not ready: park it out of every corner's way
+        corner = assignment[W.by_id(obs, held).color]
+        last = history[-1] if history else None
+        if last is not None and not last.ok and last.step.startswith(f"place {_e(held)}"):
             return f"place {_e(held)} at {_parking_spot(obs, held, [], EDGE_SPOTS)}"
-        return f"place {_e(held)} at [{slot[0]:.3f}, {slot[1]:.3f}]"
+        return f"place {_e(held)} at {corner}"
 
-    def settled(o) -> bool:
-        return W.distance_xy(o.position, obs.regions[assignment[o.color]]) <= SORT_SETTLED
+    def distance(o) -> float:
+        return W.distance_xy(o.position, obs.regions[assignment[o.color]])
 
-    pending = [o for o in W.blocks(obs) if not settled(o)]
+    pending = [o for o in W.blocks(obs) if distance(o) > SORT_SETTLED]
     if not pending:
         return DONE
-    for color, corner in assignment.items():  # make room where a slot is needed
-        waiting = [o for o in pending if o.color == color]
-        if not waiting or _free_slot(obs, corner, waiting[0].id) is not None:
-            continue
-        slots = _corner_slots(obs, corner)
-
-        def slot_gap(o, slots=slots) -> float:
-            return min(W.distance_xy(o.position, slot) for slot in slots)
-
-        just_placed = history[-1].step.split()[1] if history else ""
-        blockers = [  # anything near a slot but not in one, except blocks still waiting
+    for corner in _recently_full(history, assignment.values()):
+        point = obs.regions[corner]
+        blockers = [  # whatever crowds the corner, except a block of its colour on the point
             o for o in W.blocks(obs)
-            if SLOT_TIGHT < slot_gap(o) < SLOT_FREE and (o.color != color or settled(o))
-            and o.entity != just_placed
+            if W.distance_xy(o.position, point) < REGION_CLEAR
+            and not (assignment[o.color] == corner and W.distance_xy(o.position, point) < ON_POINT)
         ]  # fmt: skip
         if blockers:
-            return f"pick {_e(min(blockers, key=slot_gap).id)}"
+            return f"pick {_e(min(blockers, key=lambda o: W.distance_xy(o.position, point)).id)}"
 
-    def urgency(o) -> tuple[bool, float]:  # squatters in another colour's corner go first
+    def urgency(o) -> tuple[bool, float]:
         squatting = any(
             W.distance_xy(o.position, obs.regions[c]) < SQUAT_RADIUS
             for c in assignment.values() if c != assignment[o.color]
         )  # fmt: skip
-        return squatting, W.distance_xy(o.position, obs.regions[assignment[o.color]])
+        return squatting, distance(o)
 
     return f"pick {_e(max(pending, key=urgency).id)}"
 
