@@ -6,6 +6,7 @@ the teacher its training data comes from.
 from __future__ import annotations
 
 import math
+import re
 
 from bus.sim_messages import Observation
 from tasks import world_view as W
@@ -25,8 +26,10 @@ from tasks.thresholds import SORT_TOLERANCE
 from tasks.tidy import TidyGoal
 
 DONE = "done"
+BLOCKED_RE = re.compile(r"blocked: <obj_(\d+)>")
 SORT_SETTLED = SORT_TOLERANCE - 0.005  # a block this close to its corner is left alone
 REGION_CLEAR = 0.11  # objects this close to a target point are moved away if it is full
+REGION_PRECLEAR = 0.05  # ... and this close, before even trying
 ON_POINT = 0.012  # a block this close to its corner point leaves room for a second one
 RECENT_STEPS = 4
 SQUAT_RADIUS = 0.15  # a block this close to another colour's corner is in the way
@@ -159,8 +162,9 @@ def _place(obs: Observation, goal: PlaceGoal, history: list[StepRecord]) -> str:
         return f"place {_e(goal.target)} at {goal.region}"
     if held is not None:
         return f"place {_e(held)} at {_parking_spot(obs, held, [point])}"
-    if crowd and _place_failed_before(history, goal.target):
-        return f"pick {_e(crowd[0].id)}"
+    crowding = [o for o in crowd if W.distance_xy(o.position, point) < REGION_PRECLEAR]
+    if crowding or (crowd and _place_failed_before(history, goal.target)):
+        return f"pick {_e((crowding or crowd)[0].id)}"
     return _clear_or_pick(obs, goal.target)
 
 
@@ -179,9 +183,24 @@ def _place_failed_before(history: list[StepRecord], obj: int) -> bool:
 
 def _push_pair(task: Task, episode: Episode, obs: Observation, history: list[StepRecord]) -> str:
     g = episode.goal
+    held = W.held(obs)
+    if held is not None:  # an obstacle taken out of the way: park it clear of both blocks
+        avoid = [W.by_id(obs, g.mover).position, W.by_id(obs, g.partner).position]
+        return f"place {_e(held)} at {_parking_spot(obs, held, avoid)}"
     if task.success(episode, obs, []):
         return DONE
+    blocker = _blocker(history)
+    if blocker is not None and blocker not in (g.mover, g.partner) and W.is_clear(obs, blocker):
+        return f"pick {_e(blocker)}"
     return f"push {_e(g.mover)} to {_e(g.partner)}"
+
+
+def _blocker(history: list[StepRecord]) -> int | None:
+    """The object a just-failed step said was in the way."""
+    if not history or history[-1].ok:
+        return None
+    match = BLOCKED_RE.search(history[-1].reason)
+    return int(match.group(1)) if match else None
 
 
 def _sort(obs: Observation, goal: SortGoal, history: list[StepRecord]) -> str:
