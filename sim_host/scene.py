@@ -67,7 +67,10 @@ def _sample_spot(
     lim_x, lim_y = C.TABLE_HALF_X - C.TABLE_EDGE_MARGIN, C.TABLE_HALF_Y - C.TABLE_EDGE_MARGIN
     for _ in range(C.SAMPLE_TRIES):
         x, y = rng.uniform(-lim_x, lim_x), rng.uniform(-lim_y, lim_y)
-        yaw = float(rng.uniform(-math.pi, math.pi))
+        if spec.kind == "receptacle":  # bins and trays stand square to the table edges
+            yaw = float(rng.choice((0.0, math.pi / 2)))
+        else:
+            yaw = float(rng.uniform(-math.pi, math.pi))
         f = Footprint(float(x), float(y), yaw, spec.half_extents[0], spec.half_extents[1])
         if _fits_table(f) and all(separation(f, other) >= gap for other in placed):
             return f.x, f.y, f.yaw
@@ -244,7 +247,10 @@ def scene_placements(scene: Scene, seed: int = 0) -> list[Placement]:
                 )
         footprints[i] = f
         placements[i] = Placement(specs[i], x, y, objects[i].yaw)
-    for i in on_table_ids:
+    by_size = sorted(
+        on_table_ids, key=lambda i: -specs[i].half_extents[0] * specs[i].half_extents[1]
+    )
+    for i in by_size:  # big things (bins, trays) first, while there is room for them
         if placements[i] is None:
             x, y, yaw = _sample_spot(rng, specs[i], list(footprints.values()), C.SAMPLE_GAP)
             footprints[i] = Footprint(x, y, yaw, *specs[i].half_extents[:2])

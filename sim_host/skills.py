@@ -353,9 +353,23 @@ class Skills:
             self.footprint(k) for k in self.others(obj, receptacle) if self._inside(k, receptacle)
         ]
         room = Footprint(f.x, f.y, f.yaw, ix - C.RECEPTACLE_WALL_GAP, iy - C.RECEPTACLE_WALL_GAP)
-        found = self._spot(obj, (f.x, f.y), max(ix, iy), room, contents, C.PLACE_FREE_GAP / 2)
-        if found is None:
-            return fail(f"full: no room for {entity(obj)} in {entity(receptacle)}")
+        # pack from one inner corner, so later things still find room beside earlier ones
+        ax, ay = f.axes()
+        corner = np.array([f.x, f.y]) - ax * ix - ay * iy
+        found = self._spot(
+            obj, corner, 2 * math.hypot(ix, iy), room, contents, C.PLACE_FREE_GAP / 2
+        )
+        if found is None:  # no floor left: lay it on the flattest thing already inside
+            inside = [k for k in self.others(obj, receptacle) if self._inside(k, receptacle)]
+            if not inside:
+                return fail(f"full: no room for {entity(obj)} in {entity(receptacle)}")
+            base = max(inside, key=lambda k: self.sim.half[k - 1][0] * self.sim.half[k - 1][1])
+            result = self._put_down(obj, self.sim.position(base)[:2], self.sim.top(base), base)
+            if result is not None:
+                return result
+            if self._inside(obj, receptacle):
+                return OK
+            return fail(f"missed: {entity(obj)} is not in {entity(receptacle)}")
         spot, turn = found
         surface = float(self.sim.position(receptacle)[2]) + floor
         result = self._put_down(obj, np.array(spot), surface, receptacle, turn)

@@ -27,6 +27,8 @@ PLURAL = {
 }
 RECEPTACLE_COLORS = ("blue", "green", "red", "gray", "brown", "white")
 RECEPTACLE_SHAPES = ("bin", "tray")
+N_BINS = 2  # two receptacles fit the table beside eight objects
+TRAY_MAX_OBJECTS = 2  # a tray holds about one or two things: larger scenes get bins
 
 
 @dataclass
@@ -39,23 +41,19 @@ class Tidy(Task):
     id, kind, title = "ty", "plan", "tidy"
 
     def sample(self, rng: random.Random, n_objects: int, split: Split, seed: int) -> Episode:
-        n_bins = 2 if n_objects <= 5 else 3
-        categories = rng.sample([c for c, names in HOUSEHOLD.items() if len(names) >= 2], n_bins)
-        colors = rng.sample(RECEPTACLE_COLORS, n_bins)
-        shapes = (
-            ["bin"] * n_bins
-            if n_objects > 5
-            else [rng.choice(RECEPTACLE_SHAPES) for _ in range(n_bins)]
-        )
+        categories = rng.sample([c for c, names in HOUSEHOLD.items() if len(names) >= 2], N_BINS)
+        colors = rng.sample(RECEPTACLE_COLORS, N_BINS)
+        shapes = [rng.choice(RECEPTACLE_SHAPES) if n_objects - N_BINS <= TRAY_MAX_OBJECTS else "bin"
+                  for _ in range(N_BINS)]  # fmt: skip
         receptacles = [
             SceneObject(kind="receptacle", shape=s, color=c)
             for s, c in zip(shapes, colors, strict=True)
         ]
-        pool = [(cat, name) for cat in categories for name in HOUSEHOLD[cat]]
-        rng.shuffle(pool)
-        chosen = pool[:n_objects]
-        while len(chosen) < n_objects:  # small categories: repeats are fine (two apples)
-            chosen.append(rng.choice(pool))
+        chosen = []  # as even a split over the receptacles as the count allows
+        for i in range(max(1, n_objects - N_BINS)):  # the receptacles count as scene objects
+            category = categories[i % N_BINS]
+            chosen.append((category, rng.choice(HOUSEHOLD[category])))
+        rng.shuffle(chosen)
         objects = [SceneObject(kind="object", name=name) for _, name in chosen]
         scene = Scene(objects=[*objects, *receptacles])
         first_bin = len(objects) + 1
@@ -65,7 +63,7 @@ class Tidy(Task):
             f"{PLURAL[cat]} go in the {colors[i]} {shapes[i]}" for i, cat in enumerate(categories)
         )
         question = pick_template(self.id, split, rng).format(rules=rule_text)
-        budget = T.TIDY_STEP_BUDGET_PER_OBJECT * n_objects
+        budget = T.TIDY_STEP_BUDGET_PER_OBJECT * len(objects)
         return Episode(self.id, seed, split, scene, question, TidyGoal(placement, rules), budget)
 
     def bind(self, episode: Episode, obs: Observation) -> None:
