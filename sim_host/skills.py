@@ -363,8 +363,11 @@ class Skills:
             inside = [k for k in self.others(obj, receptacle) if self._inside(k, receptacle)]
             if not inside:
                 return fail(f"full: no room for {entity(obj)} in {entity(receptacle)}")
-            base = max(inside, key=lambda k: self.sim.half[k - 1][0] * self.sim.half[k - 1][1])
-            result = self._put_down(obj, self.sim.position(base)[:2], self.sim.top(base), base)
+            inside.sort(key=lambda k: -self.sim.half[k - 1][0] * self.sim.half[k - 1][1])
+            for base in inside:  # flattest first; a neighbour may block the fingers
+                result = self._put_down(obj, self.sim.position(base)[:2], self.sim.top(base), base)
+                if result is None or not result.reason.startswith("blocked"):
+                    break
             if result is not None:
                 return result
             if self._inside(obj, receptacle):

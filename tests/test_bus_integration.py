@@ -21,15 +21,24 @@ from tests.conftest import REPO, wait_listening, wait_until
 LIVELINESS_GONE_S = 2.0
 
 
+def _wait_role(session: zenoh.Session, role: str, timeout_s: float) -> LiveService:
+    found: list[LiveService] = []
+
+    def alive() -> bool:
+        found[:] = [s for s in list_alive(session) if s.role == role]
+        return bool(found)
+
+    wait_until(alive, timeout_s)
+    return found[0]
+
+
 def _router_id(session: zenoh.Session) -> str:
-    wait_until(lambda: any(s.role == "router" for s in list_alive(session)), 10)
-    return next(s.id for s in list_alive(session) if s.role == "router")
+    return _wait_role(session, "router", 10).id
 
 
 def _start_peer(procs, session) -> LiveService:
     procs.tabletalk("bench", "bus", "--peer")
-    wait_until(lambda: any(s.role == "benchpeer" for s in list_alive(session)), 20)
-    return next(s for s in list_alive(session) if s.role == "benchpeer")
+    return _wait_role(session, "benchpeer", 20)
 
 
 def test_put_subscribe_round_trip_across_processes(procs, session):
