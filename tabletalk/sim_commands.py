@@ -11,7 +11,7 @@ from bus.rpc import RequestFailed
 from bus.schema import DecodeFailure, decode
 from bus.session import BusConfig, open_session
 from bus.sim_messages import Observation, ResetRequest, Scene
-from tasks.runner import SkillRefused
+from tasks.runner import SceneRefused, SkillRefused
 from tasks.sim_client import BusSimClient
 
 
@@ -64,7 +64,7 @@ def main(config: BusConfig, robot: str, action: str, args) -> int:
                 else:
                     print(f"{result.skill}: {'ok' if result.ok else 'failed: ' + result.reason}")
                 return 0 if result.ok else 1
-        except (RequestFailed, SkillRefused) as error:
+        except (RequestFailed, SceneRefused, SkillRefused) as error:
             print(f"tabletalk sim: {error}", file=sys.stderr)
             return 1
     return 0
