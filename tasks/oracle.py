@@ -52,7 +52,7 @@ class OraclePlanner:
         if isinstance(goal, GraspGoal):
             return _grasp(obs, goal)
         if isinstance(goal, StackGoal):
-            return _stack(obs, goal, episode.constraints)
+            return _stack(obs, goal, episode.constraints, history)
         if isinstance(goal, PlaceGoal):
             return _place(obs, goal, history)
         if isinstance(goal, PushPairGoal):
@@ -98,11 +98,12 @@ def _parking_spot(
     return max(spots, key=clearance)
 
 
-def _set_down(obs: Observation, obj: int, constraints: list[object]) -> str:
+def _set_down(obs: Observation, obj: int, constraints: list[object], roomy: bool = False) -> str:
+    """Put ``obj`` down out of the way; ``roomy`` when something will be stacked on it later."""
     avoid = [W.by_id(obs, c.obj).position for c in constraints if isinstance(c, NoTouch)]
     if any(isinstance(c, CenterClear) for c in constraints):
         avoid.append(obs.regions["center"])
-    if avoid:
+    if avoid or roomy:
         return f"place {_e(obj)} at {_parking_spot(obs, obj, avoid)}"
     return f"place {_e(obj)} on the table"
 
@@ -111,7 +112,9 @@ def _in_center(obs: Observation, obj: int, c: CenterClear) -> bool:
     return W.distance_xy(W.by_id(obs, obj).position, obs.regions["center"]) <= c.radius
 
 
-def _stack(obs: Observation, goal: StackGoal, constraints: list[object]) -> str:
+def _stack(
+    obs: Observation, goal: StackGoal, constraints: list[object], history: list[StepRecord]
+) -> str:
     top, bottom = goal.top, goal.bottom
     held = W.held(obs)
     limit = next((c.height for c in constraints if isinstance(c, MaxHeight)), None)
@@ -121,10 +124,14 @@ def _stack(obs: Observation, goal: StackGoal, constraints: list[object]) -> str:
         return DONE
     bottom_too_high = limit is not None and W.stack_height(obs, bottom) + 1 > limit
     bottom_central = central
+    blocker = _blocker(history)
     if held is not None:
-        if held == top and W.is_clear(obs, bottom) and not bottom_too_high and not bottom_central:
+        ready = W.is_clear(obs, bottom) and not bottom_too_high and not bottom_central
+        if held == top and ready and blocker is None:
             return f"place {_e(top)} on {_e(bottom)}"
-        return _set_down(obs, held, constraints)
+        return _set_down(obs, held, constraints, roomy=held == bottom)
+    if blocker is not None and blocker not in (top, bottom) and W.is_clear(obs, blocker):
+        return f"pick {_e(blocker)}"  # it crowds the bottom block: move it away first
     if center is not None:  # anything else in the centre moves out first
         for o in obs.objects:
             if (
