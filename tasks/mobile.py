@@ -35,14 +35,18 @@ def _scene(rng: random.Random, n_objects: int) -> tuple[Scene, int, int | None]:
     return Scene(objects=objects), target + 1, (first + 1 if first is not None else None)
 
 
-class Affordance(Task):
-    id, kind, title = "af", "binary", "affordance"
+class PickQuestion(Task):
+    """Shared sampling of the two yes/no questions about picking one object."""
 
     def sample(self, rng: random.Random, n_objects: int, split: Split, seed: int) -> Episode:
         scene, target, first = _scene(rng, n_objects)
         question = pick_template(self.id, split, rng).format(e=W.entity(target))
         goal = PickQuestionGoal(target, first)
         return Episode(self.id, seed, split, scene, question, goal, T.QA_STEP_BUDGET)
+
+
+class Affordance(PickQuestion):
+    id, kind, title = "af", "binary", "affordance"
 
     def probe_before(self, episode: Episode) -> list[str]:
         first = episode.goal.first
@@ -63,14 +67,8 @@ def pickable(obs: Observation, target: int) -> bool:
     return W.held(obs) is None and W.is_clear(obs, target)
 
 
-class FailureDetection(Task):
+class FailureDetection(PickQuestion):
     id, kind, title = "fd", "binary", "failure detection"
-
-    def sample(self, rng: random.Random, n_objects: int, split: Split, seed: int) -> Episode:
-        scene, target, first = _scene(rng, n_objects)
-        question = pick_template(self.id, split, rng).format(e=W.entity(target))
-        goal = PickQuestionGoal(target, first)
-        return Episode(self.id, seed, split, scene, question, goal, T.QA_STEP_BUDGET)
 
     def probe_before(self, episode: Episode) -> list[str]:
         g = episode.goal
