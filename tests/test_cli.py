@@ -10,7 +10,10 @@ import pytest
 
 from tests.conftest import REPO
 
-HELP_COMMANDS = [[], ["router"], ["up"], ["doctor"], ["bench"], ["bench", "bus"]]
+HELP_COMMANDS = [
+    [], ["router"], ["up"], ["doctor"], ["bench"], ["bench", "bus"], ["bench", "sim"], ["sim"],
+    ["sim", "reset"], ["sim", "state"], ["sim", "do"], ["eval"],
+]  # fmt: skip
 
 
 def _tabletalk(*args: str, timeout: float = 120.0) -> subprocess.CompletedProcess[str]:
@@ -56,3 +59,16 @@ def test_bench_bus_json_shape():
     rr = report["request_reply"]
     assert rr["requests"] == 50 and 0 < rr["p50_ms"] <= rr["p99_ms"]
     assert rr["baseline_p50_ms"] > 0
+
+
+def test_bench_sim_json_shape():
+    result = _tabletalk("bench", "sim", "--json", "--episodes", "4", timeout=300)
+    assert result.returncode == 0, result.stderr[-2000:]
+    report = json.loads(result.stdout)
+    physics = report["physics_steps_per_s"]
+    assert physics["value"] > 0 and physics["baseline"] > 0
+    assert set(report["skills"]) == {"pick", "place", "push"}
+    assert set(report["render_ms"]) == {"64", "128"}
+    assert report["real_time_factor"] > 0
+    episodes = report["oracle_episodes_per_min"]
+    assert episodes["value"] > 0 and episodes["baseline"] > 0
