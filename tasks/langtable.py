@@ -60,15 +60,9 @@ class BlockToBlock(Task):
         rng.shuffle(colors)
         corner = rng.choice(CORNERS)
         question = pick_template(self.id, split, rng).format(corner=corner.replace("_", " "))
-        return Episode(
-            self.id,
-            seed,
-            split,
-            Scene(objects=_blocks(rng, n_objects, colors)),
-            question,
-            PushPairGoal(corner),
-            T.PUSH_STEP_BUDGET,
-        )
+        scene = Scene(objects=_blocks(rng, n_objects, colors))
+        goal = PushPairGoal(corner)
+        return Episode(self.id, seed, split, scene, question, goal, T.PUSH_STEP_BUDGET)
 
     def bind(self, episode: Episode, obs: Observation) -> None:
         g = episode.goal
@@ -130,15 +124,9 @@ class SortIntoCorners(Task):
         rng.shuffle(colors)
         question = pick_template(self.id, split, rng)
         budget = T.SORT_STEP_BUDGET_PER_BLOCK * n_objects
-        return Episode(
-            self.id,
-            seed,
-            split,
-            Scene(objects=_blocks(rng, n_objects, colors)),
-            question,
-            SortGoal(palette),
-            budget,
-        )
+        scene = Scene(objects=_blocks(rng, n_objects, colors))
+        goal = SortGoal(palette)
+        return Episode(self.id, seed, split, scene, question, goal, budget)
 
     def bind(self, episode: Episode, obs: Observation) -> None:
         if sorted_into_corners(obs, episode.goal.colors):
@@ -169,15 +157,9 @@ class OneSideTogether(Task):
         colors = [rng.choice(BLOCK_COLORS) for _ in range(n_objects)]
         question = pick_template(self.id, split, rng).format(side=side, other=other)
         budget = T.CLUSTER_STEP_BUDGET_PER_BLOCK * n_objects
-        return Episode(
-            self.id,
-            seed,
-            split,
-            Scene(objects=_blocks(rng, n_objects, colors)),
-            question,
-            ClusterGoal(side, [], []),
-            budget,
-        )
+        scene = Scene(objects=_blocks(rng, n_objects, colors))
+        goal = ClusterGoal(side, [], [])
+        return Episode(self.id, seed, split, scene, question, goal, budget)
 
     def bind(self, episode: Episode, obs: Observation) -> None:
         g = episode.goal

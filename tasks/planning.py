@@ -73,15 +73,9 @@ class GraspTask(Task):
             objects[cover].on = target
         ref = reference(objects[target].color, target + 1, split)
         question = pick_template(self.id, split, rng).format(e=ref)
-        return Episode(
-            self.id,
-            seed,
-            split,
-            Scene(objects=objects),
-            question,
-            GraspGoal(target + 1),
-            T.GRASP_STEP_BUDGET,
-        )
+        scene = Scene(objects=objects)
+        goal = GraspGoal(target + 1)
+        return Episode(self.id, seed, split, scene, question, goal, T.GRASP_STEP_BUDGET)
 
     def success(self, episode: Episode, initial: Observation, record: list[StepRecord]) -> bool:
         return W.held(final(initial, record)) == episode.goal.target
@@ -105,15 +99,9 @@ class StackTask(Task):
         a = reference(objects[top].color, top + 1, split)
         b = reference(objects[bottom].color, bottom + 1, split)
         question = pick_template(self.id, split, rng).format(a=a, b=b)
-        return Episode(
-            self.id,
-            seed,
-            split,
-            Scene(objects=objects),
-            question,
-            StackGoal(top + 1, bottom + 1),
-            T.STACK_STEP_BUDGET,
-        )
+        scene = Scene(objects=objects)
+        goal = StackGoal(top + 1, bottom + 1)
+        return Episode(self.id, seed, split, scene, question, goal, T.STACK_STEP_BUDGET)
 
     def bind(self, episode: Episode, obs: Observation) -> None:
         if stacked(obs, episode.goal.top, episode.goal.bottom):
@@ -139,15 +127,9 @@ class PlaceTask(Task):
         region = rng.choice(list(PLACES))
         ref = reference(objects[target].color, target + 1, split)
         question = pick_template(self.id, split, rng).format(e=ref, place=PLACES[region])
-        return Episode(
-            self.id,
-            seed,
-            split,
-            Scene(objects=objects),
-            question,
-            PlaceGoal(target + 1, region),
-            T.PLACE_STEP_BUDGET,
-        )
+        scene = Scene(objects=objects)
+        goal = PlaceGoal(target + 1, region)
+        return Episode(self.id, seed, split, scene, question, goal, T.PLACE_STEP_BUDGET)
 
     def bind(self, episode: Episode, obs: Observation) -> None:
         if at_place(obs, episode.goal.target, episode.goal.region):
@@ -215,15 +197,10 @@ class ConstrainedStack(StackTask):
         base = pick_template("p2", split, rng).format(a=a, b=b).rstrip(".?")
         question = f"{base} {clause}."
         budget = T.STACK_STEP_BUDGET + 2
+        scene = Scene(objects=objects)
+        goal = StackGoal(top + 1, bottom + 1)
         return Episode(
-            self.id,
-            seed,
-            split,
-            Scene(objects=objects),
-            question,
-            StackGoal(top + 1, bottom + 1),
-            budget,
-            constraints=[constraint],
+            self.id, seed, split, scene, question, goal, budget, constraints=[constraint]
         )
 
     def bind(self, episode: Episode, obs: Observation) -> None:
