@@ -14,7 +14,7 @@ from bus.liveliness import LiveService
 from sim_host.env import TabletopEnv
 from tabletalk.local_graph import LocalGraph
 from tasks.oracle import OraclePlanner
-from tasks.runner import SkillRefused, episode_seed, run_episode
+from tasks.runner import LocalSimClient, episode_seed, run_episode
 from tasks.sim_client import BusSimClient
 from tasks.suites import all_tasks
 
@@ -43,25 +43,6 @@ class SimBench(msgspec.Struct):
     skills: dict[str, SkillTiming]
     render_ms: dict[str, Ratio]  # baseline: one bare RGB render of the same model
     oracle_episodes_per_min: Ratio  # baseline: the same episodes in-process
-
-
-class LocalSim:
-    """The runner's SimClient on an in-process TabletopEnv (for the baseline)."""
-
-    def __init__(self, env: TabletopEnv) -> None:
-        self.env = env
-
-    def reset(self, request):
-        return self.env.reset_request(request)
-
-    def skill(self, text: str):
-        try:
-            return self.env.do(text)
-        except ValueError as error:
-            raise SkillRefused(str(error)) from None
-
-    def disturb(self, disturbance):
-        return self.env.disturb(disturbance)
 
 
 def _steps_per_s(env: TabletopEnv) -> float:
@@ -143,7 +124,7 @@ def run(episodes: int, progress: Callable[[str], None]) -> SimBench:
     env.reset(seed=0, n_objects=8)
     render = {str(size): _render(env, size) for size in (64, 128)}
     progress(f"oracle episodes x {episodes} in-process and over the bus ...")
-    local = _episodes_per_min(LocalSim(env), episodes)
+    local = _episodes_per_min(LocalSimClient(env), episodes)
     env.close()
     with LocalGraph(
         [["sim", "--robot", "bench", "--camera-hz", "0"]], [LiveService("sim", "bench")]

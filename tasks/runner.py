@@ -60,6 +60,30 @@ class EpisodeResult(msgspec.Struct):
     reasons: list[str] = []
 
 
+class LocalSimClient:
+    """The SimClient protocol over an in-process world (anything with ``reset_request``,
+    ``do`` and ``disturb``, e.g. sim_host.env.TabletopEnv): for data generation and
+    baselines, without a bus in between."""
+
+    def __init__(self, env) -> None:
+        self.env = env
+
+    def reset(self, request: ResetRequest) -> Observation:
+        try:
+            return self.env.reset_request(request)
+        except ValueError as error:
+            raise SceneRefused(str(error)) from None
+
+    def skill(self, text: str) -> SkillResult:
+        try:
+            return self.env.do(text)
+        except ValueError as error:
+            raise SkillRefused(str(error)) from None
+
+    def disturb(self, disturbance: Disturbance) -> Observation:
+        return self.env.disturb(disturbance)
+
+
 def episode_seed(task_id: str, n_objects: int, index: int, base_seed: int, split: Split) -> int:
     """A stable seed per (task, object count, episode index); disjoint across splits."""
     key = f"{task_id}:{n_objects}:{index}".encode()
@@ -73,6 +97,8 @@ class EpisodeRun:
     episode: Episode
     initial: Observation
     record: list[StepRecord] = field(default_factory=list)
+    # what the planner saw and the right output: (observation, steps so far, next step or
+    # the expected answer); training examples are made from these
     prompts: list[tuple[Observation, list[str], str]] = field(default_factory=list)
 
 
@@ -135,6 +161,7 @@ def run_episode(
         after = _run_skills(sim, task.probe_after(episode), stop_on_failure=True)
         expected = task.expected(episode, asked, after or None)
         run.record = [*before, *after]
+        run.prompts.append((asked, [], expected))
         if on_run:
             on_run(run)
         return msgspec.structs.replace(

@@ -1,0 +1,1 @@
+"""EmbodiedLM: a small PaLM-E-style multimodal decoder (model, tokenizer, features)."""
