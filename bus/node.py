@@ -80,6 +80,7 @@ class ServiceNode:
         self.started_at = time.time()
         self._given_session = session
         self._stack = ExitStack()
+        self._announced = False
         self.session: zenoh.Session
 
     @property
@@ -98,9 +99,16 @@ class ServiceNode:
         self._stack.enter_context(
             serve(session, keys.info(self.role, self.id), Ping, self._info, service=self.name)
         )
-        self._stack.callback(declare_alive(session, self.role, self.id).undeclare)
-        log.info("%s up (version %s, pid %d)", self.name, package_version(), os.getpid())
         return self
+
+    def announce(self) -> None:
+        """Declare the liveliness token: call once every queryable is up (wait() does), so
+        nobody sees the service alive before it can answer."""
+        if self._announced:
+            return
+        self._announced = True
+        self._stack.callback(declare_alive(self.session, self.role, self.id).undeclare)
+        log.info("%s up (version %s, pid %d)", self.name, package_version(), os.getpid())
 
     def __exit__(self, *_exc: object) -> None:
         self.stop.set()
@@ -119,7 +127,8 @@ class ServiceNode:
         )
 
     def wait(self) -> None:
-        """Block until a stop signal arrives or the parent supervisor goes away."""
+        """Announce the service, then block until a stop signal or the supervisor is gone."""
+        self.announce()
         while not self.stop.wait(PARENT_POLL_S):
             pass
 
