@@ -40,3 +40,9 @@ def special_id(tokenizer: Tokenizer, token: str) -> int:
     if token_id is None:
         raise KeyError(f"tokenizer has no special token {token!r}")
     return token_id
+
+
+def decode(tokenizer: Tokenizer, ids: list[int]) -> str:
+    """Text for ``ids``, keeping entity tokens (they are specials) and dropping the markers."""
+    markers = {special_id(tokenizer, t) for t in (PAD, BOS, EOS, OBS)}
+    return tokenizer.decode([i for i in ids if i not in markers], skip_special_tokens=False)
