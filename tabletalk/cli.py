@@ -102,6 +102,22 @@ def cmd_bench_sim(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_train(args: argparse.Namespace) -> int:
+    import json
+    from pathlib import Path
+
+    from model_host import train
+
+    try:
+        config = train.config_named(args.config)
+    except ValueError as error:
+        raise SystemExit(f"tabletalk train: {error}") from None
+    out = Path(args.out or f"runs/{args.config}-{args.encoder}")
+    result = train.main(config, out, encoder=args.encoder, resume=args.resume)
+    print(json.dumps(result))
+    return 0
+
+
 def _positive_int(text: str) -> int:
     value = int(text)
     if value <= 0:
@@ -172,6 +188,13 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--failures", action="store_true", help="also list the failed episodes")
     p.add_argument("--json", action="store_true", help="machine-readable output (see README)")
     p.set_defaults(func=cmd_eval)
+
+    p = sub.add_parser("train", help="generate oracle data and train the EmbodiedLM")
+    p.add_argument("--config", default="default", help="tiny (under a minute) or default")
+    p.add_argument("--encoder", choices=["state", "vit", "both"], default="state")
+    p.add_argument("--resume", action="store_true", help="continue from the last checkpoint")
+    p.add_argument("--out", help="run folder (default: runs/CONFIG-ENCODER)")
+    p.set_defaults(func=cmd_train)
 
     bench = sub.add_parser("bench", help="benchmarks, each against a baseline from the same run")
     bench_sub = bench.add_subparsers(dest="bench", required=True, metavar="BENCH")

@@ -12,7 +12,7 @@ from tests.conftest import REPO
 
 HELP_COMMANDS = [
     [], ["router"], ["up"], ["doctor"], ["bench"], ["bench", "bus"], ["bench", "sim"], ["sim"],
-    ["sim", "reset"], ["sim", "state"], ["sim", "do"], ["eval"],
+    ["sim", "reset"], ["sim", "state"], ["sim", "do"], ["eval"], ["train"],
 ]  # fmt: skip
 
 

@@ -1,0 +1,158 @@
+"""`tabletalk train`: oracle data → tokenizer → EmbodiedLM, with progress, checkpoints,
+resume and a loss curve. Configs are plain data (nanoGPT style)."""
+
+from __future__ import annotations
+
+import json
+import random
+import time
+from collections.abc import Callable
+from dataclasses import asdict, dataclass, replace
+from pathlib import Path
+
+import torch
+from safetensors.torch import load_file, save_file
+
+from model_host import tokenizer as tok
+from model_host.batching import Encoded, collate, encode_example
+from model_host.datagen import generate
+from model_host.features import STATE_DIM
+from model_host.model import EmbodiedLM, EmbodiedLMConfig
+from model_host.plot import loss_png
+from tasks.suites import SUITES
+
+CHECKPOINT = "model.safetensors"
+TRAIN_STATE = "train_state.pt"
+LOG = "loss.csv"
+
+
+@dataclass(frozen=True)
+class TrainConfig:
+    name: str
+    episodes_per_task: int
+    steps: int
+    batch_size: int = 32
+    lr: float = 3e-4
+    weight_decay: float = 0.01
+    warmup: int = 20
+    counts: tuple[int, ...] = (3, 4, 5)  # the train split: 3-5 objects
+    tasks: tuple[str, ...] = SUITES["all"]
+    vocab_size: int = 1024
+    n_layer: int = 4
+    n_head: int = 4
+    n_embd: int = 128
+    block_size: int = 320
+    log_every: int = 10
+    checkpoint_every: int = 200
+    seed: int = 0
+
+
+CONFIGS = {
+    "tiny": TrainConfig("tiny", episodes_per_task=2, steps=150, batch_size=16, lr=1e-3,
+                        n_layer=2, n_embd=64, vocab_size=512, checkpoint_every=50),
+    "default": TrainConfig("default", episodes_per_task=200, steps=4000),
+}  # fmt: skip
+
+
+def _examples(config: TrainConfig, progress: Callable[[str], None]):
+    from sim_host.env import TabletopEnv  # the physics, in-process
+
+    env = TabletopEnv("train")
+    examples = []
+    start = time.monotonic()
+    for task_id in config.tasks:
+        examples.extend(
+            generate(env, (task_id,), config.counts, config.episodes_per_task, config.seed)
+        )
+        progress(
+            f"data: {task_id} done, {len(examples)} examples, {time.monotonic() - start:.0f} s"
+        )
+    return examples
+
+
+def _lr(config: TrainConfig, step: int) -> float:
+    if step < config.warmup:
+        return config.lr * (step + 1) / config.warmup
+    return config.lr * max(0.1, 1 - step / config.steps)
+
+
+def main(
+    config: TrainConfig, out: Path, encoder: str = "state", resume: bool = False,
+    progress: Callable[[str], None] = print,
+) -> dict:  # fmt: skip
+    out.mkdir(parents=True, exist_ok=True)
+    torch.manual_seed(config.seed)
+    examples = _examples(config, progress)
+    tokenizer_path = out / "tokenizer.json"
+    if resume and tokenizer_path.exists():
+        tokenizer = tok.load(tokenizer_path)
+    else:
+        corpus = [e.prompt for e in examples] + [e.answer for e in examples]
+        tokenizer = tok.train(corpus, config.vocab_size)
+        tokenizer.save(str(tokenizer_path))
+    encoded: list[Encoded] = [
+        encode_example(tokenizer, e.prompt, e.answer, e.observation) for e in examples
+    ]
+    longest = max(len(e.ids) for e in encoded)
+    if longest > config.block_size:
+        raise ValueError(f"an example has {longest} tokens; raise block_size ({config.block_size})")
+    model_config = EmbodiedLMConfig(
+        vocab_size=tokenizer.get_vocab_size(), block_size=config.block_size,
+        n_layer=config.n_layer, n_head=config.n_head, n_embd=config.n_embd,
+        state_dim=STATE_DIM, encoder=encoder,
+    )  # fmt: skip
+    model = EmbodiedLM(model_config)
+    optimizer = torch.optim.AdamW(
+        model.trainable_parameters(), lr=config.lr, weight_decay=config.weight_decay
+    )
+    step, history = 0, []
+    if resume and (out / TRAIN_STATE).exists():
+        model.load_state_dict(load_file(str(out / CHECKPOINT)))
+        state = torch.load(out / TRAIN_STATE, weights_only=False)
+        optimizer.load_state_dict(state["optimizer"])
+        step, history = state["step"], state["history"]
+        progress(f"resumed at step {step}")
+    rng = random.Random(config.seed * 7919 + step)
+    model.train()
+    tokens, tick = 0, time.monotonic()
+    while step < config.steps:
+        batch = collate(tokenizer, rng.sample(encoded, min(config.batch_size, len(encoded))))
+        for group in optimizer.param_groups:
+            group["lr"] = _lr(config, step)
+        _, loss = model(
+            batch.idx, batch.slots, batch.states, batch.state_mask,
+            targets=batch.targets, loss_mask=batch.loss_mask,
+        )  # fmt: skip
+        optimizer.zero_grad(set_to_none=True)
+        loss.backward()
+        torch.nn.utils.clip_grad_norm_(model.parameters(), 1.0)
+        optimizer.step()
+        step += 1
+        tokens += int(batch.idx.numel())
+        history.append((step, loss.item()))
+        if step % config.log_every == 0 or step == config.steps:
+            rate = tokens / max(time.monotonic() - tick, 1e-9)
+            progress(f"step {step}/{config.steps}  loss {loss.item():.4f}  {rate:,.0f} tok/s")
+            tokens, tick = 0, time.monotonic()
+        if step % config.checkpoint_every == 0 or step == config.steps:
+            _save(out, model, optimizer, step, history, config, model_config)
+    return {"steps": step, "final_loss": history[-1][1], "examples": len(encoded),
+            "params": model.num_params(), "out": str(out)}  # fmt: skip
+
+
+def _save(out: Path, model, optimizer, step, history, config, model_config) -> None:
+    save_file(model.state_dict(), str(out / CHECKPOINT))
+    torch.save({"optimizer": optimizer.state_dict(), "step": step, "history": history},
+               out / TRAIN_STATE)  # fmt: skip
+    (out / "config.json").write_text(
+        json.dumps({"train": asdict(config), "model": model.config_dict()}, indent=2)
+    )
+    (out / LOG).write_text("step,loss\n" + "".join(f"{s},{v:.6f}\n" for s, v in history))
+    steps, losses = zip(*history, strict=True)
+    loss_png(list(steps), list(losses), out / "loss.png", f"{config.name}: training loss")
+
+
+def config_named(name: str, **overrides) -> TrainConfig:
+    if name not in CONFIGS:
+        raise ValueError(f"unknown config {name!r} (known: {', '.join(CONFIGS)})")
+    return replace(CONFIGS[name], **overrides)
