@@ -87,8 +87,9 @@ def cmd_eval(args: argparse.Namespace) -> int:
     except ValueError as error:
         raise SystemExit(f"tabletalk eval: {error}") from None
     return eval_command.main(
-        _bus_config(args), config, args.workers, args.robot, args.json, args.failures
-    )
+        _bus_config(args), config, args.workers, args.robot, args.json, args.failures,
+        args.checkpoint,
+    )  # fmt: skip
 
 
 def cmd_bench_sim(args: argparse.Namespace) -> int:
@@ -175,7 +176,8 @@ def build_parser() -> argparse.ArgumentParser:
     q.add_argument("--json", action="store_true", help="print the SkillResult as JSON")
 
     p = sub.add_parser("eval", help="run benchmark episodes closed loop and print the table")
-    p.add_argument("--planner", choices=["oracle", "random"], default="oracle")
+    p.add_argument("--planner", choices=["oracle", "random", "model"], default="oracle")
+    p.add_argument("--checkpoint", help="model checkpoint folder (default: the shipped one)")
     p.add_argument("--suite", default="all", help="tamp|langtable|mobile|tidy|constraints|all")
     p.add_argument("--objects", default="3-5", help="3-5, 6 or 8 objects per scene")
     p.add_argument("--episodes", type=_positive_int, default=20, help="episodes per task and count")

@@ -18,7 +18,22 @@ from tasks.oracle import OraclePlanner
 from tasks.random_planner import RandomPlanner
 from tasks.sim_client import BusSimClient
 
-PLANNERS = {"oracle": lambda seed: OraclePlanner(), "random": lambda seed: RandomPlanner(seed)}
+DEFAULT_CHECKPOINT = "model_host/checkpoints/default"
+
+
+def planner_factory(name: str, checkpoint: str | None):
+    """A function seed -> planner; the model is loaded once and shared by the workers."""
+    if name == "oracle":
+        return lambda seed: OraclePlanner()
+    if name == "random":
+        return lambda seed: RandomPlanner(seed)
+    from model_host.planner import LoadedModel, ModelPlanner
+
+    try:
+        planner = ModelPlanner(LoadedModel(checkpoint or DEFAULT_CHECKPOINT))
+    except FileNotFoundError as error:
+        raise SystemExit(f"tabletalk eval: {error} (train one with `tabletalk train`)") from None
+    return lambda seed: planner
 
 
 def _print(report: EvalReport, as_json: bool, show_failures: bool) -> None:
@@ -36,9 +51,9 @@ def _print(report: EvalReport, as_json: bool, show_failures: bool) -> None:
 
 def main(
     bus: BusConfig, config: EvalConfig, workers: int, robot: str | None, as_json: bool,
-    show_failures: bool,
+    show_failures: bool, checkpoint: str | None = None,
 ) -> int:  # fmt: skip
-    make_planner = PLANNERS[config.planner]
+    make_planner = planner_factory(config.planner, checkpoint)
 
     def progress(line: str) -> None:
         print(line, file=sys.stderr, flush=True)
