@@ -2,7 +2,8 @@
 
 A prompt is built piece by piece so that the model sees observations where PaLM-E puts
 them: in each entity referral ``Obj j is <obj_j>.`` the ``<obj_j>`` position carries object
-j's state embedding, and ``<observation>`` expands to one position per object in the scene.
+j's state embedding (added to the entity token's), and ``<observation>`` expands to one such
+position per object in the scene.
 Everywhere else ``<obj_j>`` is an ordinary text token (answers name objects that way).
 Loss is on the answer and the closing <eos> only (prefix-LM).
 """
@@ -19,7 +20,7 @@ from tokenizers import Tokenizer
 from bus.sim_messages import Observation
 from model_host.features import STATE_DIM, state_matrix
 from model_host.model import IGNORE_INDEX, TEXT_SLOT
-from model_host.tokenizer import BOS, EOS, OBS, PAD, special_id
+from model_host.tokenizer import BOS, EOS, PAD, special_id
 
 PIECE_RE = re.compile(r"Obj (\d+) is <obj_\1>|<observation>")
 
@@ -58,8 +59,8 @@ def encode_prompt(tokenizer: Tokenizer, prompt: str, obs: Observation) -> Encode
             text(f"Obj {j} is ")
             ids.append(special_id(tokenizer, f"<obj_{j}>"))
             slots.append(j - 1)
-        else:
-            ids.extend([special_id(tokenizer, OBS)] * n)
+        else:  # the observation: every object, each position tagged with its entity token
+            ids.extend(special_id(tokenizer, f"<obj_{k + 1}>") for k in range(n))
             slots.extend(range(n))
     text(prompt[at:])
     return Encoded(ids, slots, len(ids), states)

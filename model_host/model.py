@@ -10,7 +10,8 @@ encoder outputs living in the token-embedding space (PaLM-E, Driess et al. 2023)
 * ``obs_slots[b, t] == -2 - k``  TokenLearner token ``k`` of the example's camera frame
   (φ_vit: a small ViT followed by TokenLearner, Ryoo et al. 2021).
 
-The token id at a non-text position is ignored (any placeholder id will do).
+At an object position the token (the entity token <obj_j>) is embedded too and the object's
+state embedding is added to it; at an image position the token id is ignored.
 
 Training is prefix-LM: cross-entropy only where ``loss_mask`` is true (the answer).
 Decoding is greedy with a per-layer KV cache; examples are decoded one at a time, so a
@@ -303,8 +304,10 @@ class EmbodiedLM(nn.Module):
         """Assemble the (B, T, n_embd) input: wte for text, encoder outputs elsewhere."""
         if idx.shape != obs_slots.shape:
             raise ValueError(f"idx {tuple(idx.shape)} and obs_slots {tuple(obs_slots.shape)}")
-        text = obs_slots == TEXT_SLOT
-        x = self.transformer.wte(torch.where(text, idx, torch.zeros_like(idx)))
+        image_pos = obs_slots <= FIRST_IMAGE_SLOT
+        # text and object positions both carry their token: at an object slot that is the
+        # entity token <obj_j>, so the position says which object it is and what it looks like
+        x = self.transformer.wte(torch.where(image_pos, torch.zeros_like(idx), idx))
 
         state_pos = obs_slots >= 0
         if state_pos.any():
@@ -319,9 +322,8 @@ class EmbodiedLM(nn.Module):
                     raise ValueError("obs_slots reference an object masked out by state_mask")
             obj = self.phi_state(states.to(x.dtype))  # (B, N, C)
             gathered = self._gather(obj, obs_slots.clamp(0, n_obj - 1))
-            x = torch.where(state_pos.unsqueeze(-1), gathered, x)
+            x = torch.where(state_pos.unsqueeze(-1), x + gathered, x)
 
-        image_pos = obs_slots <= FIRST_IMAGE_SLOT
         if image_pos.any():
             if self.phi_vit is None or images is None:
                 raise ValueError("obs_slots reference image tokens but there is no ViT/images")

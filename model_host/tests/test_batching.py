@@ -25,8 +25,8 @@ def test_entity_referrals_and_observation_become_slots(tokenizer):
     object_slots = [s for s in e.slots if s != TEXT_SLOT]
     assert object_slots == [0, 1, 2, 0, 1, 2]  # three referrals, then the observation
     entity_1 = tok.special_id(tokenizer, "<obj_1>")
-    # <obj_1> in "Stack <obj_1>" is text, the one after "Obj 1 is" is a slot
-    assert [s for i, s in zip(e.ids, e.slots, strict=True) if i == entity_1] == [0, TEXT_SLOT]
+    # after "Obj 1 is" and in the observation <obj_1> is a slot; in "Stack <obj_1>" it is text
+    assert [s for i, s in zip(e.ids, e.slots, strict=True) if i == entity_1] == [0, TEXT_SLOT, 0]
 
 
 def test_unknown_entity_is_refused(tokenizer):
