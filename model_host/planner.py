@@ -39,6 +39,8 @@ class LoadedModel:
     @torch.no_grad()
     def complete(self, prompt: str, obs: Observation) -> str:
         e = encode_prompt(self.tokenizer, prompt, obs)
+        if len(e.ids) + MAX_ANSWER_TOKENS > self.model.config.block_size:
+            return ""  # longer than the model can read: an empty (failing) answer, not a crash
         states = torch.from_numpy(e.states)[None]
         out = self.model.generate(
             torch.tensor([e.ids]), torch.tensor([e.slots]), states,

@@ -45,3 +45,16 @@ def test_bad_arguments_are_named(procs):
     assert result.returncode != 0 and "unknown suite 'everything'" in result.stderr
     result = procs.run("eval", "--objects", "7")
     assert result.returncode != 0 and "unknown object count '7'" in result.stderr
+
+
+def test_shipped_model_plans_closed_loop(procs):
+    """The shipped checkpoint, loaded by default, grasps and stacks in the physics."""
+    report = _eval(procs, "--planner", "model", "--suite", "tamp", "--objects", "3-5")
+    assert report["planner"] == "model"
+    assert report["results"]["p1"]["value"] >= 0.5, report["results"]
+    assert report["results"]["p2"]["value"] >= 0.5, report["results"]
+
+
+def test_missing_checkpoint_is_a_clear_error(procs, tmp_path):
+    result = procs.run("eval", "--planner", "model", "--checkpoint", str(tmp_path))
+    assert result.returncode != 0 and "no model.safetensors in checkpoint folder" in result.stderr
