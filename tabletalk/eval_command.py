@@ -7,6 +7,7 @@ is reproducible and leaves any running stack alone; with --robot it uses that ru
 from __future__ import annotations
 
 import sys
+from pathlib import Path
 
 import msgspec
 
@@ -18,7 +19,7 @@ from tasks.oracle import OraclePlanner
 from tasks.random_planner import RandomPlanner
 from tasks.sim_client import BusSimClient
 
-DEFAULT_CHECKPOINT = "model_host/checkpoints/default"
+DEFAULT_CHECKPOINT = Path(__file__).resolve().parent.parent / "model_host/checkpoints/default"
 
 
 def planner_factory(name: str, checkpoint: str | None):
