@@ -17,6 +17,7 @@ import zenoh
 
 from bus.liveliness import list_alive
 from bus.session import ROUTER_ENV, BusConfig, open_session
+from tabletalk.local_graph import free_endpoint
 
 REPO = Path(__file__).resolve().parent.parent
 os.environ.setdefault("MUJOCO_GL", "egl")  # offscreen rendering on the CPU (Mesa)
@@ -24,9 +25,7 @@ READY_TIMEOUT_S = 20.0
 
 
 def free_port() -> int:
-    with socket.socket() as sock:
-        sock.bind(("127.0.0.1", 0))
-        return sock.getsockname()[1]
+    return int(free_endpoint().rsplit(":", 1)[1])
 
 
 def wait_listening(port: int, timeout_s: float = READY_TIMEOUT_S) -> None:
@@ -91,7 +90,7 @@ class Processes:
 
 @pytest.fixture
 def endpoint() -> str:
-    return f"tcp/127.0.0.1:{free_port()}"
+    return free_endpoint()
 
 
 @pytest.fixture
