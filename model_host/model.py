@@ -14,8 +14,10 @@ At an object position the token (the entity token <obj_j>) is embedded too and t
 state embedding is added to it; at an image position the token id is ignored.
 
 Training is prefix-LM: cross-entropy only where ``loss_mask`` is true (the answer).
-Decoding is greedy with a per-layer KV cache; examples are decoded one at a time, so a
-batch may hold prompts of different lengths (see :meth:`EmbodiedLM.generate`).
+Decoding is greedy with a per-layer KV cache: :meth:`EmbodiedLM.generate` decodes examples
+one at a time; :meth:`EmbodiedLM.generate_batch` decodes a left-padded batch together (a
+key-padding mask and per-row positions) and gives the same tokens, for serving many requests
+at once.
 """
 
 from __future__ import annotations
@@ -93,17 +95,24 @@ class SelfAttention(nn.Module):
         self.resid_dropout = nn.Dropout(dropout)
 
     def forward(
-        self, x: Tensor, past: tuple[Tensor, Tensor] | None = None
+        self,
+        x: Tensor,
+        past: tuple[Tensor, Tensor] | None = None,
+        attn_mask: Tensor | None = None,
     ) -> tuple[Tensor, tuple[Tensor, Tensor]]:
-        """Return the attention output and the (keys, values) including this chunk."""
+        """Return the attention output and the (keys, values) including this chunk.
+
+        ``attn_mask`` (bool, broadcastable to (B, H, T, past + T), True = may attend) replaces
+        the built-in causal mask; batched decoding uses it to hide left padding.
+        """
         B, T, C = x.shape
         q, k, v = self.c_attn(x).split(C, dim=2)
         q, k, v = (z.view(B, T, self.n_head, C // self.n_head).transpose(1, 2) for z in (q, k, v))
         if past is not None:
             k = torch.cat([past[0], k], dim=2)
             v = torch.cat([past[1], v], dim=2)
-        attn_mask, is_causal = None, False
-        if self.causal and T > 1:
+        is_causal = False
+        if attn_mask is None and self.causal and T > 1:
             if k.size(2) == T:
                 is_causal = True
             else:  # chunk after a cache: query i sits at absolute position past_len + i
@@ -146,9 +155,12 @@ class Block(nn.Module):
         self.mlp = MLP(n_embd, dropout)
 
     def forward(
-        self, x: Tensor, past: tuple[Tensor, Tensor] | None = None
+        self,
+        x: Tensor,
+        past: tuple[Tensor, Tensor] | None = None,
+        attn_mask: Tensor | None = None,
     ) -> tuple[Tensor, tuple[Tensor, Tensor]]:
-        a, kv = self.attn(self.ln_1(x), past)
+        a, kv = self.attn(self.ln_1(x), past, attn_mask)
         x = x + a
         x = x + self.mlp(self.ln_2(x))
         return x, kv
@@ -457,3 +469,94 @@ class EmbodiedLM(nn.Module):
             step = torch.tensor([[token]], dtype=torch.long, device=idx.device)
             logits, cache = self._decode(self.transformer.wte(step), cache)
         return new
+
+    # ------------------------------------------------------------ batched decoding
+
+    def _decode_rows(
+        self, x: Tensor, pos: Tensor, attn_mask: Tensor, past: KVCache | None = None
+    ) -> tuple[Tensor, KVCache]:
+        """Like :meth:`_decode`, but each row has its own positions ``pos`` (B, T) and the
+        caller's ``attn_mask`` (B, 1, T, past + T); returns the last position's logits."""
+        x = self.transformer.drop(x + self.transformer.wpe(pos))
+        cache: KVCache = []
+        for i, block in enumerate(self.transformer.h):
+            x, kv = block(x, None if past is None else past[i], attn_mask)
+            cache.append(kv)
+        x = self.transformer.ln_f(x[:, -1])
+        return F.linear(x, self.transformer.wte.weight), cache
+
+    @torch.no_grad()
+    def generate_batch(
+        self,
+        idx: Tensor,
+        obs_slots: Tensor,
+        prompt_mask: Tensor,
+        states: Tensor | None = None,
+        state_mask: Tensor | None = None,
+        images: Tensor | None = None,
+        max_new_tokens: int = 32,
+        stop_token: int | None = None,
+    ) -> list[list[int]]:
+        """Greedy decoding of a whole batch at once; the same tokens as :meth:`generate`.
+
+        Prompts are left-padded: ``prompt_mask`` (B, T) is False on the padding, which must
+        come first in each row, so every row's next token is at the last column. Padding is
+        never attended to (it may only see itself, which keeps its rows finite) and each
+        row's positions start at 0 at its first real token, so a row decodes exactly as it
+        would alone. A row stops at ``stop_token`` (not returned), after ``max_new_tokens``,
+        or when its own length reaches ``block_size``; finished rows leave the batch.
+        """
+        real = prompt_mask.bool()
+        if real.shape != idx.shape:
+            raise ValueError(f"prompt_mask {tuple(real.shape)} and idx {tuple(idx.shape)}")
+        if not bool(real[:, -1].all()) or bool((real[:, 1:] < real[:, :-1]).any()):
+            raise ValueError("prompt_mask must be left-padded: padding first, then the prompt")
+        lengths = real.sum(dim=1)
+        longest = int(lengths.max())
+        if longest > self.config.block_size:
+            raise ValueError(f"sequence length {longest} > block_size {self.config.block_size}")
+        was_training = self.training
+        self.eval()
+        try:
+            B, T = idx.shape
+            device = idx.device
+            pos = (real.long().cumsum(dim=1) - 1).clamp(min=0)
+            causal = torch.ones(T, T, dtype=torch.bool, device=device).tril()
+            itself = torch.eye(T, dtype=torch.bool, device=device)
+            mask = (causal & real[:, None, :]) | itself  # (B, T, T): query row, key column
+            x = self.embed(idx, obs_slots, states, state_mask, images)
+            logits, cache = self._decode_rows(x, pos, mask[:, None], None)
+
+            out: list[list[int]] = [[] for _ in range(B)]
+            rows = list(range(B))  # batch rows still decoding, as indices into ``out``
+            length = lengths.tolist()  # each active row's real length so far
+            key_real = real  # (B_active, S): which cache columns are real tokens
+            for _ in range(max_new_tokens):
+                tokens = logits.argmax(dim=-1).tolist()
+                keep: list[int] = []
+                for r, b in enumerate(rows):
+                    if stop_token is not None and tokens[r] == stop_token:
+                        continue
+                    out[b].append(tokens[r])
+                    length[r] += 1
+                    if length[r] <= self.config.block_size and len(out[b]) < max_new_tokens:
+                        keep.append(r)
+                if not keep:
+                    break
+                if len(keep) < len(rows):
+                    sel = torch.tensor(keep, dtype=torch.long, device=device)
+                    cache = [(k.index_select(0, sel), v.index_select(0, sel)) for k, v in cache]
+                    key_real = key_real.index_select(0, sel)
+                rows = [rows[r] for r in keep]
+                length = [length[r] for r in keep]
+                step = torch.tensor([[tokens[r]] for r in keep], dtype=torch.long, device=device)
+                step_pos = torch.tensor([[n - 1] for n in length], dtype=torch.long, device=device)
+                key_real = torch.cat(
+                    [key_real, torch.ones(len(keep), 1, dtype=torch.bool, device=device)], dim=1
+                )
+                logits, cache = self._decode_rows(
+                    self.transformer.wte(step), step_pos, key_real[:, None, None, :], cache
+                )
+            return out
+        finally:
+            self.train(was_training)
