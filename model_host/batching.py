@@ -1,11 +1,14 @@
 """Examples → tensors: token ids, observation slots, next-token targets and the loss mask.
 
 A prompt is built piece by piece so that the model sees observations where PaLM-E puts
-them: in each entity referral ``Obj j is <obj_j>.`` the ``<obj_j>`` position carries object
-j's state embedding (added to the entity token's), and ``<observation>`` expands to one such
-position per object in the scene.
-Everywhere else ``<obj_j>`` is an ordinary text token (answers name objects that way).
-Loss is on the answer and the closing <eos> only (prefix-LM).
+them. With entity referrals (the default) the prompt opens with ``Obj 1 is <obj_1>. …``
+and every ``<obj_j>`` in the prompt (the referral, the instruction, the steps so far)
+carries object j's state embedding added to the entity token's, so a question about
+``<obj_3>`` has object 3 right where it is named; ``<observation>`` expands to one such
+position per object. Without referrals (PaLM-E's ablation) there is no prefix, ``<obj_j>``
+is plain text and ``<observation>`` is a run of object embeddings in id order, so the model
+has to count to bind a name to an object. Answer tokens are always plain text; loss is on
+the answer and the closing <eos> only (prefix-LM).
 """
 
 from __future__ import annotations
@@ -18,11 +21,12 @@ import torch
 from tokenizers import Tokenizer
 
 from bus.sim_messages import Observation
-from model_host.features import STATE_DIM, state_matrix
+from model_host.features import STATE_DIM, object_ids, state_matrix
 from model_host.model import IGNORE_INDEX, TEXT_SLOT
-from model_host.tokenizer import BOS, EOS, PAD, special_id
+from model_host.tokenizer import BOS, EOS, OBS, PAD, special_id
+from tasks.prompts import entity_prefix
 
-PIECE_RE = re.compile(r"Obj (\d+) is <obj_\1>|<observation>")
+PIECE_RE = re.compile(r"<obj_(\d+)>|<observation>")
 
 
 @dataclass
@@ -32,14 +36,23 @@ class Encoded:
     ids: list[int]
     slots: list[int]
     answer_start: int  # index of the first answer token (len(ids) for a prompt alone)
-    states: np.ndarray  # (n_objects, STATE_DIM)
+    states: np.ndarray  # (n_objects, STATE_DIM), rows in ascending object id
 
 
-def encode_prompt(tokenizer: Tokenizer, prompt: str, obs: Observation) -> Encoded:
-    """[<bos>] + the prompt with observation slots; ValueError for a prompt naming an object
-    the observation does not have."""
+def full_prompt(obs: Observation, body: str, referrals: bool = True) -> str:
+    """The text the model reads: the entity referrals (when used), then the task body."""
+    return f"{entity_prefix(obs)} {body}" if referrals else body
+
+
+def encode_prompt(
+    tokenizer: Tokenizer, body: str, obs: Observation, referrals: bool = True
+) -> Encoded:
+    """[<bos>] + the full prompt with observation slots; ValueError for a prompt naming an
+    object the observation does not have, or an observation the model cannot read."""
     states = state_matrix(obs)
-    n = states.shape[0]
+    ids_in_scene = object_ids(obs)
+    row = {object_id: i for i, object_id in enumerate(ids_in_scene)}
+    prompt = full_prompt(obs, body, referrals)
     ids, slots = [special_id(tokenizer, BOS)], [TEXT_SLOT]
     at = 0
 
@@ -54,20 +67,27 @@ def encode_prompt(tokenizer: Tokenizer, prompt: str, obs: Observation) -> Encode
         at = match.end()
         if match.group(1) is not None:
             j = int(match.group(1))
-            if not 1 <= j <= n:
-                raise ValueError(f"prompt names <obj_{j}> but the scene has {n} objects")
-            text(f"Obj {j} is ")
+            if j not in row:
+                raise ValueError(
+                    f"prompt names <obj_{j}> but the scene's objects are "
+                    f"{', '.join(f'<obj_{i}>' for i in ids_in_scene)}"
+                )
             ids.append(special_id(tokenizer, f"<obj_{j}>"))
-            slots.append(j - 1)
-        else:  # the observation: every object, each position tagged with its entity token
-            ids.extend(special_id(tokenizer, f"<obj_{k + 1}>") for k in range(n))
-            slots.extend(range(n))
+            slots.append(row[j] if referrals else TEXT_SLOT)
+        elif referrals:  # every object, each position tagged with its entity token
+            ids.extend(special_id(tokenizer, f"<obj_{j}>") for j in ids_in_scene)
+            slots.extend(range(len(ids_in_scene)))
+        else:  # bare object embeddings, in id order
+            ids.extend([special_id(tokenizer, OBS)] * len(ids_in_scene))
+            slots.extend(range(len(ids_in_scene)))
     text(prompt[at:])
     return Encoded(ids, slots, len(ids), states)
 
 
-def encode_example(tokenizer: Tokenizer, prompt: str, answer: str, obs: Observation) -> Encoded:
-    encoded = encode_prompt(tokenizer, prompt, obs)
+def encode_example(
+    tokenizer: Tokenizer, body: str, answer: str, obs: Observation, referrals: bool = True
+) -> Encoded:
+    encoded = encode_prompt(tokenizer, body, obs, referrals)
     answer_ids = [*tokenizer.encode(" " + answer).ids, special_id(tokenizer, EOS)]
     encoded.ids.extend(answer_ids)
     encoded.slots.extend([TEXT_SLOT] * len(answer_ids))

@@ -55,21 +55,29 @@ STATE_DIM = len(
 )  # fmt: skip
 
 
-def state_matrix(obs: Observation) -> np.ndarray:
-    """(n_objects, STATE_DIM) float32, row i for the object with id i + 1.
+def object_ids(obs: Observation) -> list[int]:
+    """The scene's object ids in ascending order: row i of :func:`state_matrix` is ids[i].
 
-    ValueError names the problem for an empty scene, too many objects, or a non-finite value,
-    so the model host can refuse the request clearly."""
-    n = len(obs.objects)
-    if not 1 <= n <= MAX_OBJECTS:
-        raise ValueError(f"a scene needs 1 to {MAX_OBJECTS} objects, got {n}")
+    Ids need not be 1..n (training relabels them, model_host.augment), only distinct and
+    within 1..MAX_OBJECTS, since each has an entity token ``<obj_id>``."""
     ids = sorted(o.id for o in obs.objects)
-    if ids != list(range(1, n + 1)):
-        raise ValueError(f"object ids must be 1..{n}, got {ids}")
+    if not 1 <= len(ids) <= MAX_OBJECTS:
+        raise ValueError(f"a scene needs 1 to {MAX_OBJECTS} objects, got {len(ids)}")
+    if len(set(ids)) != len(ids) or ids[0] < 1 or ids[-1] > MAX_OBJECTS:
+        raise ValueError(f"object ids must be distinct and within 1..{MAX_OBJECTS}, got {ids}")
+    return ids
+
+
+def state_matrix(obs: Observation) -> np.ndarray:
+    """(n_objects, STATE_DIM) float32, one row per object in ascending id order.
+
+    ValueError names the problem for an empty scene, too many objects, bad ids or a
+    non-finite value, so the model host can refuse the request clearly."""
+    ids = object_ids(obs)
     holding = next((o.id for o in obs.objects if o.in_gripper), None)
     rows = {o.id: object_vector(o, holding) for o in obs.objects}
-    matrix = np.array([rows[i] for i in range(1, n + 1)], dtype=np.float32)
+    matrix = np.array([rows[i] for i in ids], dtype=np.float32)
     if not np.isfinite(matrix).all():
-        bad = int(np.argwhere(~np.isfinite(matrix))[0][0]) + 1
+        bad = ids[int(np.argwhere(~np.isfinite(matrix))[0][0])]
         raise ValueError(f"object <obj_{bad}> has a non-finite value in its state")
     return matrix

@@ -16,7 +16,7 @@ from model_host.datagen import qa_prompt
 from model_host.model import EmbodiedLM
 from model_host.train import CHECKPOINT
 from tasks.base import Episode, StepRecord, Task
-from tasks.prompts import entity_prefix, planning_prompt
+from tasks.prompts import planning_prompt
 
 MAX_ANSWER_TOKENS = 40
 
@@ -35,10 +35,15 @@ class LoadedModel:
         self.model.eval()
         self.tokenizer = tok.load(folder / "tokenizer.json")
         self.eos = tok.special_id(self.tokenizer, tok.EOS)
+        # checkpoints from before the ablation option were all trained with referrals
+        self.referrals: bool = config["train"].get("referrals", True)
 
     @torch.no_grad()
-    def complete(self, prompt: str, obs: Observation) -> str:
-        e = encode_prompt(self.tokenizer, prompt, obs)
+    def complete(self, body: str, obs: Observation) -> str:
+        """The model's answer to a prompt body (``Q: … A:`` or a planning-loop prompt);
+        the entity referrals are added as the checkpoint was trained. ValueError names a
+        body or observation the model cannot read (model_host.batching.encode_prompt)."""
+        e = encode_prompt(self.tokenizer, body, obs, self.referrals)
         if len(e.ids) + MAX_ANSWER_TOKENS > self.model.config.block_size:
             return ""  # longer than the model can read: an empty (failing) answer, not a crash
         states = torch.from_numpy(e.states)[None]
@@ -57,10 +62,11 @@ class ModelPlanner:
         self.model = model
 
     def answer(self, task: Task, episode: Episode, obs: Observation) -> str:
-        return self.model.complete(f"{entity_prefix(obs)} {qa_prompt(episode.question)}", obs)
+        return self.model.complete(qa_prompt(episode.question), obs)
 
     def next_step(
         self, task: Task, episode: Episode, obs: Observation, history: list[StepRecord]
     ) -> str:
-        prompt = planning_prompt(episode.question, [r.step for r in history])
-        return self.model.complete(f"{entity_prefix(obs)} {prompt}", obs)
+        return self.model.complete(
+            planning_prompt(episode.question, [r.step for r in history]), obs
+        )

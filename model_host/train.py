@@ -14,8 +14,9 @@ import torch
 from safetensors.torch import load_file, save_file
 
 from model_host import tokenizer as tok
-from model_host.batching import Encoded, collate, encode_example
-from model_host.datagen import generate
+from model_host.augment import relabel
+from model_host.batching import Encoded, collate, encode_example, full_prompt
+from model_host.datagen import DataMix, Example, build
 from model_host.features import STATE_DIM
 from model_host.model import EmbodiedLM, EmbodiedLMConfig
 from model_host.plot import loss_png
@@ -31,6 +32,12 @@ class TrainConfig:
     name: str
     episodes_per_task: int
     steps: int
+    qa_episodes: int = 0  # extra episodes per question family (one example each)
+    color_episodes: int = 0  # per object-naming family, objects named by colour
+    disturb_episodes: int = 0  # per planning family, an object moved after the first step
+    relabel_fraction: float = 0.5  # share of each batch with objects renamed (augment.py)
+    referrals: bool = True  # entity referrals "Obj j is <obj_j>" (False: PaLM-E's ablation)
+    data_workers: int = 2  # processes generating oracle episodes
     batch_size: int = 32
     lr: float = 3e-4
     weight_decay: float = 0.01
@@ -49,25 +56,35 @@ class TrainConfig:
 
 CONFIGS = {
     "tiny": TrainConfig("tiny", episodes_per_task=2, steps=150, batch_size=16, lr=1e-3,
-                        n_layer=2, n_embd=64, vocab_size=512, checkpoint_every=50),
-    "default": TrainConfig("default", episodes_per_task=200, steps=4000),
+                        n_layer=2, n_embd=64, vocab_size=512, checkpoint_every=50,
+                        data_workers=1),
+    "default": TrainConfig("default", episodes_per_task=300, steps=8000, qa_episodes=900,
+                           color_episodes=150, disturb_episodes=100),
 }  # fmt: skip
 
 
-def _examples(config: TrainConfig, progress: Callable[[str], None]):
-    from sim_host.env import TabletopEnv  # the physics, in-process
+def data_mix(config: TrainConfig) -> DataMix:
+    return DataMix(config.episodes_per_task, config.qa_episodes, config.color_episodes,
+                   config.disturb_episodes, config.counts, config.seed)  # fmt: skip
 
-    env = TabletopEnv("train")
-    examples = []
-    start = time.monotonic()
-    for task_id in config.tasks:
-        examples.extend(
-            generate(env, (task_id,), config.counts, config.episodes_per_task, config.seed)
-        )
-        progress(
-            f"data: {task_id} done, {len(examples)} examples, {time.monotonic() - start:.0f} s"
-        )
-    return examples
+
+def _encode(tokenizer, example: Example, referrals: bool, rng: random.Random | None) -> Encoded:
+    """One training sequence; with ``rng`` the objects are renamed first (augment.py)."""
+    body, answer, obs = example.body, example.answer, example.observation
+    if rng is not None:
+        body, answer, obs = relabel(body, answer, obs, rng)
+    return encode_example(tokenizer, body, answer, obs, referrals)
+
+
+def _tokenizer_corpus(examples: list[Example], referrals: bool, rng: random.Random):
+    """Every prompt and answer, plus relabelled copies so ids up to 16 are in the corpus."""
+    for e in examples:
+        yield full_prompt(e.observation, e.body, referrals)
+        yield e.answer
+    for e in rng.sample(examples, min(len(examples), 2000)):
+        body, answer, obs = relabel(e.body, e.answer, e.observation, rng)
+        yield full_prompt(obs, body, referrals)
+        yield answer
 
 
 def _lr(config: TrainConfig, step: int) -> float:
@@ -82,17 +99,17 @@ def main(
 ) -> dict:  # fmt: skip
     out.mkdir(parents=True, exist_ok=True)
     torch.manual_seed(config.seed)
-    examples = _examples(config, progress)
+    examples = build(data_mix(config), config.tasks, config.data_workers,
+                     cache_dir=out.parent / "data", progress=progress)  # fmt: skip
+    progress(f"data: {len(examples)} examples")
     tokenizer_path = out / "tokenizer.json"
     if resume and tokenizer_path.exists():
         tokenizer = tok.load(tokenizer_path)
     else:
-        corpus = [e.prompt for e in examples] + [e.answer for e in examples]
+        corpus = _tokenizer_corpus(examples, config.referrals, random.Random(config.seed))
         tokenizer = tok.train(corpus, config.vocab_size)
         tokenizer.save(str(tokenizer_path))
-    encoded: list[Encoded] = [
-        encode_example(tokenizer, e.prompt, e.answer, e.observation) for e in examples
-    ]
+    encoded: list[Encoded] = [_encode(tokenizer, e, config.referrals, None) for e in examples]
     longest = max(len(e.ids) for e in encoded)
     if longest > config.block_size:
         raise ValueError(f"an example has {longest} tokens; raise block_size ({config.block_size})")
@@ -116,7 +133,12 @@ def main(
     model.train()
     tokens, tick = 0, time.monotonic()
     while step < config.steps:
-        batch = collate(tokenizer, rng.sample(encoded, min(config.batch_size, len(encoded))))
+        picks = rng.sample(range(len(examples)), min(config.batch_size, len(examples)))
+        batch = collate(tokenizer, [
+            _encode(tokenizer, examples[i], config.referrals, rng)
+            if rng.random() < config.relabel_fraction else encoded[i]
+            for i in picks
+        ])  # fmt: skip
         for group in optimizer.param_groups:
             group["lr"] = _lr(config, step)
         _, loss = model(

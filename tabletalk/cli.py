@@ -110,10 +110,14 @@ def cmd_train(args: argparse.Namespace) -> int:
     from model_host import train
 
     try:
-        config = train.config_named(args.config)
+        overrides = {"referrals": not args.no_referrals}
+        if args.steps is not None:
+            overrides["steps"] = args.steps
+        config = train.config_named(args.config, **overrides)
     except ValueError as error:
         raise SystemExit(f"tabletalk train: {error}") from None
-    out = Path(args.out or f"runs/{args.config}-{args.encoder}")
+    variant = "" if config.referrals else "-noref"
+    out = Path(args.out or f"runs/{args.config}-{args.encoder}{variant}")
     result = train.main(config, out, encoder=args.encoder, resume=args.resume)
     print(json.dumps(result))
     return 0
@@ -195,6 +199,12 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--config", default="default", help="tiny (under a minute) or default")
     p.add_argument("--encoder", choices=["state", "vit", "both"], default="state")
     p.add_argument("--resume", action="store_true", help="continue from the last checkpoint")
+    p.add_argument(
+        "--no-referrals",
+        action="store_true",
+        help='ablation: no "Obj j is <obj_j>" referrals; objects as a bare run',
+    )
+    p.add_argument("--steps", type=_positive_int, help="override the config's step count")
     p.add_argument("--out", help="run folder (default: runs/CONFIG-ENCODER)")
     p.set_defaults(func=cmd_train)
 

@@ -113,7 +113,7 @@ def pick_clause(constraint_id: str, split: Split, rng: random.Random) -> str:
 
 def entity_prefix(obs: Observation) -> str:
     """``Obj 1 is <obj_1>. Obj 2 is <obj_2>. …`` for every object in the observation."""
-    return " ".join(f"Obj {o.id} is {o.entity}." for o in obs.objects)
+    return " ".join(f"Obj {o.id} is {o.entity}." for o in sorted(obs.objects, key=lambda o: o.id))
 
 
 def full_prompt(obs: Observation, question: str) -> str:

@@ -8,11 +8,9 @@ from model_host.model import TEXT_SLOT, EmbodiedLM, EmbodiedLMConfig
 from tasks.tests.factory import obj, observation
 
 OBS = observation(obj(1, "red"), obj(2, "blue", x=0.1), obj(3, "green", x=-0.1))
-PROMPT = (
-    "Obj 1 is <obj_1>. Obj 2 is <obj_2>. Obj 3 is <obj_3>. Human: Stack <obj_1> on <obj_2>. "
-    "Robot: nothing yet. I see <observation>."
-)
-CORPUS = [PROMPT, "pick <obj_1>", "place <obj_1> on <obj_2>", "done"] * 10
+BODY = "Human: Stack <obj_1> on <obj_2>. Robot: nothing yet. I see <observation>."
+PREFIX = "Obj 1 is <obj_1>. Obj 2 is <obj_2>. Obj 3 is <obj_3>."
+CORPUS = [f"{PREFIX} {BODY}", "pick <obj_1>", "place <obj_1> on <obj_2>", "done"] * 10
 
 
 @pytest.fixture(scope="module")
@@ -20,24 +18,38 @@ def tokenizer():
     return tok.train(CORPUS, vocab_size=300)
 
 
-def test_entity_referrals_and_observation_become_slots(tokenizer):
-    e = encode_prompt(tokenizer, PROMPT, OBS)
+def test_every_entity_mention_and_the_observation_become_slots(tokenizer):
+    e = encode_prompt(tokenizer, BODY, OBS)
     object_slots = [s for s in e.slots if s != TEXT_SLOT]
-    assert object_slots == [0, 1, 2, 0, 1, 2]  # three referrals, then the observation
-    entity_1 = tok.special_id(tokenizer, "<obj_1>")
-    # after "Obj 1 is" and in the observation <obj_1> is a slot; in "Stack <obj_1>" it is text
-    assert [s for i, s in zip(e.ids, e.slots, strict=True) if i == entity_1] == [0, TEXT_SLOT, 0]
+    # three referrals, the two named in the instruction, then the observation
+    assert object_slots == [0, 1, 2, 0, 1, 0, 1, 2]
+    assert tok.decode(tokenizer, e.ids).startswith(PREFIX)
+
+
+def test_without_referrals_names_are_text_and_the_observation_is_bare(tokenizer):
+    e = encode_prompt(tokenizer, BODY, OBS, referrals=False)
+    assert [s for s in e.slots if s != TEXT_SLOT] == [0, 1, 2]
+    observation_id = tok.special_id(tokenizer, "<observation>")
+    assert [i for i, s in zip(e.ids, e.slots, strict=True) if s != TEXT_SLOT] == [
+        observation_id
+    ] * 3
+    assert "Obj 1 is" not in tok.decode(tokenizer, e.ids)
+
+
+def test_sparse_ids_map_to_rows_in_id_order(tokenizer):
+    sparse = observation(obj(9, "red"), obj(4, "blue", x=0.1))
+    e = encode_prompt(tokenizer, "Q: What colour is <obj_9>? A:", sparse)
+    assert [s for s in e.slots if s != TEXT_SLOT] == [0, 1, 1]  # <obj_4> is row 0, <obj_9> row 1
 
 
 def test_unknown_entity_is_refused(tokenizer):
-    with pytest.raises(ValueError, match="names <obj_5> but the scene has 3 objects"):
-        encode_prompt(tokenizer, "Obj 5 is <obj_5>.", OBS)
+    with pytest.raises(ValueError, match="names <obj_5> but the scene's objects are <obj_1>"):
+        encode_prompt(tokenizer, "Q: What colour is <obj_5>? A:", OBS)
 
 
 def test_targets_cover_the_answer_only_and_the_model_runs(tokenizer):
-    a = encode_example(tokenizer, PROMPT, "pick <obj_1>", OBS)
-    b = encode_example(tokenizer, "Obj 1 is <obj_1>. Q: What colour is <obj_1>? A:", "red",
-                       observation(obj(1)))  # fmt: skip
+    a = encode_example(tokenizer, BODY, "pick <obj_1>", OBS)
+    b = encode_example(tokenizer, "Q: What colour is <obj_1>? A:", "red", observation(obj(1)))
     batch = collate(tokenizer, [a, b])
     assert batch.states.shape == (2, 3, STATE_DIM) and batch.state_mask.sum() == 4
     learned = batch.targets[0][batch.loss_mask[0]].tolist()
