@@ -57,7 +57,7 @@ def info(role: str, service_id: str) -> str:
 
 # sim host
 def sim(robot: str, leaf: str) -> str:
-    if leaf not in {"obs", "reset", "skill", "state", "disturb"}:
+    if leaf not in {"obs", "reset", "skill", "state", "disturb", "frame"}:
         raise ValueError(f"unknown sim key {leaf!r}")
     return _key("sim", _chunk(robot, "robot id"), leaf)
 

@@ -107,6 +107,24 @@ class StateRequest(Message):
     SCHEMA = "tt.StateRequest"
 
 
+class FrameRequest(Message):
+    """Ask for one camera frame of the current state (the ViT encoder's input)."""
+
+    SCHEMA = "tt.FrameRequest"
+
+    size: int = 64  # square, pixels
+    camera: str = "top"
+
+
+class Frame(Message):
+    SCHEMA = "tt.Frame"
+
+    step: int  # the observation step the frame shows
+    width: int
+    height: int
+    png: bytes  # RGB
+
+
 class CameraMeta(Message):
     """Sent as the attachment of a camera frame (the payload is the PNG itself)."""
 

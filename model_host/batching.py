@@ -7,8 +7,9 @@ carries object j's state embedding added to the entity token's, so a question ab
 ``<obj_3>`` has object 3 right where it is named; ``<observation>`` expands to one such
 position per object. Without referrals (PaLM-E's ablation) there is no prefix, ``<obj_j>``
 is plain text and ``<observation>`` is a run of object embeddings in id order, so the model
-has to count to bind a name to an object. Answer tokens are always plain text; loss is on
-the answer and the closing <eos> only (prefix-LM).
+has to count to bind a name to an object. With the ViT encoder ``<observation>`` also (or,
+without the state encoder, only) expands to the frame's TokenLearner tokens. Answer tokens
+are always plain text; loss is on the answer and the closing <eos> only (prefix-LM).
 """
 
 from __future__ import annotations
@@ -22,11 +23,28 @@ from tokenizers import Tokenizer
 
 from bus.sim_messages import Observation
 from model_host.features import STATE_DIM, object_ids, state_matrix
-from model_host.model import IGNORE_INDEX, TEXT_SLOT
+from model_host.model import FIRST_IMAGE_SLOT, IGNORE_INDEX, TEXT_SLOT, EmbodiedLMConfig
 from model_host.tokenizer import BOS, EOS, OBS, PAD, special_id
 from tasks.prompts import entity_prefix
 
 PIECE_RE = re.compile(r"<obj_(\d+)>|<observation>")
+
+
+@dataclass(frozen=True)
+class PromptFormat:
+    """How prompts become multimodal sentences for one model."""
+
+    referrals: bool = True  # "Obj j is <obj_j>" and state on every entity mention
+    state: bool = True  # object slots carry φ_state
+    image_tokens: int = 0  # TokenLearner tokens per frame in <observation> (0: no ViT)
+
+    @classmethod
+    def of(cls, config: EmbodiedLMConfig, referrals: bool = True) -> PromptFormat:
+        tokens = config.n_learned_tokens if config.uses_vit else 0
+        return cls(referrals, config.uses_state, tokens)
+
+
+STATE_ONLY = PromptFormat()
 
 
 @dataclass
@@ -37,6 +55,7 @@ class Encoded:
     slots: list[int]
     answer_start: int  # index of the first answer token (len(ids) for a prompt alone)
     states: np.ndarray  # (n_objects, STATE_DIM), rows in ascending object id
+    image: np.ndarray | None = None  # (H, W, 3) uint8 camera frame, for the ViT
 
 
 def full_prompt(obs: Observation, body: str, referrals: bool = True) -> str:
@@ -45,10 +64,14 @@ def full_prompt(obs: Observation, body: str, referrals: bool = True) -> str:
 
 
 def encode_prompt(
-    tokenizer: Tokenizer, body: str, obs: Observation, referrals: bool = True
-) -> Encoded:
+    tokenizer: Tokenizer, body: str, obs: Observation, fmt: PromptFormat = STATE_ONLY,
+    image: np.ndarray | None = None,
+) -> Encoded:  # fmt: skip
     """[<bos>] + the full prompt with observation slots; ValueError for a prompt naming an
     object the observation does not have, or an observation the model cannot read."""
+    if fmt.image_tokens and image is None:
+        raise ValueError("this model reads camera frames: the request has none")
+    referrals = fmt.referrals
     states = state_matrix(obs)
     ids_in_scene = object_ids(obs)
     row = {object_id: i for i, object_id in enumerate(ids_in_scene)}
@@ -73,21 +96,25 @@ def encode_prompt(
                     f"{', '.join(f'<obj_{i}>' for i in ids_in_scene)}"
                 )
             ids.append(special_id(tokenizer, f"<obj_{j}>"))
-            slots.append(row[j] if referrals else TEXT_SLOT)
-        elif referrals:  # every object, each position tagged with its entity token
+            slots.append(row[j] if referrals and fmt.state else TEXT_SLOT)
+            continue
+        if fmt.state and referrals:  # every object, each position tagged with its entity token
             ids.extend(special_id(tokenizer, f"<obj_{j}>") for j in ids_in_scene)
             slots.extend(range(len(ids_in_scene)))
-        else:  # bare object embeddings, in id order
+        elif fmt.state:  # bare object embeddings, in id order
             ids.extend([special_id(tokenizer, OBS)] * len(ids_in_scene))
             slots.extend(range(len(ids_in_scene)))
+        ids.extend([special_id(tokenizer, OBS)] * fmt.image_tokens)  # the frame's tokens
+        slots.extend(FIRST_IMAGE_SLOT - k for k in range(fmt.image_tokens))
     text(prompt[at:])
-    return Encoded(ids, slots, len(ids), states)
+    return Encoded(ids, slots, len(ids), states, image if fmt.image_tokens else None)
 
 
 def encode_example(
-    tokenizer: Tokenizer, body: str, answer: str, obs: Observation, referrals: bool = True
-) -> Encoded:
-    encoded = encode_prompt(tokenizer, body, obs, referrals)
+    tokenizer: Tokenizer, body: str, answer: str, obs: Observation,
+    fmt: PromptFormat = STATE_ONLY, image: np.ndarray | None = None,
+) -> Encoded:  # fmt: skip
+    encoded = encode_prompt(tokenizer, body, obs, fmt, image)
     answer_ids = [*tokenizer.encode(" " + answer).ids, special_id(tokenizer, EOS)]
     encoded.ids.extend(answer_ids)
     encoded.slots.extend([TEXT_SLOT] * len(answer_ids))
@@ -102,6 +129,12 @@ class Batch:
     loss_mask: torch.Tensor  # (B, T) bool
     states: torch.Tensor  # (B, N, STATE_DIM)
     state_mask: torch.Tensor  # (B, N) bool
+    images: torch.Tensor | None = None  # (B, 3, H, W) in [0, 1], for the ViT
+
+
+def image_tensor(frames: list[np.ndarray]) -> torch.Tensor:
+    """(H, W, 3) uint8 frames -> (B, 3, H, W) floats in [0, 1]."""
+    return torch.from_numpy(np.stack(frames)).permute(0, 3, 1, 2).float() / 255.0
 
 
 def collate(tokenizer: Tokenizer, examples: list[Encoded]) -> Batch:
@@ -124,4 +157,8 @@ def collate(tokenizer: Tokenizer, examples: list[Encoded]) -> Batch:
             targets[i, p] = e.ids[p + 1]
         states[i, : e.states.shape[0]] = torch.from_numpy(e.states)
         state_mask[i, : e.states.shape[0]] = True
-    return Batch(idx, slots, targets, targets != IGNORE_INDEX, states, state_mask)
+    frames = [e.image for e in examples if e.image is not None]
+    if frames and len(frames) != b:
+        raise ValueError("a batch mixes examples with and without camera frames")
+    images = image_tensor(frames) if frames else None
+    return Batch(idx, slots, targets, targets != IGNORE_INDEX, states, state_mask, images)

@@ -25,6 +25,7 @@ from pathlib import Path
 import msgspec
 
 from bus.sim_messages import Observation
+from sim_host.images import to_png
 from tasks.base import Split
 from tasks.oracle import OraclePlanner
 from tasks.prompts import planning_prompt
@@ -42,6 +43,7 @@ class Example(msgspec.Struct, frozen=True):
     observation: Observation
     task: str
     style: str = "train"
+    frame: bytes = b""  # PNG of the top camera when the prompt was asked (ViT data only)
 
 
 @dataclass(frozen=True)
@@ -54,6 +56,7 @@ class DataMix:
     disturb_episodes: int = 0  # per planning task, an object moved after the first step
     counts: tuple[int, ...] = (3, 4, 5)
     seed: int = 0
+    frame_size: int = 0  # > 0: every example carries a camera frame of this size
 
     def key(self, tasks: tuple[str, ...]) -> str:
         text = repr((DATA_FORMAT, asdict(self), tasks)).encode()
@@ -67,21 +70,44 @@ class Job:
     episodes: int
     counts: tuple[int, ...]
     seed: int
+    frame_size: int = 0
+
+
+class FrameRecorder:
+    """The oracle, photographing the scene each time it is asked: a planner is asked once per
+    entry of EpisodeRun.prompts, so the frames line up with the prompts."""
+
+    name = "oracle"
+
+    def __init__(self, planner, sim: LocalSimClient, size: int) -> None:
+        self.planner, self.sim, self.size = planner, sim, size
+        self.frames: list[bytes] = []
+
+    def answer(self, task, episode, obs):
+        self.frames.append(to_png(self.sim.frame(self.size)))
+        return self.planner.answer(task, episode, obs)
+
+    def next_step(self, task, episode, obs, history):
+        self.frames.append(to_png(self.sim.frame(self.size)))
+        return self.planner.next_step(task, episode, obs, history)
 
 
 def qa_prompt(question: str) -> str:
     return f"Q: {question} A:"
 
 
-def examples_from_run(run: EpisodeRun, style: str = "train") -> list[Example]:
+def examples_from_run(
+    run: EpisodeRun, style: str = "train", frames: list[bytes] | None = None
+) -> list[Example]:
     episode = run.episode
+    frames = frames or [b""] * len(run.prompts)
     out = []
-    for obs, steps, answer in run.prompts:
+    for (obs, steps, answer), frame in zip(run.prompts, frames, strict=True):
         if steps or (episode.step_budget and not episode.answer and _is_plan(episode.task_id)):
             body = planning_prompt(episode.question, steps)
         else:
             body = qa_prompt(episode.question)
-        out.append(Example(body, answer, obs, episode.task_id, style))
+        out.append(Example(body, answer, obs, episode.task_id, style, frame))
     return out
 
 
@@ -91,14 +117,17 @@ def _is_plan(task_id: str) -> bool:
 
 def run_job(env, job: Job) -> Iterator[Example]:
     """``job.episodes`` oracle episodes of one task in one style, from train seeds."""
-    sim, planner, task = LocalSimClient(env), OraclePlanner(), all_tasks()[job.task]
+    sim, task = LocalSimClient(env), all_tasks()[job.task]
     for index in range(job.episodes):
         n = job.counts[index % len(job.counts)]
         seed = episode_seed(job.task, n, STYLE_INDEX_OFFSET[job.style] + index, job.seed, "train")
+        planner = OraclePlanner()
+        if job.frame_size:
+            planner = FrameRecorder(planner, sim, job.frame_size)
         runs: list[EpisodeRun] = []
         run_episode(task, planner, sim, n, job.style, seed, on_run=runs.append)
         for run in runs:
-            yield from examples_from_run(run, job.style)
+            yield from examples_from_run(run, job.style, getattr(planner, "frames", None))
 
 
 def generate(
@@ -115,12 +144,14 @@ def jobs_for(mix: DataMix, task_ids: tuple[str, ...]) -> list[Job]:
     jobs = []
     for task_id in task_ids:
         kind = tasks[task_id].kind
-        jobs.append(Job(task_id, "train", mix.episodes + (mix.qa_episodes if kind != "plan" else 0),
-                        mix.counts, mix.seed))  # fmt: skip
+        plain = mix.episodes + (mix.qa_episodes if kind != "plan" else 0)
+        jobs.append(Job(task_id, "train", plain, mix.counts, mix.seed, mix.frame_size))
         if mix.color_episodes and task_id in COLOUR_STYLE_TASKS:
-            jobs.append(Job(task_id, "color", mix.color_episodes, mix.counts, mix.seed))
+            jobs.append(Job(task_id, "color", mix.color_episodes, mix.counts, mix.seed,
+                            mix.frame_size))  # fmt: skip
         if mix.disturb_episodes and kind == "plan":
-            jobs.append(Job(task_id, "disturb", mix.disturb_episodes, mix.counts, mix.seed))
+            jobs.append(Job(task_id, "disturb", mix.disturb_episodes, mix.counts, mix.seed,
+                            mix.frame_size))  # fmt: skip
     return [j for j in jobs if j.episodes > 0]
 
 
@@ -139,29 +170,33 @@ def build(
     mix: DataMix, task_ids: tuple[str, ...], workers: int = 1, cache_dir: Path | None = None,
     progress: Callable[[str], None] = print,
 ) -> list[Example]:  # fmt: skip
-    """Every job's examples, in job order (so the result does not depend on ``workers``),
-    read from ``cache_dir`` when the same mixture was generated before."""
-    cache = None if cache_dir is None else cache_dir / f"data-{mix.key(task_ids)}.msgpack"
-    if cache is not None and cache.exists():
-        examples = msgspec.msgpack.decode(cache.read_bytes(), type=list[Example])
-        progress(f"data: {len(examples)} examples from {cache}")
-        return examples
+    """Every job's examples, in job order (so the result does not depend on ``workers``).
+    With ``cache_dir`` each finished job is kept, so a run that stops part-way (or a second
+    model on the same mixture) generates only what is missing."""
     jobs = jobs_for(mix, task_ids)
+    key = mix.key(task_ids)
+    paths = [None if cache_dir is None else cache_dir / key / f"{i:03d}-{j.task}-{j.style}.msgpack"
+             for i, j in enumerate(jobs)]  # fmt: skip
+    results: dict[int, list[Example]] = {}
+    for i, path in enumerate(paths):
+        if path is not None and path.exists():
+            results[i] = msgspec.msgpack.decode(path.read_bytes(), type=list[Example])
+    missing = [i for i in range(len(jobs)) if i not in results]
+    if results:
+        progress(f"data: {len(results)}/{len(jobs)} jobs from {cache_dir / key}")
     start = time.monotonic()
-    results: list[list[Example]] = []
     with ProcessPoolExecutor(workers, mp_context=get_context("spawn")) as pool:
-        chunks = map(_worker_run, jobs) if workers == 1 else pool.map(_worker_run, jobs)
-        for done, examples in enumerate(chunks, start=1):
-            results.append(examples)
-            job = jobs[done - 1]
+        todo = [jobs[i] for i in missing]
+        chunks = map(_worker_run, todo) if workers == 1 else pool.map(_worker_run, todo)
+        for i, examples in zip(missing, chunks, strict=True):
+            results[i] = examples
+            if paths[i] is not None:
+                paths[i].parent.mkdir(parents=True, exist_ok=True)
+                tmp = paths[i].with_suffix(".tmp")
+                tmp.write_bytes(msgspec.msgpack.encode(examples))
+                tmp.replace(paths[i])
             progress(
-                f"data: {done}/{len(jobs)} jobs ({job.task} {job.style}), "
-                f"{sum(map(len, results))} examples, {time.monotonic() - start:.0f} s"
+                f"data: {len(results)}/{len(jobs)} jobs ({jobs[i].task} {jobs[i].style}), "
+                f"{sum(map(len, results.values()))} examples, {time.monotonic() - start:.0f} s"
             )
-    examples = [e for chunk in results for e in chunk]
-    if cache is not None:
-        cache.parent.mkdir(parents=True, exist_ok=True)
-        tmp = cache.with_suffix(".tmp")
-        tmp.write_bytes(msgspec.msgpack.encode(examples))
-        tmp.replace(cache)
-    return examples
+    return [e for i in range(len(jobs)) for e in results[i]]

@@ -4,14 +4,16 @@ next step by greedy decoding from the current observation."""
 from __future__ import annotations
 
 import json
+from collections.abc import Callable
 from pathlib import Path
 
+import numpy as np
 import torch
 from safetensors.torch import load_file
 
 from bus.sim_messages import Observation
 from model_host import tokenizer as tok
-from model_host.batching import encode_prompt
+from model_host.batching import PromptFormat, encode_prompt, image_tensor
 from model_host.datagen import qa_prompt
 from model_host.model import EmbodiedLM
 from model_host.train import CHECKPOINT
@@ -36,37 +38,59 @@ class LoadedModel:
         self.tokenizer = tok.load(folder / "tokenizer.json")
         self.eos = tok.special_id(self.tokenizer, tok.EOS)
         # checkpoints from before the ablation option were all trained with referrals
-        self.referrals: bool = config["train"].get("referrals", True)
+        self.format = PromptFormat.of(self.model.config, config["train"].get("referrals", True))
+        self.config = config
+
+    @property
+    def needs_frames(self) -> bool:
+        return self.format.image_tokens > 0
+
+    @property
+    def frame_size(self) -> int:
+        return self.model.config.image_size
 
     @torch.no_grad()
-    def complete(self, body: str, obs: Observation) -> str:
+    def complete(self, body: str, obs: Observation, frame: np.ndarray | None = None) -> str:
         """The model's answer to a prompt body (``Q: … A:`` or a planning-loop prompt);
-        the entity referrals are added as the checkpoint was trained. ValueError names a
-        body or observation the model cannot read (model_host.batching.encode_prompt)."""
-        e = encode_prompt(self.tokenizer, body, obs, self.referrals)
+        the entity referrals are added as the checkpoint was trained, and a ViT model reads
+        ``frame`` (the top camera, frame_size pixels square). ValueError names a body or
+        observation the model cannot read (model_host.batching.encode_prompt)."""
+        e = encode_prompt(self.tokenizer, body, obs, self.format, frame)
         if len(e.ids) + MAX_ANSWER_TOKENS > self.model.config.block_size:
             return ""  # longer than the model can read: an empty (failing) answer, not a crash
         states = torch.from_numpy(e.states)[None]
+        images = None if e.image is None else image_tensor([e.image])
         out = self.model.generate(
             torch.tensor([e.ids]), torch.tensor([e.slots]), states,
-            torch.ones(states.shape[:2], dtype=torch.bool),
+            torch.ones(states.shape[:2], dtype=torch.bool), images,
             max_new_tokens=MAX_ANSWER_TOKENS, stop_token=self.eos,
         )  # fmt: skip
         return tok.decode(self.tokenizer, out[0]).strip()
 
 
 class ModelPlanner:
+    """``frames(size)`` gives the current camera frame, for a model with the ViT encoder."""
+
     name = "model"
 
-    def __init__(self, model: LoadedModel) -> None:
+    def __init__(
+        self, model: LoadedModel, frames: Callable[[int], np.ndarray] | None = None
+    ) -> None:
+        if model.needs_frames and frames is None:
+            raise ValueError("this checkpoint reads camera frames: give the planner a source")
         self.model = model
+        self.frames = frames
+
+    def _frame(self) -> np.ndarray | None:
+        return (
+            self.frames(self.model.frame_size) if self.frames and self.model.needs_frames else None
+        )
 
     def answer(self, task: Task, episode: Episode, obs: Observation) -> str:
-        return self.model.complete(qa_prompt(episode.question), obs)
+        return self.model.complete(qa_prompt(episode.question), obs, self._frame())
 
     def next_step(
         self, task: Task, episode: Episode, obs: Observation, history: list[StepRecord]
     ) -> str:
-        return self.model.complete(
-            planning_prompt(episode.question, [r.step for r in history]), obs
-        )
+        body = planning_prompt(episode.question, [r.step for r in history])
+        return self.model.complete(body, obs, self._frame())

@@ -15,16 +15,18 @@ from safetensors.torch import load_file, save_file
 
 from model_host import tokenizer as tok
 from model_host.augment import relabel
-from model_host.batching import Encoded, collate, encode_example, full_prompt
+from model_host.batching import Encoded, PromptFormat, collate, encode_example, full_prompt
 from model_host.datagen import DataMix, Example, build
 from model_host.features import STATE_DIM
 from model_host.model import EmbodiedLM, EmbodiedLMConfig
 from model_host.plot import loss_png
+from sim_host.images import rgb_from_png
 from tasks.suites import SUITES
 
 CHECKPOINT = "model.safetensors"
 TRAIN_STATE = "train_state.pt"
 LOG = "loss.csv"
+IMAGE_SIZE = 64  # camera frames for the ViT encoder, pixels square
 
 
 @dataclass(frozen=True)
@@ -63,17 +65,19 @@ CONFIGS = {
 }  # fmt: skip
 
 
-def data_mix(config: TrainConfig) -> DataMix:
+def data_mix(config: TrainConfig, encoder: str = "state") -> DataMix:
+    frame_size = IMAGE_SIZE if encoder in ("vit", "both") else 0
     return DataMix(config.episodes_per_task, config.qa_episodes, config.color_episodes,
-                   config.disturb_episodes, config.counts, config.seed)  # fmt: skip
+                   config.disturb_episodes, config.counts, config.seed, frame_size)  # fmt: skip
 
 
-def _encode(tokenizer, example: Example, referrals: bool, rng: random.Random | None) -> Encoded:
+def _encode(tokenizer, example: Example, fmt: PromptFormat, rng: random.Random | None) -> Encoded:
     """One training sequence; with ``rng`` the objects are renamed first (augment.py)."""
     body, answer, obs = example.body, example.answer, example.observation
     if rng is not None:
         body, answer, obs = relabel(body, answer, obs, rng)
-    return encode_example(tokenizer, body, answer, obs, referrals)
+    image = rgb_from_png(example.frame) if fmt.image_tokens else None
+    return encode_example(tokenizer, body, answer, obs, fmt, image)
 
 
 def _tokenizer_corpus(examples: list[Example], referrals: bool, rng: random.Random):
@@ -99,7 +103,7 @@ def main(
 ) -> dict:  # fmt: skip
     out.mkdir(parents=True, exist_ok=True)
     torch.manual_seed(config.seed)
-    examples = build(data_mix(config), config.tasks, config.data_workers,
+    examples = build(data_mix(config, encoder), config.tasks, config.data_workers,
                      cache_dir=out.parent / "data", progress=progress)  # fmt: skip
     progress(f"data: {len(examples)} examples")
     tokenizer_path = out / "tokenizer.json"
@@ -109,15 +113,16 @@ def main(
         corpus = _tokenizer_corpus(examples, config.referrals, random.Random(config.seed))
         tokenizer = tok.train(corpus, config.vocab_size)
         tokenizer.save(str(tokenizer_path))
-    encoded: list[Encoded] = [_encode(tokenizer, e, config.referrals, None) for e in examples]
-    longest = max(len(e.ids) for e in encoded)
-    if longest > config.block_size:
-        raise ValueError(f"an example has {longest} tokens; raise block_size ({config.block_size})")
     model_config = EmbodiedLMConfig(
         vocab_size=tokenizer.get_vocab_size(), block_size=config.block_size,
         n_layer=config.n_layer, n_head=config.n_head, n_embd=config.n_embd,
-        state_dim=STATE_DIM, encoder=encoder,
+        state_dim=STATE_DIM, encoder=encoder, image_size=IMAGE_SIZE,
     )  # fmt: skip
+    fmt = PromptFormat.of(model_config, config.referrals)
+    encoded: list[Encoded] = [_encode(tokenizer, e, fmt, None) for e in examples]
+    longest = max(len(e.ids) for e in encoded)
+    if longest > config.block_size:
+        raise ValueError(f"an example has {longest} tokens; raise block_size ({config.block_size})")
     model = EmbodiedLM(model_config)
     optimizer = torch.optim.AdamW(
         model.trainable_parameters(), lr=config.lr, weight_decay=config.weight_decay
@@ -135,14 +140,14 @@ def main(
     while step < config.steps:
         picks = rng.sample(range(len(examples)), min(config.batch_size, len(examples)))
         batch = collate(tokenizer, [
-            _encode(tokenizer, examples[i], config.referrals, rng)
+            _encode(tokenizer, examples[i], fmt, rng)
             if rng.random() < config.relabel_fraction else encoded[i]
             for i in picks
         ])  # fmt: skip
         for group in optimizer.param_groups:
             group["lr"] = _lr(config, step)
         _, loss = model(
-            batch.idx, batch.slots, batch.states, batch.state_mask,
+            batch.idx, batch.slots, batch.states, batch.state_mask, batch.images,
             targets=batch.targets, loss_mask=batch.loss_mask,
         )  # fmt: skip
         optimizer.zero_grad(set_to_none=True)

@@ -8,7 +8,6 @@ arrival order, and a bad request gets an error reply while the world stays as it
 
 from __future__ import annotations
 
-import io
 import logging
 import math
 import queue
@@ -21,7 +20,6 @@ from typing import TypeVar
 import msgspec
 import numpy as np
 import zenoh
-from PIL import Image
 
 from bus import keys
 from bus.node import ServiceNode
@@ -31,6 +29,8 @@ from bus.session import BusConfig
 from bus.sim_messages import (
     CameraMeta,
     Disturbance,
+    Frame,
+    FrameRequest,
     Observation,
     ResetRequest,
     SkillRequest,
@@ -39,10 +39,12 @@ from bus.sim_messages import (
 )
 from sim_host import constants as C
 from sim_host.env import TabletopEnv
+from sim_host.images import to_png
 
 log = logging.getLogger(__name__)
 CAMERA = "top"
 DISTURB_QUEUE = 64
+MIN_FRAME, MAX_FRAME = 16, 1024  # frame request sizes, pixels
 T = TypeVar("T")
 
 
@@ -61,8 +63,10 @@ class SimConfig:
             value = getattr(self, name)
             if not math.isfinite(value) or value < 0:
                 raise ValueError(f"bad {name} {value!r}: must be >= 0")
-        if not 16 <= self.camera_size <= 1024:
-            raise ValueError(f"bad camera size {self.camera_size}: use 16..1024 pixels")
+        if not MIN_FRAME <= self.camera_size <= MAX_FRAME:
+            raise ValueError(
+                f"bad camera size {self.camera_size}: use {MIN_FRAME}..{MAX_FRAME} pixels"
+            )
 
 
 class SimServer:
@@ -136,6 +140,20 @@ class SimServer:
 
         return self._call(job)
 
+    def frame(self, request: FrameRequest) -> Frame:
+        if not MIN_FRAME <= request.size <= MAX_FRAME:
+            raise RequestRejected(f"bad frame size {request.size}: use {MIN_FRAME}..{MAX_FRAME}",
+                                  field="$.size", value=request.size)  # fmt: skip
+
+        def job() -> Frame:
+            rgb, _ = self.env.render(request.size, request.size, request.camera)
+            return Frame(self.env.observe().step, rgb.shape[1], rgb.shape[0], to_png(rgb))
+
+        try:
+            return self._call(job)
+        except ValueError as error:
+            raise RequestRejected(str(error), field="$.camera", value=request.camera) from None
+
     def frames(self) -> tuple[Observation, np.ndarray, np.ndarray]:
         size = self.config.camera_size
 
@@ -144,12 +162,6 @@ class SimServer:
             return self._observation(), rgb, seg
 
         return self._call(job)
-
-
-def _png(pixels: np.ndarray) -> bytes:
-    buffer = io.BytesIO()
-    Image.fromarray(pixels).save(buffer, format="PNG", compress_level=1)
-    return buffer.getvalue()
 
 
 def publish_frames(session: zenoh.Session, server: SimServer) -> None:
@@ -163,7 +175,7 @@ def publish_frames(session: zenoh.Session, server: SimServer) -> None:
         # segmentation: object id per pixel, 0 background, 255 the gripper
         image = pixels if kind == "rgb" else np.where(pixels < 0, 255, pixels).astype(np.uint8)
         session.put(
-            keys.sim_camera(robot, name), _png(image), encoding=zenoh.Encoding.IMAGE_PNG,
+            keys.sim_camera(robot, name), to_png(image), encoding=zenoh.Encoding.IMAGE_PNG,
             attachment=encode(meta),
         )  # fmt: skip
 
@@ -228,6 +240,7 @@ def main(bus: BusConfig, config: SimConfig) -> None:
             serve(session, keys.sim(robot, "reset"), ResetRequest, on_reset, service=node.name),
             serve(session, keys.sim(robot, "skill"), SkillRequest, on_skill, service=node.name),
             serve(session, keys.sim(robot, "state"), StateRequest, server.state, service=node.name),
+            serve(session, keys.sim(robot, "frame"), FrameRequest, server.frame, service=node.name),
         ):
             log.info("sim %s ready: %d objects", robot, server.env.n_objects)
             node.wait()

@@ -25,16 +25,17 @@ DEFAULT_CHECKPOINT = Path(__file__).resolve().parent.parent / "model_host/checkp
 def planner_factory(name: str, checkpoint: str | None):
     """A function seed -> planner; the model is loaded once and shared by the workers."""
     if name == "oracle":
-        return lambda seed: OraclePlanner()
+        return lambda seed, sim: OraclePlanner()
     if name == "random":
-        return lambda seed: RandomPlanner(seed)
+        return lambda seed, sim: RandomPlanner(seed)
     from model_host.planner import LoadedModel, ModelPlanner
 
     try:
-        planner = ModelPlanner(LoadedModel(checkpoint or DEFAULT_CHECKPOINT))
+        model = LoadedModel(checkpoint or DEFAULT_CHECKPOINT)
     except FileNotFoundError as error:
         raise SystemExit(f"tabletalk eval: {error} (train one with `tabletalk train`)") from None
-    return lambda seed: planner
+    # one model for every worker; a ViT model asks its worker's sim for camera frames
+    return lambda seed, sim: ModelPlanner(model, sim.frame if model.needs_frames else None)
 
 
 def _print(report: EvalReport, as_json: bool, show_failures: bool) -> None:

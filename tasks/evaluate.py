@@ -56,7 +56,7 @@ class EvalConfig:
 def evaluate(
     config: EvalConfig,
     sims: list[SimClient],
-    make_planner: Callable[[int], Planner],
+    make_planner: Callable[[int, SimClient], Planner],
     progress: Callable[[str], None] = lambda _: None,
 ) -> EvalReport:
     tasks = suite_tasks(config.suite)
@@ -72,7 +72,7 @@ def evaluate(
     lock = threading.Lock()
 
     def worker(sim: SimClient, worker_index: int) -> None:
-        planner = make_planner(config.seed * 1000 + worker_index)
+        planner = make_planner(config.seed * 1000 + worker_index, sim)
         while not errors:
             try:
                 task_id, n, index = jobs.get_nowait()
@@ -107,8 +107,8 @@ def evaluate(
         mine = [r for r in results if r.task == task.id]
         scores[task.id] = score(task, mine)
     return EvalReport(
-        planner=make_planner(0).name, suite=config.suite, objects=config.objects, seed=config.seed,
-        split=config.split, episodes=config.episodes, results=scores,
+        planner=make_planner(0, sims[0]).name, suite=config.suite, objects=config.objects,
+        seed=config.seed, split=config.split, episodes=config.episodes, results=scores,
         failures=sorted((r for r in results if not r.score), key=lambda r: (r.task, r.seed)),
     )  # fmt: skip
 

@@ -13,6 +13,7 @@ from dataclasses import dataclass, field
 from typing import Protocol
 
 import msgspec
+import numpy as np
 
 from bus.sim_messages import Disturbance, Observation, ResetRequest, SkillResult
 from tasks.base import Episode, Rejected, Split, StepRecord, Task
@@ -28,6 +29,7 @@ class SimClient(Protocol):
     def reset(self, request: ResetRequest) -> Observation: ...
     def skill(self, text: str) -> SkillResult: ...
     def disturb(self, disturbance: Disturbance) -> Observation: ...
+    def frame(self, size: int) -> np.ndarray: ...  # (size, size, 3) uint8 RGB, top camera
 
 
 class Planner(Protocol):
@@ -83,6 +85,9 @@ class LocalSimClient:
     def disturb(self, disturbance: Disturbance) -> Observation:
         return self.env.disturb(disturbance)
 
+    def frame(self, size: int) -> np.ndarray:
+        return self.env.render(size, size, "top")[0]
+
 
 def episode_seed(task_id: str, n_objects: int, index: int, base_seed: int, split: Split) -> int:
     """A stable seed per (task, object count, episode index); disjoint across splits."""
@@ -136,11 +141,14 @@ def _run_skills(sim: SimClient, skills: list[str], stop_on_failure: bool) -> lis
     return records
 
 
-def _disturbance(episode: Episode, obs: Observation, rng: random.Random) -> Disturbance:
-    """Move one object the task cares about (else any loose one) somewhere else on the table."""
+def _disturbance(episode: Episode, obs: Observation, rng: random.Random) -> Disturbance | None:
+    """Move one object the task cares about (else any loose one) somewhere else on the table;
+    None when nothing is loose (everything held or a receptacle)."""
     goal_ids = [v for v in vars(episode.goal).values() if isinstance(v, int) and v > 0]
     loose = [o.id for o in obs.objects if not o.in_gripper and o.kind != "receptacle"]
     candidates = [i for i in goal_ids if i in loose] or loose
+    if not candidates:
+        return None
     xs = [p[0] for p in obs.regions.values()]
     ys = [p[1] for p in obs.regions.values()]
     to = [rng.uniform(min(xs), max(xs)), rng.uniform(min(ys), max(ys))]
@@ -182,8 +190,11 @@ def run_episode(
             record = StepRecord(step, False, f"refused: {refused}", current)
         run.record.append(record)
         current = record.observation
+        disturbance = None
         if episode.disturb_after == len(run.record):
-            current = sim.disturb(_disturbance(episode, current, rng))
+            disturbance = _disturbance(episode, current, rng)
+        if disturbance is not None:
+            current = sim.disturb(disturbance)
             run.record[-1] = StepRecord(record.step, record.ok, record.reason, current)
     success = task.success(episode, obs, run.record)
     if on_run:

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import time
 
+import numpy as np
 import zenoh
 
 from bus import keys
@@ -11,12 +12,15 @@ from bus.rpc import ServiceError, request
 from bus.schema import encode
 from bus.sim_messages import (
     Disturbance,
+    Frame,
+    FrameRequest,
     Observation,
     ResetRequest,
     SkillRequest,
     SkillResult,
     StateRequest,
 )
+from sim_host.images import rgb_from_png
 from tasks.runner import SceneRefused, SkillRefused
 
 RESET_TIMEOUT_S = 30.0
@@ -51,6 +55,12 @@ class BusSimClient:
     def state(self) -> Observation:
         return request(self.session, keys.sim(self.robot, "state"), StateRequest(), Observation,
                        service=self.service, timeout_s=STATE_TIMEOUT_S)  # fmt: skip
+
+    def frame(self, size: int) -> np.ndarray:
+        """The top camera's current RGB frame, (size, size, 3) uint8."""
+        reply = request(self.session, keys.sim(self.robot, "frame"), FrameRequest(size=size),
+                        Frame, service=self.service, timeout_s=STATE_TIMEOUT_S)  # fmt: skip
+        return rgb_from_png(reply.png)
 
     def disturb(self, disturbance: Disturbance) -> Observation:
         """Publish the disturbance and wait until the sim has applied it."""

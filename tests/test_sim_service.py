@@ -12,10 +12,13 @@ from PIL import Image
 
 from bus import keys
 from bus.liveliness import LiveService, list_alive
+from bus.rpc import ServiceError, request
 from bus.schema import decode, encode
 from bus.sim_messages import (
     CameraMeta,
     Disturbance,
+    Frame,
+    FrameRequest,
     Observation,
     ResetRequest,
     Scene,
@@ -138,3 +141,16 @@ def test_cli_errors_are_plain(sim, procs):
     assert "Traceback" not in result.stderr
     missing = procs.run("sim", "--robot", ROBOT, "reset", "--scene", "/no/such/scene.json")
     assert missing.returncode != 0 and "cannot read scene file" in missing.stderr
+
+
+def test_frame_request_renders_the_current_state_and_refuses_bad_sizes(sim, session):
+    sim.reset(ResetRequest(seed=2, objects=3))
+    frame = sim.frame(48)
+    assert frame.shape == (48, 48, 3) and frame.dtype.name == "uint8" and frame.std() > 0
+    with pytest.raises(ServiceError, match="bad frame size 4"):
+        request(session, keys.sim(ROBOT, "frame"), FrameRequest(size=4), Frame,
+                service="sim", timeout_s=5)  # fmt: skip
+    with pytest.raises(ServiceError, match="unknown camera 'side'"):
+        request(session, keys.sim(ROBOT, "frame"), FrameRequest(camera="side"), Frame,
+                service="sim", timeout_s=5)  # fmt: skip
+    assert sim.frame(16).shape == (16, 16, 3)  # still serving

@@ -1,8 +1,9 @@
+import numpy as np
 import pytest
 import torch
 
 from model_host import tokenizer as tok
-from model_host.batching import collate, encode_example, encode_prompt
+from model_host.batching import PromptFormat, collate, encode_example, encode_prompt
 from model_host.features import STATE_DIM
 from model_host.model import TEXT_SLOT, EmbodiedLM, EmbodiedLMConfig
 from tasks.tests.factory import obj, observation
@@ -27,13 +28,23 @@ def test_every_entity_mention_and_the_observation_become_slots(tokenizer):
 
 
 def test_without_referrals_names_are_text_and_the_observation_is_bare(tokenizer):
-    e = encode_prompt(tokenizer, BODY, OBS, referrals=False)
+    e = encode_prompt(tokenizer, BODY, OBS, PromptFormat(referrals=False))
     assert [s for s in e.slots if s != TEXT_SLOT] == [0, 1, 2]
     observation_id = tok.special_id(tokenizer, "<observation>")
     assert [i for i, s in zip(e.ids, e.slots, strict=True) if s != TEXT_SLOT] == [
         observation_id
     ] * 3
     assert "Obj 1 is" not in tok.decode(tokenizer, e.ids)
+
+
+def test_a_vit_model_reads_the_frame_tokens_and_needs_a_frame(tokenizer):
+    fmt = PromptFormat(state=False, image_tokens=4)
+    with pytest.raises(ValueError, match="reads camera frames"):
+        encode_prompt(tokenizer, BODY, OBS, fmt)
+    frame = np.zeros((16, 16, 3), dtype=np.uint8)
+    e = encode_prompt(tokenizer, BODY, OBS, fmt, frame)
+    assert [s for s in e.slots if s != TEXT_SLOT] == [-2, -3, -4, -5]
+    assert collate(tokenizer, [e]).images.shape == (1, 3, 16, 16)
 
 
 def test_sparse_ids_map_to_rows_in_id_order(tokenizer):

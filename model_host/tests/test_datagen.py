@@ -30,7 +30,7 @@ def test_colour_style_names_blocks_by_colour_and_disturb_moves_one(tmp_path):
         ("q1", "train", 2), ("p1", "train", 1), ("p1", "color", 1), ("p1", "disturb", 1),
     ]  # fmt: skip
     first = build(mix, ("q1",), workers=1, cache_dir=tmp_path, progress=lambda _: None)
-    assert len(list(tmp_path.glob("data-*.msgpack"))) == 1
+    assert len(list(tmp_path.glob("*/*.msgpack"))) == 1
     assert build(mix, ("q1",), workers=1, cache_dir=tmp_path, progress=lambda _: None) == first
 
 
