@@ -154,35 +154,54 @@ def _answer(
     handler: Callable[[M], Message],
     service: str,
 ) -> None:
+    try:
+        reply = handler(read_request(query, request_type))
+    except Exception as exc:
+        reply_failure(query, service, exc)
+        return
+    send_reply(query, reply)
+
+
+def read_request(query: zenoh.Query, request_type: type[M]) -> M:
+    """Decode a query's payload as ``request_type``; :class:`DecodeFailure` names the field."""
     payload = query.payload.to_bytes() if query.payload is not None else b""
     encoding = str(query.encoding) if query.encoding is not None else None
-    try:
-        message = decode(payload or b"{}", request_type, encoding)
-        reply = handler(message)
-    except DecodeFailure as failure:
-        _reply_error(
-            query,
-            ErrorReply(
-                service=service, error=str(failure), field=failure.field, value=repr(failure.value)
-            ),
-        )
-        return
-    except RequestRejected as rejected:
-        _reply_error(
-            query,
-            ErrorReply(
-                service=service, error=rejected.error, field=rejected.field, value=rejected.value
-            ),
-        )
-        return
-    except Exception as exc:
-        log.error("%s: handler failed on %s\n%s", service, query.key_expr, traceback.format_exc())
-        _reply_error(
-            query, ErrorReply(service=service, error=f"internal error: {type(exc).__name__}: {exc}")
-        )
-        return
+    return decode(payload or b"{}", request_type, encoding)
+
+
+def send_reply(query: zenoh.Query, reply: Message) -> None:
     query.reply(query.key_expr, encode(reply), encoding=zenoh.Encoding(reply.encoding()))
 
 
-def _reply_error(query: zenoh.Query, error: ErrorReply) -> None:
+def reply_failure(query: zenoh.Query, service: str, failure: BaseException) -> None:
+    """Answer with an :class:`ErrorReply` that says what was wrong: the field and value of a
+    payload that did not decode, a handler's :class:`RequestRejected`, or an internal error."""
+    if isinstance(failure, DecodeFailure):
+        error = ErrorReply(
+            service=service, error=str(failure), field=failure.field, value=repr(failure.value)
+        )
+    elif isinstance(failure, RequestRejected):
+        error = ErrorReply(
+            service=service, error=failure.error, field=failure.field, value=failure.value
+        )
+    else:
+        log.error(
+            "%s: handler failed on %s\n%s",
+            service,
+            query.key_expr,
+            "".join(traceback.format_exception(failure)),
+        )
+        error = ErrorReply(
+            service=service, error=f"internal error: {type(failure).__name__}: {failure}"
+        )
     query.reply_err(encode(error), encoding=zenoh.Encoding(error.encoding()))
+
+
+def queue_queries(
+    session: zenoh.Session, key: str, put: Callable[[zenoh.Query], None]
+) -> zenoh.Queryable:
+    """Declare a queryable whose Zenoh callback only hands each query to ``put`` (e.g.
+    ``queue.SimpleQueue.put``, which never blocks), for services that answer later, from
+    their own worker: reply with :func:`send_reply` / :func:`reply_failure`, then
+    ``query.drop()``."""
+    return session.declare_queryable(key, put)

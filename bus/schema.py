@@ -18,6 +18,8 @@ ENCODING_PREFIX = "application/json"
 _PATH_RE = re.compile(r" - at `(?P<path>\$[^`]*)`$")
 _MISSING_RE = re.compile(r"missing required field `(?P<field>[^`]+)`")
 _PATH_TOKEN_RE = re.compile(r"\.([^.\[]+)|\[(\d+|\.\.\.)\]")
+_NULL_NUMBER = "Expected `float`, got `null`"
+NON_FINITE_HINT = "a NaN or infinite number is sent as null, since JSON has neither"
 
 
 class Message(msgspec.Struct, forbid_unknown_fields=True, omit_defaults=False, kw_only=True):
@@ -116,6 +118,8 @@ def _explain(schema: str, payload: bytes, message: str) -> DecodeFailure:
     path_match = _PATH_RE.search(message)
     path = path_match.group("path") if path_match else "$"
     reason = _PATH_RE.sub("", message)
+    if reason.startswith(_NULL_NUMBER):  # what a NaN in a float field looks like on the wire
+        reason = f"{reason} ({NON_FINITE_HINT})"
     if missing:
         field = f"{path}.{missing.group('field')}" if path != "$" else f"$.{missing.group('field')}"
         return DecodeFailure(schema, field, None, reason)
