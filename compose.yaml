@@ -26,6 +26,10 @@ services:
     <<: *client
     command: ["tabletalk", "sim", "--robot", "sim"]
 
+  model:
+    <<: *client
+    command: ["tabletalk", "model"]
+
   doctor:
     <<: *client
     command: ["tabletalk", "doctor", "--wait", "30"]

@@ -103,6 +103,26 @@ def cmd_bench_sim(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_model(args: argparse.Namespace) -> int:
+    from pathlib import Path
+
+    from model_host import service
+    from tabletalk.eval_command import DEFAULT_CHECKPOINT
+
+    try:
+        config = service.ModelServiceConfig(
+            checkpoint=Path(args.checkpoint or DEFAULT_CHECKPOINT),
+            max_batch=args.max_batch or service.DEFAULT_MAX_BATCH, service_id=args.id,
+        )  # fmt: skip
+    except ValueError as error:
+        raise SystemExit(f"tabletalk model: {error}") from None
+    try:
+        service.main(_bus_config(args), config)
+    except FileNotFoundError as error:
+        raise SystemExit(f"tabletalk model: {error} (train one with `tabletalk train`)") from None
+    return 0
+
+
 def cmd_train(args: argparse.Namespace) -> int:
     import json
     from pathlib import Path
@@ -207,6 +227,15 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--steps", type=_positive_int, help="override the config's step count")
     p.add_argument("--out", help="run folder (default: runs/CONFIG-ENCODER)")
     p.set_defaults(func=cmd_train)
+
+    p = sub.add_parser("model", help="run the model host: step, plan and answer over the bus")
+    p.add_argument("--checkpoint", help="checkpoint folder (default: the shipped one)")
+    p.add_argument(
+        "--max-batch", type=_positive_int, metavar="N",
+        help="most requests decoded together (default 16; 1 turns micro-batching off)",
+    )  # fmt: skip
+    p.add_argument("--id", help="service id on the bus (default: $TABLETALK_SERVICE_ID or random)")
+    p.set_defaults(func=cmd_model)
 
     bench = sub.add_parser("bench", help="benchmarks, each against a baseline from the same run")
     bench_sub = bench.add_subparsers(dest="bench", required=True, metavar="BENCH")

@@ -21,7 +21,8 @@ class ServiceSpec:
 
 ROUTER = ServiceSpec("router", ("router",))
 SIM = ServiceSpec("sim", ("sim", "--robot", "sim"))
-SERVICES: tuple[ServiceSpec, ...] = (SIM,)  # model, profiles, assistant join as they arrive
+MODEL = ServiceSpec("model", ("model",))
+SERVICES: tuple[ServiceSpec, ...] = (SIM, MODEL)  # profiles, assistant join as they arrive
 
 
 def graph() -> tuple[ServiceSpec, ...]:
