@@ -7,8 +7,9 @@ questions). Every request carries its observation; prompts are the planner's own
 
 Concurrent requests are micro-batched: the Zenoh callback only puts each query on a queue;
 one worker takes up to ``max_batch`` waiting requests (waiting at most ``batch_wait_s`` for
-more after the first) and decodes them as one batch. Plans take one step per round, and
-requests that arrive meanwhile join the next round instead of waiting for the plan to end.
+more after the first, while requests are coming together) and decodes them as one batch.
+Plans take one step per round, and requests that arrive meanwhile join the next round
+instead of waiting for the plan to end.
 A request that does not decode or that the model cannot read (an unknown entity, no or too
 many objects, empty text, a non-finite state value) gets an error reply naming the field
 and value; the service keeps serving.
@@ -28,6 +29,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import ClassVar
 
+import torch
 import zenoh
 
 from bus import keys
@@ -67,12 +69,15 @@ class ModelServiceConfig:
     max_batch: int = DEFAULT_MAX_BATCH
     batch_wait_s: float = BATCH_WAIT_S
     service_id: str | None = None
+    threads: int = 0  # torch intra-op threads; 0 keeps torch's default (one per core)
 
     def __post_init__(self) -> None:
         if self.max_batch < 1:
             raise ValueError(f"bad max batch {self.max_batch}: must be >= 1 (1: no batching)")
         if not 0 <= self.batch_wait_s <= 1:
             raise ValueError(f"bad batch wait {self.batch_wait_s!r} s: use 0 to 1 seconds")
+        if self.threads < 0:
+            raise ValueError(f"bad thread count {self.threads}: must be >= 0 (0: torch's default)")
         if self.service_id is not None:
             keys.alive("model", self.service_id)  # refuses an id that would break the key space
 
@@ -272,14 +277,18 @@ class ModelServer:
 
     def __init__(self, config: ModelServiceConfig) -> None:
         self.config = config
+        if config.threads:
+            torch.set_num_threads(config.threads)
         self.loaded = LoadedModel(config.checkpoint)
         self.details = checkpoint_facts(Path(config.checkpoint), self.loaded)
         self.details["max_batch"] = str(config.max_batch)
+        self.details["threads"] = str(torch.get_num_threads())
         self.model_id = self.details["checkpoint_sha256"]
         if self.loaded.needs_frames:
             log.warning("this checkpoint reads camera frames, which requests do not carry yet")
         self.inbox: queue.SimpleQueue[tuple[str, zenoh.Query]] = queue.SimpleQueue()
         self.largest_batch = 0
+        self.last_batch = 0
         self.served = 0
 
     def receiver(self, kind: str):
@@ -309,7 +318,9 @@ class ModelServer:
 
     def _gather(self, active: list[Job], service: str, stop: threading.Event) -> None:
         """Fill ``active`` up to max_batch: block for a first request when idle, then wait
-        at most batch_wait_s for more; while plans are rolling, only take what is waiting."""
+        at most batch_wait_s for more, but only while requests have been coming together
+        (the last batch held several), so a lone client never pays the wait; while plans
+        are rolling, only take what is already waiting."""
         limit = self.config.max_batch
         deadline = None
         if not active:
@@ -319,7 +330,8 @@ class ModelServer:
                 return
             if (job := self._admit(kind, query, service)) is not None:
                 active.append(job)
-            deadline = time.monotonic() + self.config.batch_wait_s
+            if self.last_batch > 1:
+                deadline = time.monotonic() + self.config.batch_wait_s
         while len(active) < limit and not stop.is_set():
             remaining = 0.0 if deadline is None else deadline - time.monotonic()
             try:
@@ -339,6 +351,7 @@ class ModelServer:
             self._gather(active, service, stop)
             if not active:
                 continue
+            self.last_batch = len(active)
             self.largest_batch = max(self.largest_batch, len(active))
             try:
                 completions = complete_batch(self.loaded, [job.prompt() for job in active])

@@ -113,6 +113,7 @@ def cmd_model(args: argparse.Namespace) -> int:
         config = service.ModelServiceConfig(
             checkpoint=Path(args.checkpoint or DEFAULT_CHECKPOINT),
             max_batch=args.max_batch or service.DEFAULT_MAX_BATCH, service_id=args.id,
+            threads=args.threads,
         )  # fmt: skip
     except ValueError as error:
         raise SystemExit(f"tabletalk model: {error}") from None
@@ -235,6 +236,10 @@ def build_parser() -> argparse.ArgumentParser:
         help="most requests decoded together (default 16; 1 turns micro-batching off)",
     )  # fmt: skip
     p.add_argument("--id", help="service id on the bus (default: $TABLETALK_SERVICE_ID or random)")
+    p.add_argument(
+        "--threads", type=int, default=0, metavar="N",
+        help="torch threads (default 0: one per core; 1 is steadier on a busy machine)",
+    )  # fmt: skip
     p.set_defaults(func=cmd_model)
 
     bench = sub.add_parser("bench", help="benchmarks, each against a baseline from the same run")
