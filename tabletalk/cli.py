@@ -124,6 +124,25 @@ def cmd_model(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_bench_model(args: argparse.Namespace) -> int:
+    import msgspec
+
+    from tabletalk import bench_model
+
+    def progress(line: str) -> None:
+        print(line, file=sys.stderr, flush=True)
+
+    try:
+        result = bench_model.run(
+            args.checkpoint, requests=args.requests, clients=args.clients,
+            max_batch=args.max_batch, threads=args.threads, progress=progress,
+        )  # fmt: skip
+    except (ValueError, FileNotFoundError) as error:
+        raise SystemExit(f"tabletalk bench model: {error}") from None
+    print(msgspec.json.encode(result).decode() if args.json else bench_model.format_table(result))
+    return 0
+
+
 def cmd_train(args: argparse.Namespace) -> int:
     import json
     from pathlib import Path
@@ -149,6 +168,16 @@ def _positive_int(text: str) -> int:
     if value <= 0:
         raise argparse.ArgumentTypeError(f"must be a positive integer, got {text}")
     return value
+
+
+def _client_counts(text: str) -> tuple[int, ...]:
+    try:
+        counts = tuple(int(part) for part in text.split(","))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected counts like 1,4,16, got {text!r}") from None
+    if not counts or min(counts) <= 0:
+        raise argparse.ArgumentTypeError(f"client counts must be positive, got {text!r}")
+    return counts
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -254,6 +283,26 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--json", action="store_true", help="machine-readable output (see README)")
     p.add_argument("--episodes", type=_positive_int, default=40, help="oracle episodes to time")
     p.set_defaults(func=cmd_bench_sim)
+    p = bench_sub.add_parser("model", help="step latency, decode rate, batched throughput")
+    p.add_argument("--json", action="store_true", help="machine-readable output (see README)")
+    p.add_argument("--checkpoint", help="checkpoint folder (default: the shipped one)")
+    p.add_argument(
+        "--requests", type=_positive_int, default=200,
+        help="timed steps per scene size, and requests per client count over the bus",
+    )  # fmt: skip
+    p.add_argument(
+        "--clients", type=_client_counts, default=(1, 4, 16), metavar="N,N,…",
+        help="concurrent client counts (default 1,4,16)",
+    )  # fmt: skip
+    p.add_argument(
+        "--max-batch", type=_positive_int, default=16, metavar="N",
+        help="the batched service's --max-batch (default 16)",
+    )  # fmt: skip
+    p.add_argument(
+        "--threads", type=int, default=0, metavar="N",
+        help="torch threads here and in the services (default 0: torch's default)",
+    )  # fmt: skip
+    p.set_defaults(func=cmd_bench_model)
     return parser
 
 

@@ -12,7 +12,8 @@ from tests.conftest import REPO
 
 HELP_COMMANDS = [
     [], ["router"], ["up"], ["doctor"], ["bench"], ["bench", "bus"], ["bench", "sim"], ["sim"],
-    ["sim", "reset"], ["sim", "state"], ["sim", "do"], ["eval"], ["train"],
+    ["sim", "reset"], ["sim", "state"], ["sim", "do"], ["eval"], ["train"], ["model"],
+    ["bench", "model"],
 ]  # fmt: skip
 
 
@@ -72,3 +73,31 @@ def test_bench_sim_json_shape():
     assert report["real_time_factor"] > 0
     episodes = report["oracle_episodes_per_min"]
     assert episodes["value"] > 0 and episodes["baseline"] > 0
+
+
+def test_bench_model_json_shape():
+    result = _tabletalk(
+        "bench", "model", "--json", "--requests", "8", "--clients", "1,4", "--threads", "1",
+        timeout=300,
+    )  # fmt: skip
+    assert result.returncode == 0, result.stderr[-2000:]
+    assert "throughput over the bus" in result.stderr  # progress goes to stderr
+    report = json.loads(result.stdout)
+    for n in ("3", "8", "16"):
+        latency = report["step_latency_ms"][n]
+        assert 0 < latency["p50"] <= latency["p99"] and latency["n"] == 8
+    assert report["step_latency_ms"]["16"]["objects_from_sim"] <= 16
+    assert set(report["throughput_rps"]) == {"1", "4"}
+    for figures in report["throughput_rps"].values():
+        assert figures["batched"] > 0 and figures["unbatched"] > 0 and figures["wrong"] == 0
+    assert report["batching_clients"] == 4
+    assert report["batching_speedup_16"] == pytest.approx(
+        report["throughput_rps"]["4"]["ratio"], rel=1e-6
+    )
+    assert report["params"] > 0 and report["checkpoint_bytes"] > 0
+    assert len(report["checkpoint_sha256"]) == 12
+    assert (
+        report["decode_tokens_per_s"]["value"] > 0 and report["decode_tokens_per_s"]["baseline"] > 0
+    )
+    assert report["peak_rss_bytes"] > 0 and report["service_peak_rss_bytes"] > 0
+    assert report["torch_threads"] == 1
