@@ -74,8 +74,33 @@ def model(leaf: str) -> str:
 
 
 # profiles
+PROFILE_OPERATIONS = frozenset(
+    {"get", "apply", "retrieve", "infer", "export", "import", "forget", "changed"}
+)
+
+
 def profiles(user: str, operation: str) -> str:
-    return _key("profiles", _chunk(user, "user"), _chunk(operation, "profile operation"))
+    if operation not in PROFILE_OPERATIONS:
+        known = ", ".join(sorted(PROFILE_OPERATIONS))
+        raise ValueError(f"unknown profile operation {operation!r} (known: {known})")
+    return _key("profiles", _chunk(user, "user"), operation)
+
+
+def profiles_all(operation: str) -> str:
+    """One queryable for every user: ``tt/profiles/*/<operation>``."""
+    if operation not in PROFILE_OPERATIONS:
+        raise ValueError(f"unknown profile operation {operation!r}")
+    return _key("profiles", "*", operation)
+
+
+def parse_profiles(key: str) -> tuple[str, str]:
+    """``tt/profiles/<user>/<operation>`` → (user, operation); ValueError for any other key."""
+    prefix = _key("profiles") + "/"
+    rest = key[len(prefix) :] if key.startswith(prefix) else ""
+    user, _, operation = rest.partition("/")
+    if not user or operation not in PROFILE_OPERATIONS:
+        raise ValueError(f"not a profiles key: {key!r}")
+    return _chunk(user, "user"), operation
 
 
 def profiles_changed(user: str) -> str:

@@ -1,0 +1,527 @@
+"""The preference store: one SQLite file, WAL, foreign keys, versioned migrations.
+
+Every read and write takes a user name and touches only that user's rows (all tables hang
+off ``users`` with ``ON DELETE CASCADE``), so erasing a user is one DELETE and leaves no row
+behind; ``secure_delete`` overwrites the freed pages too. Nothing is silently overwritten: a
+newer preference for the same key closes the older one (``valid_to``, ``superseded_by``), and
+every change lands in ``history``. A partial unique index keeps at most one active preference
+per (user, key) even with several writer processes; writes are ``BEGIN IMMEDIATE``
+transactions, so a writer killed mid-way leaves the database as it was before that write.
+"""
+
+from __future__ import annotations
+
+import json
+import sqlite3
+import time
+from collections.abc import Callable, Iterable, Iterator
+from contextlib import contextmanager
+from dataclasses import dataclass
+from pathlib import Path
+
+import platformdirs
+
+from bus.profile_messages import (
+    Example,
+    HistoryEntry,
+    Operation,
+    Preference,
+    ProfileExport,
+)
+
+APP_NAME = "tabletalk"
+DB_FILE = "profiles.db"
+BUSY_TIMEOUT_MS = 30_000  # a writer waits this long for another writer's transaction
+MAX_USER_LEN = 64
+MAX_WORDS_LEN = 2000
+
+MIGRATIONS: tuple[str, ...] = (
+    # 1: users, messages, preferences, examples, history
+    """
+    CREATE TABLE users (
+        id INTEGER PRIMARY KEY,
+        name TEXT NOT NULL UNIQUE,
+        created_at REAL NOT NULL
+    );
+    CREATE TABLE messages (
+        id INTEGER PRIMARY KEY,
+        user_id INTEGER NOT NULL REFERENCES users(id) ON DELETE CASCADE,
+        message_id TEXT NOT NULL,
+        text TEXT NOT NULL,
+        said_at REAL NOT NULL
+    );
+    CREATE TABLE preferences (
+        id INTEGER PRIMARY KEY,
+        user_id INTEGER NOT NULL REFERENCES users(id) ON DELETE CASCADE,
+        kind TEXT NOT NULL,
+        key TEXT NOT NULL,
+        value TEXT NOT NULL,
+        words TEXT NOT NULL,
+        source TEXT NOT NULL CHECK (source IN ('stated', 'correction', 'example', 'inferred')),
+        confidence REAL NOT NULL CHECK (confidence >= 0 AND confidence <= 1),
+        valid_from REAL NOT NULL,
+        valid_to REAL,
+        superseded_by INTEGER REFERENCES preferences(id) ON DELETE SET NULL,
+        message_id TEXT NOT NULL DEFAULT '',
+        said_at REAL NOT NULL DEFAULT 0
+    );
+    CREATE UNIQUE INDEX preferences_active ON preferences(user_id, key) WHERE valid_to IS NULL;
+    CREATE INDEX preferences_user ON preferences(user_id, valid_to);
+    CREATE TABLE examples (
+        id INTEGER PRIMARY KEY,
+        user_id INTEGER NOT NULL REFERENCES users(id) ON DELETE CASCADE,
+        object TEXT NOT NULL,
+        place TEXT NOT NULL,
+        source TEXT NOT NULL CHECK (source IN ('seen', 'corrected')),
+        message_id TEXT NOT NULL DEFAULT '',
+        at REAL NOT NULL
+    );
+    CREATE INDEX examples_user ON examples(user_id);
+    CREATE TABLE history (
+        id INTEGER PRIMARY KEY,
+        user_id INTEGER NOT NULL REFERENCES users(id) ON DELETE CASCADE,
+        at REAL NOT NULL,
+        action TEXT NOT NULL,
+        preference_id INTEGER REFERENCES preferences(id) ON DELETE CASCADE,
+        detail TEXT NOT NULL DEFAULT ''
+    );
+    CREATE INDEX history_user ON history(user_id);
+    """,
+    # 2: retrieval terms: what each preference is about ("color:red", "object:apple", ...)
+    """
+    CREATE TABLE preference_terms (
+        preference_id INTEGER NOT NULL REFERENCES preferences(id) ON DELETE CASCADE,
+        user_id INTEGER NOT NULL REFERENCES users(id) ON DELETE CASCADE,
+        term TEXT NOT NULL,
+        PRIMARY KEY (user_id, term, preference_id)
+    ) WITHOUT ROWID;
+    CREATE INDEX preference_terms_pref ON preference_terms(preference_id);
+    """,
+)
+USER_TABLES = ("preferences", "preference_terms", "examples", "history", "messages")
+
+
+class StoreError(ValueError):
+    """A request the store refuses (a bad user name, an unknown preference)."""
+
+
+def default_db_path() -> Path:
+    """Per-user data folder from platformdirs (e.g. ~/.local/share/tabletalk/profiles.db)."""
+    return Path(platformdirs.user_data_dir(APP_NAME)) / DB_FILE
+
+
+def check_user(user: str) -> str:
+    if not user or len(user) > MAX_USER_LEN or not all(c.isalnum() or c in "_-." for c in user):
+        raise StoreError(f"bad user {user!r}: use 1-{MAX_USER_LEN} letters, digits, '_-.'")
+    return user
+
+
+@dataclass(frozen=True)
+class Applied:
+    """What one write did: the operations as applied and the preferences it touched."""
+
+    operations: list[Operation]
+    changed: list[Preference]
+    examples: int
+
+
+class ProfileStore:
+    """One connection to the database; use one per thread or process (SQLite's rule)."""
+
+    def __init__(
+        self, path: str | Path, terms: Callable[[str, dict], Iterable[str]] | None = None
+    ) -> None:
+        self.path = Path(path)
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+        self._terms = terms  # (kind, value) -> retrieval terms; None: no terms
+        self.db = sqlite3.connect(
+            self.path, timeout=BUSY_TIMEOUT_MS / 1000, isolation_level=None,
+            check_same_thread=False,
+        )  # fmt: skip
+        self.db.row_factory = sqlite3.Row
+        self.db.execute(f"PRAGMA busy_timeout = {BUSY_TIMEOUT_MS}")
+        self.db.execute("PRAGMA journal_mode = WAL")
+        self.db.execute("PRAGMA synchronous = NORMAL")
+        self.db.execute("PRAGMA foreign_keys = ON")
+        self.db.execute("PRAGMA secure_delete = ON")
+        self._migrate()
+
+    def close(self) -> None:
+        self.db.close()
+
+    def __enter__(self) -> ProfileStore:
+        return self
+
+    def __exit__(self, *_exc: object) -> None:
+        self.close()
+
+    # --- schema -----------------------------------------------------------------------------
+
+    def schema_version(self) -> int:
+        return int(self.db.execute("PRAGMA user_version").fetchone()[0])
+
+    def _migrate(self) -> None:
+        with self._write():
+            version = self.schema_version()
+            if version > len(MIGRATIONS):
+                raise StoreError(
+                    f"database {self.path} has schema {version}, newer than this code "
+                    f"({len(MIGRATIONS)})"
+                )
+            for number, script in enumerate(MIGRATIONS[version:], start=version + 1):
+                for statement in filter(str.strip, script.split(";")):
+                    self.db.execute(statement)
+                self.db.execute(f"PRAGMA user_version = {number}")
+
+    @contextmanager
+    def _write(self) -> Iterator[sqlite3.Connection]:
+        """One IMMEDIATE transaction: other writers wait; all or nothing."""
+        self.db.execute("BEGIN IMMEDIATE")
+        try:
+            yield self.db
+        except BaseException:
+            self.db.execute("ROLLBACK")
+            raise
+        self.db.execute("COMMIT")
+
+    # --- users ------------------------------------------------------------------------------
+
+    def _user_id(self, user: str, create: bool) -> int | None:
+        check_user(user)
+        row = self.db.execute("SELECT id FROM users WHERE name = ?", (user,)).fetchone()
+        if row is not None:
+            return int(row[0])
+        if not create:
+            return None
+        cursor = self.db.execute(
+            "INSERT INTO users(name, created_at) VALUES (?, ?)", (user, time.time())
+        )
+        return int(cursor.lastrowid)
+
+    def users(self) -> list[str]:
+        return [row[0] for row in self.db.execute("SELECT name FROM users ORDER BY name")]
+
+    # --- writes -----------------------------------------------------------------------------
+
+    def apply(
+        self,
+        user: str,
+        operations: Iterable[Operation],
+        *,
+        text: str = "",
+        message_id: str = "",
+        said_at: float = 0.0,
+        examples: Iterable[Example] = (),
+    ) -> Applied:
+        """Apply operations (and record examples) from one message, in one transaction.
+
+        add/supersede: a different value for an active key closes the old preference and
+        links it to the new one; the same value again only refreshes nothing (no new row).
+        remove: closes the active preference of that key (when ``value`` is given, only if
+        it matches).
+        """
+        now = time.time()
+        said = said_at or now
+        applied: list[Operation] = []
+        changed_ids: list[int] = []
+        n_examples = 0
+        with self._write() as db:
+            uid = self._user_id(user, create=True)
+            if text:
+                db.execute(
+                    "INSERT INTO messages(user_id, message_id, text, said_at) VALUES (?,?,?,?)",
+                    (uid, message_id, text[:MAX_WORDS_LEN], said),
+                )
+            for op in operations:
+                result = self._apply_one(db, uid, op, now, said, message_id)
+                if result is not None:
+                    applied.append(result[0])
+                    changed_ids.extend(result[1])
+            for example in examples:
+                db.execute(
+                    "INSERT INTO examples(user_id, object, place, source, message_id, at) "
+                    "VALUES (?,?,?,?,?,?)",
+                    (uid, example.object, example.place, example.source,
+                     example.message_id or message_id, example.at or said),
+                )  # fmt: skip
+                self._history(db, uid, now, "example", None, f"{example.object} -> {example.place}")
+                n_examples += 1
+        changed = self._preferences_by_id(user, changed_ids)
+        return Applied(applied, changed, n_examples)
+
+    def _apply_one(
+        self, db: sqlite3.Connection, uid: int, op: Operation, now: float, said: float, mid: str
+    ) -> tuple[Operation, list[int]] | None:
+        active = db.execute(
+            "SELECT id, value FROM preferences WHERE user_id = ? AND key = ? AND valid_to IS NULL",
+            (uid, op.key),
+        ).fetchone()
+        if op.op == "remove":
+            if active is None:
+                return None
+            if op.value and not _value_matches(json.loads(active["value"]), op.value):
+                return None
+            db.execute("UPDATE preferences SET valid_to = ? WHERE id = ?", (now, active["id"]))
+            self._history(db, uid, now, "remove", active["id"], op.words)
+            return op, [active["id"]]
+        value = json.dumps(op.value, sort_keys=True)
+        if active is not None and active["value"] == value:
+            return None  # said again: nothing new
+        if active is not None:
+            db.execute("UPDATE preferences SET valid_to = ? WHERE id = ?", (now, active["id"]))
+        new_id = db.execute(
+            "INSERT INTO preferences(user_id, kind, key, value, words, source, confidence, "
+            "valid_from, message_id, said_at) VALUES (?,?,?,?,?,?,?,?,?,?)",
+            (uid, op.kind, op.key, value, op.words[:MAX_WORDS_LEN], op.source,
+             min(1.0, max(0.0, op.confidence)), now, mid, said),
+        ).lastrowid  # fmt: skip
+        if self._terms is not None:
+            db.executemany(
+                "INSERT OR IGNORE INTO preference_terms(preference_id, user_id, term) "
+                "VALUES (?,?,?)",
+                [(new_id, uid, term) for term in set(self._terms(op.kind, op.value))],
+            )
+        if active is None:
+            self._history(db, uid, now, "add", new_id, op.words)
+            return Operation(**{**_fields(op), "op": "add"}), [new_id]
+        db.execute("UPDATE preferences SET superseded_by = ? WHERE id = ?", (new_id, active["id"]))
+        self._history(db, uid, now, "supersede", new_id, f"supersedes #{active['id']}: {op.words}")
+        return Operation(**{**_fields(op), "op": "supersede"}), [active["id"], new_id]
+
+    @staticmethod
+    def _history(
+        db: sqlite3.Connection, uid: int, at: float, action: str, pref: int | None, detail: str
+    ) -> None:
+        db.execute(
+            "INSERT INTO history(user_id, at, action, preference_id, detail) VALUES (?,?,?,?,?)",
+            (uid, at, action, pref, detail[:MAX_WORDS_LEN]),
+        )
+
+    def forget(self, user: str) -> dict[str, int]:
+        """Erase the user and every row that belongs to them; returns rows deleted by table."""
+        with self._write() as db:
+            uid = self._user_id(user, create=False)
+            if uid is None:
+                return {table: 0 for table in (*USER_TABLES, "users")}
+            counts = {
+                table: int(
+                    db.execute(
+                        f"SELECT COUNT(*) FROM {table} WHERE user_id = ?", (uid,)
+                    ).fetchone()[0]
+                )
+                for table in USER_TABLES
+            }
+            db.execute("DELETE FROM users WHERE id = ?", (uid,))  # cascades to every table
+            counts["users"] = 1
+        return counts
+
+    def import_profile(self, user: str, profile: ProfileExport, replace: bool = False) -> int:
+        """Load an export (of this or another name) as ``user``; returns preferences written.
+
+        Ids are renumbered; superseded links inside the export are kept.
+        """
+        if replace:
+            self.forget(user)
+        written = 0
+        with self._write() as db:
+            uid = self._user_id(user, create=True)
+            new_ids: dict[int, int] = {}
+            for pref in sorted(profile.preferences, key=lambda p: (p.valid_from, p.id)):
+                if pref.valid_to is None:
+                    old = db.execute(
+                        "SELECT id FROM preferences WHERE user_id=? AND key=? AND valid_to IS NULL",
+                        (uid, pref.key),
+                    ).fetchone()
+                    if old is not None:
+                        db.execute(
+                            "UPDATE preferences SET valid_to = ? WHERE id = ?",
+                            (pref.valid_from, old[0]),
+                        )
+                new_ids[pref.id] = db.execute(
+                    "INSERT INTO preferences(user_id, kind, key, value, words, source, "
+                    "confidence, valid_from, valid_to, message_id, said_at) "
+                    "VALUES (?,?,?,?,?,?,?,?,?,?,?)",
+                    (uid, pref.kind, pref.key, json.dumps(pref.value, sort_keys=True),
+                     pref.words, pref.source, pref.confidence, pref.valid_from, pref.valid_to,
+                     pref.message_id, pref.said_at),
+                ).lastrowid  # fmt: skip
+                if self._terms is not None:
+                    db.executemany(
+                        "INSERT OR IGNORE INTO preference_terms VALUES (?,?,?)",
+                        [
+                            (new_ids[pref.id], uid, t)
+                            for t in set(self._terms(pref.kind, pref.value))
+                        ],
+                    )
+                self._history(db, uid, time.time(), "import", new_ids[pref.id], pref.words)
+                written += 1
+            for pref in profile.preferences:
+                if pref.superseded_by in new_ids:
+                    db.execute(
+                        "UPDATE preferences SET superseded_by = ? WHERE id = ?",
+                        (new_ids[pref.superseded_by], new_ids[pref.id]),
+                    )
+            for ex in profile.examples:
+                db.execute(
+                    "INSERT INTO examples(user_id, object, place, source, message_id, at) "
+                    "VALUES (?,?,?,?,?,?)",
+                    (uid, ex.object, ex.place, ex.source, ex.message_id, ex.at),
+                )
+            for text in profile.messages:
+                db.execute(
+                    "INSERT INTO messages(user_id, message_id, text, said_at) VALUES (?,?,?,?)",
+                    (uid, "", text, profile.exported_at),
+                )
+        return written
+
+    # --- reads ------------------------------------------------------------------------------
+
+    def preferences(self, user: str, history: bool = False) -> list[Preference]:
+        uid = self._user_id(user, create=False)
+        if uid is None:
+            return []
+        where = "" if history else " AND valid_to IS NULL"
+        rows = self.db.execute(
+            f"SELECT * FROM preferences WHERE user_id = ?{where} ORDER BY id", (uid,)
+        )
+        return [_preference(row) for row in rows]
+
+    def candidates(
+        self, user: str, terms: Iterable[str], always_kinds: Iterable[str]
+    ) -> list[tuple[Preference, list[str]]]:
+        """Active preferences whose terms meet ``terms``, plus every active one of
+        ``always_kinds``; each with the terms it matched (the index does the work)."""
+        uid = self._user_id(user, create=False)
+        if uid is None:
+            return []
+        terms, kinds = sorted(set(terms)), sorted(set(always_kinds))
+        matched: dict[int, list[str]] = {}
+        for start in range(0, len(terms), 500):
+            chunk = terms[start : start + 500]
+            marks = ",".join("?" * len(chunk))
+            for pid, term in self.db.execute(
+                f"SELECT preference_id, term FROM preference_terms "
+                f"WHERE user_id = ? AND term IN ({marks})",
+                (uid, *chunk),
+            ):
+                matched.setdefault(int(pid), []).append(term)
+        ids = list(matched)
+        if kinds:
+            marks = ",".join("?" * len(kinds))
+            ids += [
+                int(row[0])
+                for row in self.db.execute(
+                    f"SELECT id FROM preferences WHERE user_id = ? AND valid_to IS NULL "
+                    f"AND kind IN ({marks})",
+                    (uid, *kinds),
+                )
+            ]
+        prefs = self._preferences_by_id(user, ids, active_only=True)
+        return [(p, matched.get(p.id, [])) for p in prefs]
+
+    def _preferences_by_id(
+        self, user: str, ids: Iterable[int], active_only: bool = False
+    ) -> list[Preference]:
+        uid = self._user_id(user, create=False)
+        ids = sorted(set(ids))
+        if uid is None or not ids:
+            return []
+        out: list[Preference] = []
+        extra = " AND valid_to IS NULL" if active_only else ""
+        for start in range(0, len(ids), 500):
+            chunk = ids[start : start + 500]
+            marks = ",".join("?" * len(chunk))
+            rows = self.db.execute(
+                f"SELECT * FROM preferences WHERE user_id = ? AND id IN ({marks}){extra} "
+                "ORDER BY id",
+                (uid, *chunk),
+            )
+            out += [_preference(row) for row in rows]
+        return out
+
+    def examples(self, user: str) -> list[Example]:
+        uid = self._user_id(user, create=False)
+        if uid is None:
+            return []
+        rows = self.db.execute(
+            "SELECT object, place, source, message_id, at FROM examples WHERE user_id = ? "
+            "ORDER BY id",
+            (uid,),
+        )
+        return [
+            Example(object=r[0], place=r[1], source=r[2], message_id=r[3], at=r[4]) for r in rows
+        ]
+
+    def history(self, user: str) -> list[HistoryEntry]:
+        uid = self._user_id(user, create=False)
+        if uid is None:
+            return []
+        rows = self.db.execute(
+            "SELECT at, action, preference_id, detail FROM history WHERE user_id = ? ORDER BY id",
+            (uid,),
+        )
+        return [HistoryEntry(at=r[0], action=r[1], preference_id=r[2], detail=r[3]) for r in rows]
+
+    def messages(self, user: str) -> list[str]:
+        uid = self._user_id(user, create=False)
+        if uid is None:
+            return []
+        rows = self.db.execute("SELECT text FROM messages WHERE user_id = ? ORDER BY id", (uid,))
+        return [r[0] for r in rows]
+
+    def export(self, user: str) -> ProfileExport:
+        return ProfileExport(
+            user=user,
+            exported_at=time.time(),
+            preferences=self.preferences(user, history=True),
+            examples=self.examples(user),
+            history=self.history(user),
+            messages=self.messages(user),
+        )
+
+    def integrity_problems(self) -> list[str]:
+        """Consistency checks beyond SQLite's own: empty when the database is sound."""
+        problems = [r[0] for r in self.db.execute("PRAGMA integrity_check") if r[0] != "ok"]
+        problems += [
+            f"foreign key: {tuple(r)}" for r in self.db.execute("PRAGMA foreign_key_check")
+        ]
+        for row in self.db.execute(
+            "SELECT user_id, key, COUNT(*) FROM preferences WHERE valid_to IS NULL "
+            "GROUP BY user_id, key HAVING COUNT(*) > 1"
+        ):
+            problems.append(f"several active preferences for user {row[0]} key {row[1]!r}")
+        for row in self.db.execute(
+            "SELECT p.id FROM preferences p WHERE NOT EXISTS "
+            "(SELECT 1 FROM history h WHERE h.preference_id = p.id)"
+        ):
+            problems.append(f"preference {row[0]} has no history entry")
+        for row in self.db.execute(
+            "SELECT id FROM preferences WHERE superseded_by IS NOT NULL AND valid_to IS NULL"
+        ):
+            problems.append(f"preference {row[0]} is superseded but still active")
+        return problems
+
+
+def _fields(op: Operation) -> dict:
+    return {f: getattr(op, f) for f in op.__struct_fields__}
+
+
+def _value_matches(active: dict, wanted: dict) -> bool:
+    return all(active.get(k) == v for k, v in wanted.items())
+
+
+def _preference(row: sqlite3.Row) -> Preference:
+    return Preference(
+        id=row["id"],
+        kind=row["kind"],
+        key=row["key"],
+        value=json.loads(row["value"]),
+        words=row["words"],
+        source=row["source"],
+        confidence=row["confidence"],
+        valid_from=row["valid_from"],
+        valid_to=row["valid_to"],
+        superseded_by=row["superseded_by"],
+        message_id=row["message_id"],
+        said_at=row["said_at"],
+    )
