@@ -62,6 +62,9 @@ CONFIGS = {
                         data_workers=1),
     "default": TrainConfig("default", episodes_per_task=300, steps=8000, qa_episodes=900,
                            color_episodes=150, disturb_episodes=100),
+    # a quarter of the data and half the steps: the ViT row, whose frames cost ~18 ms each
+    "small": TrainConfig("small", episodes_per_task=100, steps=4000, qa_episodes=200,
+                         color_episodes=40, disturb_episodes=25, data_workers=1),
 }  # fmt: skip
 
 

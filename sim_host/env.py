@@ -183,10 +183,10 @@ class TabletopEnv:
     # --- camera ---------------------------------------------------------------------------
 
     def render(
-        self, width: int = 320, height: int = 240, camera: str = "top"
-    ) -> tuple[np.ndarray, np.ndarray]:
+        self, width: int = 320, height: int = 240, camera: str = "top", segmentation: bool = True
+    ) -> tuple[np.ndarray, np.ndarray | None]:
         assert self.camera is not None
-        return self.camera.render(width, height, camera)
+        return self.camera.render(width, height, camera, segmentation)
 
     def close(self) -> None:
         if self.camera is not None:

@@ -146,7 +146,7 @@ class SimServer:
                                   field="$.size", value=request.size)  # fmt: skip
 
         def job() -> Frame:
-            rgb, _ = self.env.render(request.size, request.size, request.camera)
+            rgb, _ = self.env.render(request.size, request.size, request.camera, segmentation=False)
             return Frame(self.env.observe().step, rgb.shape[1], rgb.shape[0], to_png(rgb))
 
         try:

@@ -86,7 +86,7 @@ class LocalSimClient:
         return self.env.disturb(disturbance)
 
     def frame(self, size: int) -> np.ndarray:
-        return self.env.render(size, size, "top")[0]
+        return self.env.render(size, size, "top", segmentation=False)[0]
 
 
 def episode_seed(task_id: str, n_objects: int, index: int, base_seed: int, split: Split) -> int:
