@@ -9,6 +9,7 @@ scene and image size: ~15 ms.
 
 from __future__ import annotations
 
+import contextlib
 import threading
 
 import mujoco
@@ -67,10 +68,8 @@ class SharedContextRenderer(mujoco.Renderer):
         self._gl_context = None  # shared: never freed here
 
     def __del__(self) -> None:
-        try:
+        with contextlib.suppress(Exception):  # at exit the EGL display may be gone already
             self.close()
-        except Exception:  # at interpreter exit the EGL display may be gone already
-            pass
 
 
 class Camera:
