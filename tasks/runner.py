@@ -23,6 +23,7 @@ MAX_RESAMPLES = 60
 SPLIT_SEED_OFFSET = {"train": 1_000_000, "test": 0, "color": 2_000_000, "paraphrase": 3_000_000,
                      "disturb": 4_000_000}  # fmt: skip
 DISTURB_AFTER_STEPS = 1
+DISTURB_ATTEMPTS = 3  # targets tried before the episode goes on undisturbed
 
 
 class SimClient(Protocol):
@@ -43,6 +44,10 @@ class Planner(Protocol):
 
 class SceneRefused(Exception):
     """The sim could not build a sampled scene (e.g. no room): the draw is resampled."""
+
+
+class DisturbanceRefused(Exception):
+    """The sim could not apply a disturbance (e.g. no free room at the target)."""
 
 
 class SkillRefused(Exception):
@@ -83,7 +88,10 @@ class LocalSimClient:
             raise SkillRefused(str(error)) from None
 
     def disturb(self, disturbance: Disturbance) -> Observation:
-        return self.env.disturb(disturbance)
+        try:
+            return self.env.disturb(disturbance)
+        except ValueError as error:
+            raise DisturbanceRefused(str(error)) from None
 
     def frame(self, size: int) -> np.ndarray:
         return self.env.render(size, size, "top", segmentation=False)[0]
@@ -155,6 +163,22 @@ def _disturbance(episode: Episode, obs: Observation, rng: random.Random) -> Dist
     return Disturbance(object=rng.choice(candidates), kind="move", to=to)
 
 
+def _apply_disturbance(
+    sim: SimClient, episode: Episode, obs: Observation, rng: random.Random
+) -> Observation:
+    """Move an object, trying other targets when the sim finds no room; the observation
+    after it (unchanged when nothing could be moved)."""
+    for _ in range(DISTURB_ATTEMPTS):
+        disturbance = _disturbance(episode, obs, rng)
+        if disturbance is None:
+            return obs
+        try:
+            return sim.disturb(disturbance)
+        except DisturbanceRefused:
+            continue
+    return obs
+
+
 def run_episode(
     task: Task, planner: Planner, sim: SimClient, n_objects: int, split: Split, seed: int,
     on_run: Callable[[EpisodeRun], None] | None = None,
@@ -190,11 +214,8 @@ def run_episode(
             record = StepRecord(step, False, f"refused: {refused}", current)
         run.record.append(record)
         current = record.observation
-        disturbance = None
         if episode.disturb_after == len(run.record):
-            disturbance = _disturbance(episode, current, rng)
-        if disturbance is not None:
-            current = sim.disturb(disturbance)
+            current = _apply_disturbance(sim, episode, current, rng)
             run.record[-1] = StepRecord(record.step, record.ok, record.reason, current)
     success = task.success(episode, obs, run.record)
     if on_run:

@@ -21,7 +21,7 @@ from bus.sim_messages import (
     StateRequest,
 )
 from sim_host.images import rgb_from_png
-from tasks.runner import SceneRefused, SkillRefused
+from tasks.runner import DisturbanceRefused, SceneRefused, SkillRefused
 
 RESET_TIMEOUT_S = 30.0
 SKILL_TIMEOUT_S = 60.0
@@ -75,4 +75,7 @@ class BusSimClient:
             if obs.disturbances > before:
                 return obs
             time.sleep(0.01)
-        raise TimeoutError(f"{self.service} did not apply the disturbance in {DISTURB_WAIT_S} s")
+        # the sim refuses a disturbance it cannot apply (no room there) by not applying it
+        raise DisturbanceRefused(
+            f"{self.service} did not apply the disturbance in {DISTURB_WAIT_S} s"
+        )
