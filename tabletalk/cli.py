@@ -246,7 +246,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=cmd_eval)
 
     p = sub.add_parser("train", help="generate oracle data and train the EmbodiedLM")
-    p.add_argument("--config", default="default", help="tiny (under a minute) or default")
+    p.add_argument("--config", default="default", help="tiny (under a minute), small or default")
     p.add_argument("--encoder", choices=["state", "vit", "both"], default="state")
     p.add_argument("--resume", action="store_true", help="continue from the last checkpoint")
     p.add_argument(
