@@ -30,6 +30,11 @@ services:
     <<: *client
     command: ["tabletalk", "model"]
 
+  profiles:
+    <<: *client
+    command: ["tabletalk", "profiles", "--db", "/data/profiles/profiles.db"]
+    volumes: ["profiles-db:/data/profiles"]
+
   doctor:
     <<: *client
     command: ["tabletalk", "doctor", "--wait", "30"]

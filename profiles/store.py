@@ -12,6 +12,7 @@ transactions, so a writer killed mid-way leaves the database as it was before th
 from __future__ import annotations
 
 import json
+import os
 import sqlite3
 import time
 from collections.abc import Callable, Iterable, Iterator
@@ -31,6 +32,7 @@ from bus.profile_messages import (
 
 APP_NAME = "tabletalk"
 DB_FILE = "profiles.db"
+DB_ENV = "TABLETALK_PROFILES_DB"
 BUSY_TIMEOUT_MS = 30_000  # a writer waits this long for another writer's transaction
 MAX_USER_LEN = 64
 MAX_WORDS_LEN = 2000
@@ -106,8 +108,10 @@ class StoreError(ValueError):
 
 
 def default_db_path() -> Path:
-    """Per-user data folder from platformdirs (e.g. ~/.local/share/tabletalk/profiles.db)."""
-    return Path(platformdirs.user_data_dir(APP_NAME)) / DB_FILE
+    """``$TABLETALK_PROFILES_DB``, else the per-user data folder from platformdirs
+    (e.g. ~/.local/share/tabletalk/profiles.db)."""
+    override = os.environ.get(DB_ENV)
+    return Path(override) if override else Path(platformdirs.user_data_dir(APP_NAME)) / DB_FILE
 
 
 def check_user(user: str) -> str:

@@ -37,8 +37,8 @@ REGIONS = ("top_left", "top_right", "bottom_left", "bottom_right", "top", "botto
 RECEPTACLES = ("bin", "tray", "basket", "box", "bowl", "drawer", "shelf", "crate", "tub")
 
 _REGION_PATTERNS: tuple[tuple[str, str], ...] = (
-    (r"(top|upper|far|back)[ -]?left", "top_left"),
-    (r"(top|upper|far|back)[ -]?right", "top_right"),
+    (r"(top|upper|back)[ -]?left", "top_left"),
+    (r"(top|upper|back)[ -]?right", "top_right"),
     (r"(bottom|lower|near|front)[ -]?left", "bottom_left"),
     (r"(bottom|lower|near|front)[ -]?right", "bottom_right"),
     (r"left[ -](top|upper)", "top_left"),

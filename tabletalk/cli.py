@@ -8,6 +8,7 @@ import os
 import sys
 
 from bus.session import MODES, BusConfig, RouterUnreachable
+from tabletalk import profile_commands
 
 LOG_FORMAT = "%(asctime)s %(levelname).1s %(name)s: %(message)s"
 
@@ -303,6 +304,7 @@ def build_parser() -> argparse.ArgumentParser:
         help="torch threads here and in the services (default 0: torch's default)",
     )  # fmt: skip
     p.set_defaults(func=cmd_bench_model)
+    profile_commands.add_parsers(sub, bench_sub, _bus_config)
     return parser
 
 

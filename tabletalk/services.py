@@ -22,7 +22,8 @@ class ServiceSpec:
 ROUTER = ServiceSpec("router", ("router",))
 SIM = ServiceSpec("sim", ("sim", "--robot", "sim"))
 MODEL = ServiceSpec("model", ("model",))
-SERVICES: tuple[ServiceSpec, ...] = (SIM, MODEL)  # profiles, assistant join as they arrive
+PROFILES = ServiceSpec("profiles", ("profiles",))  # database: platformdirs user data folder
+SERVICES: tuple[ServiceSpec, ...] = (SIM, MODEL, PROFILES)  # the assistant joins as it arrives
 
 
 def graph() -> tuple[ServiceSpec, ...]:

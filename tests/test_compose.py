@@ -18,6 +18,7 @@ from tests.conftest import REPO, free_port
 
 COMPOSE_ROUTER = "tcp/router:7447"
 COMPOSE_LISTEN = "tcp/0.0.0.0:7447"
+COMPOSE_DATA = "/data/"  # where compose mounts volumes
 UP_WITHIN_S = 30
 
 
@@ -43,12 +44,19 @@ def test_compose_services_share_one_image_and_reach_the_router():
         assert spec["command"][0] == "tabletalk", name
 
 
-def test_compose_commands_bring_the_graph_up_as_local_processes(procs):
+def _local_arg(arg: str, local: str, tmp_path) -> str:
+    """The router endpoint becomes a loopback one; paths in volumes (/data/…) a temp folder."""
+    if arg in (COMPOSE_ROUTER, COMPOSE_LISTEN):
+        return local
+    if arg.startswith(COMPOSE_DATA):
+        return str(tmp_path / arg[len(COMPOSE_DATA) :])
+    return arg
+
+
+def test_compose_commands_bring_the_graph_up_as_local_processes(procs, tmp_path):
     local = f"tcp/127.0.0.1:{free_port()}"
     for spec in _always_on(_compose()).values():
-        argv = [
-            local if arg in (COMPOSE_ROUTER, COMPOSE_LISTEN) else arg for arg in spec["command"][1:]
-        ]
+        argv = [_local_arg(arg, local, tmp_path) for arg in spec["command"][1:]]
         env = {k: str(v) for k, v in spec.get("environment", {}).items()}
         env["TABLETALK_ROUTER"] = local
         procs.start([sys.executable, "-m", "tabletalk", *argv], env={**os.environ, **env})

@@ -1,0 +1,122 @@
+"""The personalization engine: store + understanding + retrieval + inference, per user.
+
+One engine per process; calls are serialised by a lock, since one SQLite connection serves
+every thread of the service.
+"""
+
+from __future__ import annotations
+
+import threading
+import time
+from pathlib import Path
+
+from bus.profile_messages import (
+    ApplyReply,
+    ApplyRequest,
+    Counts,
+    Example,
+    InferReply,
+    InferRequest,
+    Placements,
+    ProfileExport,
+    ProfileView,
+    RetrieveReply,
+    RetrieveRequest,
+    Scenario,
+)
+from profiles.inference import TidyInference
+from profiles.retrieval import preference_terms, retrieve
+from profiles.store import ProfileStore, check_user
+from profiles.textmodel import TextModel
+from profiles.understanding import Understanding
+
+MAX_RETRIEVE = 100
+
+
+class ProfileEngine:
+    def __init__(self, db: str | Path, model: TextModel) -> None:
+        self.model = model
+        self.store = ProfileStore(db, terms=preference_terms)
+        self.understanding = Understanding(model)
+        self.inference = TidyInference(model)
+        self._lock = threading.Lock()
+
+    def close(self) -> None:
+        self.store.close()
+
+    def get(self, user: str, history: bool = False) -> ProfileView:
+        check_user(user)
+        with self._lock:
+            return ProfileView(
+                user=user,
+                preferences=self.store.preferences(user, history=history),
+                examples=self.store.examples(user),
+            )
+
+    def apply(self, user: str, request: ApplyRequest) -> ApplyReply:
+        check_user(user)
+        ops = (
+            request.operations
+            if request.operations is not None
+            else self.understanding.extract(request.text)
+        )
+        if request.dry_run:
+            return ApplyReply(user=user, operations=ops, changed=[], examples=0)
+        with self._lock:
+            applied = self.store.apply(
+                user, ops, text=request.text, message_id=request.message_id,
+                said_at=request.said_at or time.time(), examples=request.examples,
+            )  # fmt: skip
+        return ApplyReply(
+            user=user, operations=applied.operations, changed=applied.changed,
+            examples=applied.examples,
+        )  # fmt: skip
+
+    def retrieve(self, user: str, request: RetrieveRequest) -> RetrieveReply:
+        check_user(user)
+        if not 1 <= request.limit <= MAX_RETRIEVE:
+            raise ValueError(f"bad limit {request.limit}: use 1..{MAX_RETRIEVE}")
+        with self._lock:
+            items = retrieve(
+                self.store, user, request.instruction, request.scene, request.limit, self.model
+            )
+        return RetrieveReply(user=user, items=items)
+
+    def infer(self, user: str, request: InferRequest) -> InferReply:
+        check_user(user)
+        extra: list[Example] = []
+        if request.use_profile:
+            with self._lock:
+                extra = self.store.examples(user)
+        answers = []
+        for scenario in request.scenarios:
+            if extra:
+                known = set(scenario.receptacles)
+                seen = scenario.seen_placements + [
+                    [e.object, e.place] for e in extra if e.place in known
+                ]
+                scenario = Scenario(
+                    receptacles=scenario.receptacles, seen_placements=seen,
+                    unseen_objects=scenario.unseen_objects,
+                )  # fmt: skip
+            answers.append(self.inference.answer(scenario))
+        return InferReply(answers=answers)
+
+    def infer_one(self, scenario: Scenario) -> Placements:
+        return self.inference.answer(scenario)
+
+    def export(self, user: str) -> ProfileExport:
+        check_user(user)
+        with self._lock:
+            return self.store.export(user)
+
+    def import_profile(self, user: str, profile: ProfileExport, replace: bool) -> Counts:
+        check_user(user)
+        with self._lock:
+            written = self.store.import_profile(user, profile, replace=replace)
+        return Counts(user=user, rows={"preferences": written})
+
+    def forget(self, user: str) -> Counts:
+        check_user(user)
+        with self._lock:
+            return Counts(user=user, rows=self.store.forget(user))

@@ -1,0 +1,134 @@
+"""Scores the bench reports: extraction precision/recall on the labelled messages, and
+tidying accuracy on synthetic scenarios beside the nearest-seen-example baseline."""
+
+from __future__ import annotations
+
+import json
+import time
+from collections import Counter
+from dataclasses import dataclass, field
+from importlib import resources
+
+from bus.profile_messages import Operation
+from profiles.inference import TidyInference, nearest_example
+from profiles.scenarios import LabelledScenario
+from profiles.understanding import Understanding, signature
+
+LABELLED_FILE = "extraction.jsonl"
+
+
+@dataclass(frozen=True)
+class Labelled:
+    text: str
+    ops: list[Operation]
+
+
+def labelled_messages() -> list[Labelled]:
+    """The shipped labelled set (profiles/data/extraction.jsonl): a message and its ops."""
+    text = resources.files("profiles").joinpath("data", LABELLED_FILE).read_text()
+    out = []
+    for line in text.splitlines():
+        if line.strip():
+            row = json.loads(line)
+            ops = [Operation(**{"value": {}, "key": "", **op}) for op in row["ops"]]
+            out.append(Labelled(row["text"], ops))
+    return out
+
+
+@dataclass
+class ExtractionScore:
+    messages: int
+    gold_ops: int
+    predicted_ops: int
+    precision: float
+    recall: float
+    f1: float
+    kind_precision: float  # the kind alone right
+    kind_recall: float
+    no_preference_correct: float  # messages without a preference that yielded nothing
+    mean_ms: float
+    errors: list[dict] = field(default_factory=list)
+
+
+def score_extraction(understanding: Understanding, data: list[Labelled]) -> ExtractionScore:
+    tp = tp_kind = gold_n = pred_n = 0
+    none_total = none_ok = 0
+    errors = []
+    start = time.perf_counter()
+    for item in data:
+        predicted = understanding.extract(item.text)
+        gold = Counter(signature(op) for op in item.ops)
+        got = Counter(signature(op) for op in predicted)
+        tp += sum((gold & got).values())
+        gold_kinds = Counter((op.op, op.kind) for op in item.ops)
+        got_kinds = Counter((op.op, op.kind) for op in predicted)
+        tp_kind += sum((gold_kinds & got_kinds).values())
+        gold_n += len(item.ops)
+        pred_n += len(predicted)
+        if not item.ops:
+            none_total += 1
+            none_ok += not predicted
+        if gold != got:
+            errors.append(
+                {"text": item.text, "want": [list(s) for s in gold], "got": [list(s) for s in got]}
+            )
+    elapsed = time.perf_counter() - start
+    precision = tp / pred_n if pred_n else 1.0
+    recall = tp / gold_n if gold_n else 1.0
+    return ExtractionScore(
+        messages=len(data),
+        gold_ops=gold_n,
+        predicted_ops=pred_n,
+        precision=precision,
+        recall=recall,
+        f1=2 * precision * recall / (precision + recall) if precision + recall else 0.0,
+        kind_precision=tp_kind / pred_n if pred_n else 1.0,
+        kind_recall=tp_kind / gold_n if gold_n else 1.0,
+        no_preference_correct=none_ok / none_total if none_total else 1.0,
+        mean_ms=1000 * elapsed / max(1, len(data)),
+        errors=errors,
+    )
+
+
+@dataclass
+class InferenceScore:
+    scenarios: int
+    objects: int
+    accuracy: float
+    baseline_accuracy: float  # nearest seen example by name
+    by_rule: dict[str, dict[str, float]]
+    ms_per_scenario: float
+
+
+def score_inference(inference: TidyInference, data: list[LabelledScenario]) -> InferenceScore:
+    hits = Counter()
+    base = Counter()
+    totals = Counter()
+    start = time.perf_counter()
+    for item in data:
+        ours = inference.answer(item.scenario).placements
+        gold = dict((o, r) for o, r in item.answer)
+        for o, r in ours:
+            hits[item.rule] += r == gold[o]
+            totals[item.rule] += 1
+    elapsed = time.perf_counter() - start
+    for item in data:
+        gold = dict((o, r) for o, r in item.answer)
+        for o, r in nearest_example(inference.model, item.scenario).placements:
+            base[item.rule] += r == gold[o]
+    n = sum(totals.values())
+    return InferenceScore(
+        scenarios=len(data),
+        objects=n,
+        accuracy=sum(hits.values()) / n,
+        baseline_accuracy=sum(base.values()) / n,
+        by_rule={
+            rule: {
+                "accuracy": hits[rule] / totals[rule],
+                "baseline": base[rule] / totals[rule],
+                "objects": totals[rule],
+            }
+            for rule in sorted(totals)
+        },
+        ms_per_scenario=1000 * elapsed / max(1, len(data)),
+    )

@@ -1,0 +1,546 @@
+"""A person's message → preference operations (add, supersede, remove).
+
+Rules read the structure (who, what, where: "red stuff goes top left" → placement of
+colour=red at top_left); all-MiniLM-L6-v2 decides what the rules cannot: whether a sentence
+states a standing preference at all (nearest prototypes, written apart from the labelled test
+set), and which category an unfamiliar noun names ("crockery" → dishes). A message that
+states no preference ("put the red block in the corner", "what is on the table?") yields
+no operation. Corrections ("actually, from now on …") supersede; "forget that …" removes.
+"""
+
+from __future__ import annotations
+
+import re
+from dataclasses import dataclass
+
+import numpy as np
+
+from bus.profile_messages import Operation
+from profiles import vocab
+from profiles.textmodel import TextModel
+
+PREFERENCE_MIN_SIM = 0.45  # nearest preference prototype must be at least this similar …
+PREFERENCE_MARGIN = 0.02  # … and beat the nearest non-preference prototype by this much
+CATEGORY_MIN_SIM = 0.55  # an unknown subject noun maps to a category above this similarity
+RULE_CONFIDENCE = 0.9
+MODEL_CONFIDENCE = 0.6
+
+PROTOTYPES: dict[str, tuple[str, ...]] = {
+    "preference": (
+        "I like things arranged neatly",
+        "I prefer my workspace uncluttered",
+        "I care a lot about keeping the table tidy",
+        "I want my desk organised by the evening",
+        "it matters to me that fragile things are handled gently",
+        "I am allergic to peanuts so keep nuts away",
+        "I would rather you work slowly and carefully",
+        "I hate it when things are piled up",
+        "I always want the heavy things at the back",
+        "my preference is for the lights to stay on",
+        "I enjoy seeing the table symmetrical",
+        "I tend to keep my keys near the door",
+    ),
+    "none": (
+        "put the red block in the top left corner",
+        "pick up the apple",
+        "move the cup next to the plate",
+        "stack the blue block on the green one",
+        "tidy up the table",
+        "what colour is the block on the left?",
+        "where is the banana?",
+        "how many objects are on the table?",
+        "can you see the teddy bear?",
+        "thanks, that was great",
+        "hello there",
+        "the apple is red",
+        "I am tired today",
+        "it is raining outside",
+        "that looks good",
+        "undo that",
+        "stop",
+        "what did you just do?",
+        "is the bowl empty?",
+        "push the ball to the centre",
+        "good morning robot",
+        "the table is a mess",
+    ),
+}
+
+_QUESTION_START = re.compile(
+    r"^(what|where|which|who|why|how)\b|^(is|are|was|were|do|does|did|can|could|have|has) "
+    r"(you|i|we|it|the|there|my|this|that)\b"
+)
+_IMPERATIVE = re.compile(r"^(please )?(put|move|place|pick|grab|give|bring|stack|push|hand|take)\b")
+_CORRECTION = re.compile(
+    r"\b(actually|from now on|instead|changed my mind|change of plan|^rather|scratch that|"
+    r"correction|i meant|on second thought|now i want|these days|nowadays|not anymore|"
+    r"any ?more|no longer)\b"
+)
+_REMOVE = re.compile(
+    r"^(?:please |ok |okay |and |also )?(?:forget|never ?mind|disregard|drop|remove|delete|"
+    r"ignore|cancel|scrap|undo|erase|clear)\b(?: (?:that|about|the fact that|what i said about|"
+    r"my preference (?:for|about)|the rule (?:about|for)|where))*\s*(?P<rest>.*)$"
+)
+_NO_LONGER = re.compile(
+    r"\bi (?:no longer|don't|do not) (?:like|love|care about|mind where|care where)\b(?P<rest>.*)"
+)
+_STANDING = re.compile(
+    r"\b(always|from now on|in future|in the future|by default|whenever|every time|each time|"
+    r"should|belongs?|goes|go|lives?|live|stays?|keep|kept|usually|my rule|rule|i (?:like|want|"
+    r"prefer|would like)|henceforth|from here on|where .* belong|home for|place for|"
+    r"are to go|have to go|must go|need to go)\b"
+)
+_GENERIC_SUBJECT = re.compile(
+    r"\b(all|any|every|anything|everything|each)\b|"
+    r"\b[a-z]+ (stuff|things|ones|items|objects|blocks|pieces|toys|fruit)\b|s\b"
+)
+_TARGET_RECEPTACLE = re.compile(
+    r"\b(?:in|into|inside|on|onto|to)\s+(?:the\s+|my\s+|a\s+)?"
+    r"(?P<name>(?:[a-z]+\s+)?(?:bin|tray|basket|box|bowl|drawer|shelf|crate|tub))\b"
+)
+_NAME = re.compile(
+    r"\b(?:call me|my name is|my name's|i go by|you can call me|i'm called|i am called|"
+    r"refer to me as|address me as|name's|just call me)\s+(?P<name>[A-Za-z][A-Za-z'\-]*)"
+)
+_NAME_NOT = frozenset({"a", "an", "the", "not", "by", "that", "it", "you", "me", "whatever"})
+
+
+@dataclass(frozen=True)
+class Clause:
+    text: str  # lower case, normalised
+    original: str
+    op: str  # "add" | "supersede" | "remove"
+    source: str  # "stated" | "correction"
+    said: str = ""  # lower case, before correction words were taken out
+
+
+class Understanding:
+    """``extract(text)`` → operations; holds the model and the prototype embeddings."""
+
+    def __init__(self, model: TextModel) -> None:
+        self.model = model
+        self._labels = [label for label, texts in PROTOTYPES.items() for _ in texts]
+        self._protos = model.encode([t for texts in PROTOTYPES.values() for t in texts])
+        self._categories = list(vocab.CATEGORIES) + list(vocab.CATEGORY_ALIASES)
+        self._category_vecs = model.encode(self._categories)
+
+    # --- the model's part -----------------------------------------------------------------
+
+    def preference_scores(self, text: str) -> tuple[float, float]:
+        """(nearest preference prototype, nearest non-preference prototype) similarity."""
+        sims = self._protos @ self.model.encode([text])[0]
+        pref = max(s for s, label in zip(sims, self._labels, strict=True) if label != "none")
+        none = max(s for s, label in zip(sims, self._labels, strict=True) if label == "none")
+        return float(pref), float(none)
+
+    def states_preference(self, text: str) -> bool:
+        pref, none = self.preference_scores(text)
+        return pref >= PREFERENCE_MIN_SIM and pref >= none + PREFERENCE_MARGIN
+
+    def nearest_category(self, phrase: str) -> str | None:
+        if not phrase.strip():
+            return None
+        sims = self._category_vecs @ self.model.encode([phrase])[0]
+        best = int(np.argmax(sims))
+        if sims[best] < CATEGORY_MIN_SIM:
+            return None
+        name = self._categories[best]
+        return vocab.CATEGORY_ALIASES.get(name, name)
+
+    # --- the whole message ----------------------------------------------------------------
+
+    def extract(self, text: str) -> list[Operation]:
+        ops: list[Operation] = []
+        for clause in clauses(text):
+            op = self._clause(clause)
+            if op is not None and all(o.key != op.key for o in ops):
+                ops.append(op)
+        return ops
+
+    def _clause(self, clause: Clause) -> Operation | None:
+        t = clause.text
+        if _is_question(t) and not re.search(r"\b(call me|always|from now on|never)\b", t):
+            return None
+        if re.fullmatch(r"(please )?forget (me|everything( about me)?|all about me)", t):
+            return None  # erasing the user is the forget API, not a preference
+        if clause.op == "remove":
+            return self._removal(clause)
+        found = (
+            _name(clause)
+            or _handedness(t)
+            or _confirmation(t, clause.op == "remove")
+            or _style(t)
+            or _constraint(t)
+            or self._placement(t, clause.op == "remove")
+            or (None if _IMPERATIVE.match(t) else _favourite(t))
+        )
+        if found is None:
+            if _IMPERATIVE.match(t) and not _STANDING.search(clause.said):
+                return None
+            if not (_FIRST_PERSON_PREFERENCE.match(t) or self.states_preference(t)):
+                return None
+            kind, key, value, confidence = (
+                "free_text",
+                _free_key(t),
+                {"text": clause.original},
+                (MODEL_CONFIDENCE),
+            )
+        else:
+            kind, key, value = found
+            confidence = RULE_CONFIDENCE
+            if (
+                kind == "placement"
+                and not _STANDING.search(clause.said)
+                and not self.states_preference(t)
+            ):
+                return None
+        return Operation(
+            op=clause.op, kind=kind, key=key, value=value, words=clause.original,
+            confidence=confidence, source=clause.source,
+        )  # fmt: skip
+
+    def _removal(self, clause: Clause) -> Operation | None:
+        """What "forget …" points at: the slot's key (and the value, when it names one)."""
+        t = clause.text
+        found: tuple[str, str, dict] | None = None
+        if re.search(r"\b(name|calling me|call me)\b", t):
+            found = ("name", "name", {})
+        elif re.search(r"\b(handed|lefty|righty|hand)\b", t):
+            found = ("handedness", "handedness", {})
+        elif re.search(r"\b(ask|asking|confirm|confirmation|permission)\b", t):
+            found = ("confirmation", "confirmation", {})
+        elif re.search(r"\b(brief|short|detail|detailed|explain|verbose|concise)\b", t):
+            found = ("style", "style:verbosity", {})
+        elif re.search(r"\b(favourite|fave|like|love|preference for)\b", t):
+            colors, objects = vocab.find_colors(t), vocab.find_objects(t)
+            if colors:
+                found = ("favourite", "favourite:color", {"value": colors[0]})
+            elif objects:
+                found = ("favourite", "favourite:object", {"object": objects[0]})
+            elif re.search(r"\bcolou?r\b", t):
+                found = ("favourite", "favourite:color", {})
+        if found is None:
+            found = _constraint(t)
+            if found is not None:
+                found = (found[0], found[1], {})
+        if found is None:
+            subject = _subject(t)
+            if subject is None:
+                return None
+            found = ("placement", _placement_key(subject), {})
+        kind, key, value = found
+        return Operation(
+            op="remove", kind=kind, key=key, value=value, words=clause.original,
+            confidence=RULE_CONFIDENCE, source=clause.source,
+        )  # fmt: skip
+
+    def _placement(self, t: str, removing: bool) -> tuple[str, str, dict] | None:
+        target, cut = _target(t)
+        if target is None and not removing:
+            return None
+        subject_text = t[:cut] if target is not None else t
+        subject = _subject(subject_text)
+        if subject is None:
+            phrase = _subject_phrase(subject_text)
+            category = self.nearest_category(phrase) if phrase else None
+            if category is None:
+                return None
+            subject = {"category": category}
+        if target is None:
+            return "placement", _placement_key(subject), {"subject": subject}
+        if not removing and not (_STANDING.search(t) or _GENERIC_SUBJECT.search(subject_text)):
+            return None
+        return "placement", _placement_key(subject), {"subject": subject, "target": target}
+
+
+def clauses(text: str) -> list[Clause]:
+    """Sentences and 'and'-joined statements, each with its operation and source."""
+    parts = re.split(
+        r"(?<=[.!?;])\s+|\s*;\s*|,?\s+(?:and also|but|and then)\s+|,?\s+and (?=i\b|i'm\b|"
+        r"my\b|call\b|always\b|never\b|please\b|don't\b|be\b)|(?<=\w) and (?=[\w ]{0,30}\b"
+        r"(?:goes?|belongs?|should go)\b)",
+        text.strip(),
+        flags=re.IGNORECASE,
+    )
+    out = []
+    for part in parts:
+        original = part.strip().strip(".!").strip()
+        if not original:
+            continue
+        low = _normalise(original)
+        op, source = "add", "stated"
+        removal = _REMOVE.match(low)
+        no_longer = _NO_LONGER.search(low)
+        if removal and removal.group("rest"):
+            low, op = removal.group("rest"), "remove"
+        elif no_longer and not re.search(r"\b(ask|asking|confirm)", low):
+            low, op = "i like" + no_longer.group("rest"), "remove"
+        elif _CORRECTION.search(low):
+            op, source = "supersede", "correction"
+            low = _CORRECTION.sub(" ", low)
+            low = re.sub(r"\s+", " ", low).strip(" ,")
+        out.append(Clause(low, original, op, source, _normalise(original)))
+    return out
+
+
+def _normalise(text: str) -> str:
+    low = text.lower().replace("\u2019", "'").replace("colour", "color")
+    low = low.replace("favorite", "favourite")
+    low = re.sub(r"[^a-z0-9' \-?]", " ", low)
+    return re.sub(r"\s+", " ", low).strip()
+
+
+def _is_question(t: str) -> bool:
+    return t.endswith("?") or bool(_QUESTION_START.match(t))
+
+
+def _free_key(t: str) -> str:
+    return "free_text:" + "-".join(vocab.content_words(t)[:8])[:120]
+
+
+def _name(clause: Clause) -> tuple[str, str, dict] | None:
+    original = clause.original.replace("\u2019", "'")
+    match = _NAME.search(original) or _NAME.search(original.lower())
+    if match is None:
+        match = re.fullmatch(
+            r"(?i:(?:hi,? |hello,? )?(?:i'm|i am|it's|this is)) (?P<name>[A-Z][a-z]+)",
+            original.strip(),
+        )
+        if match is None:
+            return None
+    name = match.group("name")
+    if name.lower() in _NAME_NOT:
+        return None
+    if clause.op == "remove":
+        return "name", "name", {}
+    return "name", "name", {"name": name[:1].upper() + name[1:]}
+
+
+def _handedness(t: str) -> tuple[str, str, dict] | None:
+    if re.search(r"\b(lefty|leftie|left[- ]hander|southpaw|left[- ]handed)\b", t):
+        hand = "left"
+    elif re.search(r"\b(righty|rightie|right[- ]hander|right[- ]handed)\b", t):
+        hand = "right"
+    else:
+        match = re.search(
+            r"\b(?:i (?:use|write with|eat with|prefer|favour|throw with)|my (?:dominant|main|"
+            r"strong|good)(?: hand)? is)\s+(?:my\s+|the\s+)?(left|right)\b(?:\s+hand)?", t
+        )  # fmt: skip
+        if match is None:
+            return None
+        hand = match.group(1)
+    if re.search(r"\b(not|n't)\b", t):
+        hand = "right" if hand == "left" else "left"
+    return "handedness", "handedness", {"hand": hand}
+
+
+def _confirmation(t: str, removing: bool) -> tuple[str, str, dict] | None:
+    asks = r"(ask|asking|check with me|checking with me|confirm|confirmation|permission|approval)"
+    never = re.search(
+        rf"\b(don't|do not|never|no need to|stop|you don't have to|no more|without|quit|"
+        rf"needn't|not necessary to)\b.*\b{asks}\b|\bjust (do|go ahead)\b", t,
+    )  # fmt: skip
+    always = re.search(
+        rf"\b{asks}\b.*\b(before|first)\b|\balways {asks}\b|\b(get|wait for) my (ok|okay|"
+        rf"permission|approval|go-ahead)\b|\bcheck (with me )?before\b", t,
+    )  # fmt: skip
+    if never and not removing:
+        return "confirmation", "confirmation", {"policy": "never"}
+    if always:
+        return "confirmation", "confirmation", {"policy": "always"}
+    if removing and re.search(rf"\b{asks}\b", t):
+        return "confirmation", "confirmation", {}
+    return None
+
+
+def _style(t: str) -> tuple[str, str, dict] | None:
+    brief = re.search(
+        r"\b(be (more )?(brief|concise|short|terse|succinct)|keep (it|answers|replies|things|your "
+        r"answers|explanations) (short|brief)|short(er)? (answers|replies|explanations)|fewer "
+        r"words|(talk|say) less|less (talk|chatty|wordy|detail)|don't explain|no need to explain|"
+        r"skip the (explanations|details)|too (wordy|chatty|long-winded)|less chatter|"
+        r"stop (explaining|rambling)|just the (essentials|basics)|brief(er)? (answers|replies))\b",
+        t,
+    )
+    detailed = re.search(
+        r"\b(more detail(s|ed)?|explain (more|everything|your reasoning|in detail|step by step|"
+        r"what you're doing|why)|be (more )?(detailed|thorough|verbose)|longer (answers|"
+        r"explanations)|tell me (why|what you're doing|everything)|walk me through|in detail|"
+        r"detailed (answers|explanations))\b",
+        t,
+    )
+    if brief:
+        return "style", "style:verbosity", {"verbosity": "brief"}
+    if detailed:
+        return "style", "style:verbosity", {"verbosity": "detailed"}
+    if re.search(r"\b(be|sound|talk|speak) (more )?(formal|polite|professional)\b", t):
+        return "style", "style:tone", {"tone": "formal"}
+    if re.search(r"\b(be|sound|talk|speak) (more )?(casual|relaxed|friendly|informal)\b", t):
+        return "style", "style:tone", {"tone": "casual"}
+    return None
+
+
+def _object_phrase(text: str) -> str | None:
+    objects = vocab.find_objects(text)
+    colors = vocab.find_colors(text)
+    shapes = vocab.find_shapes(text)
+    if objects:
+        return objects[0]
+    if colors and (shapes or re.search(r"\b(one|thing|object)\b", text)):
+        return f"{colors[0]} {shapes[0] if shapes else 'block'}"
+    return None
+
+
+def _constraint(t: str) -> tuple[str, str, dict] | None:
+    limit = re.search(
+        r"\b(?:stack|pile|tower|towers|stacks)\b.*\b(?:more than|higher than|taller than|over|"
+        r"above|at most|no more than|max(?:imum)? of|beyond)\s+(one|two|three|four|five|\d+)"
+        r"|\bat most (one|two|three|four|five|\d+) (?:high|tall|levels|blocks high)\b", t,
+    )  # fmt: skip
+    if limit and re.search(r"\b(never|don't|do not|no|not|at most|only|keep|max)\b", t):
+        word = limit.group(1) or limit.group(2)
+        numbers = {"one": 1, "two": 2, "three": 3, "four": 4, "five": 5}
+        levels = numbers.get(word) or int(word)
+        return "constraint", "constraint:max_height", {"type": "max_height", "levels": levels}
+    region = vocab.find_region(t)
+    if region and re.search(
+        r"\b(keep|leave) (the )?[a-z ]*(clear|empty|free)\b|\bnothing (goes |should go )?(in|on|"
+        r"at) the\b|\bdon't (put|leave|place) anything (in|on|at)\b|\bnever (put|leave|place) "
+        r"anything\b", t,
+    ):  # fmt: skip
+        return "constraint", f"constraint:keep_clear:{region}", {
+            "type": "keep_clear", "region": region,
+        }  # fmt: skip
+    forbid = re.search(
+        r"\b(never|don't|do not|please don't|avoid|stay away from|keep away from|hands off|"
+        r"leave|no touching|not allowed to)\b.*?\b(touch|touching|move|moving|handle|pick up|grab|"
+        r"bump|disturb|alone|the)\b", t,
+    )  # fmt: skip
+    phrase = _object_phrase(t)
+    if phrase and re.search(r"\b(don't|do not|never) (put|stack|place) anything on\b", t):
+        return "constraint", f"constraint:no_stack_on:{phrase}", {
+            "type": "no_stack_on", "object": phrase,
+        }  # fmt: skip
+    if phrase and re.search(r"\b(careful|gently|gentle|fragile)\b", t):
+        return "constraint", f"constraint:careful:{phrase}", {"type": "careful", "object": phrase}
+    if phrase and forbid and re.search(_TOUCH_VERBS, t):
+        return "constraint", f"constraint:no_touch:{phrase}", {"type": "no_touch", "object": phrase}
+    return None
+
+
+_TOUCH_VERBS = (
+    r"\b(touch|touching|move|moving|handle|pick up|grab|bump|disturb|alone|hands off|"
+    r"stay away|keep away)\b"
+)
+
+
+def _target(t: str) -> tuple[dict | None, int]:
+    """Where things go, and where in the text the target phrase starts."""
+    receptacle = _TARGET_RECEPTACLE.search(t)
+    if receptacle:
+        return {"receptacle": receptacle.group("name")}, receptacle.start()
+    for pattern, name in vocab.REGION_RE:
+        match = pattern.search(t)
+        if match:
+            start = match.start()
+            prep = re.search(r"\b(in|on|at|to|into|onto|toward|towards|near)\s+(the\s+)?$",
+                             t[:start])  # fmt: skip
+            verb = re.search(r"\b(go|goes|belong|belongs|live|lives|stay|stays)\s*$", t[:start])
+            if prep or verb:
+                return {"region": name}, prep.start() if prep else start
+    return None, len(t)
+
+
+def _subject(text: str) -> dict | None:
+    objects = vocab.find_objects(text)
+    colors = vocab.find_colors(text)
+    categories = vocab.find_categories(text)
+    shapes = [s for s in vocab.find_shapes(text) if s != "block"]
+    subject: dict[str, str] = {}
+    if "orange" in objects and colors == ["orange"] and not re.search(r"\boranges?\b(?! )", text):
+        objects.remove("orange")
+    if objects and not colors:
+        return {"object": objects[0]}
+    if colors:
+        subject["color"] = colors[0]
+    if shapes:
+        subject["shape"] = shapes[0]
+    if categories and not subject:
+        subject["category"] = categories[0]
+    return subject or None
+
+
+def _subject_phrase(text: str) -> str:
+    words = [w for w in vocab.content_words(text) if w not in _SUBJECT_FILLER]
+    return " ".join(words[-3:])
+
+
+_FIRST_PERSON_PREFERENCE = re.compile(
+    r"^i(?:'d| would)? (?:really |do |much )?(?:prefer|like|love|hate|want|care|need|enjoy|"
+    r"dislike|can't stand|rather)\b|^it (?:bothers|annoys|bugs) me\b|^i'm allergic\b"
+)
+_SUBJECT_FILLER = frozenset(
+    [
+        "want",
+        "prefer",
+        "would",
+        "rule",
+        "where",
+        "belong",
+        "belongs",
+        "place",
+        "home",
+        "lives",
+        "live",
+        "stay",
+        "stays",
+        "usually",
+        "from",
+        "now",
+        "default",
+        "whenever",
+        "every",
+        "time",
+        "each",
+    ]
+)
+
+
+def _placement_key(subject: dict) -> str:
+    return "placement:" + ",".join(f"{k}={v}" for k, v in sorted(subject.items()))
+
+
+def _favourite(t: str) -> tuple[str, str, dict] | None:
+    fav = re.search(r"\b(favourite|fave|favourites)\b", t)
+    like = re.search(
+        r"\bi(?: really| just| absolutely| kind of| do)? (?:like|love|adore|prefer|am fond of|"
+        r"dig)\b(?P<rest>.*)|\bi'm fond of\b(?P<rest2>.*)", t,
+    )  # fmt: skip
+    if not fav and not like:
+        return None
+    rest = (like.group("rest") or like.group("rest2") or "") if like else ""
+    scope = rest if like and not fav else t
+    if like and not fav and re.match(r"\s*(it|when|to|having|you|that|things|my|the way)\b", rest):
+        return None
+    objects = vocab.find_objects(scope)
+    colors = vocab.find_colors(scope)
+    shapes = [s for s in vocab.find_shapes(scope) if s != "block"]
+    if colors and (not objects or re.search(r"\b(color|colors)\b", scope)):
+        if "orange" in objects and re.search(r"\boranges\b", scope):
+            return "favourite", "favourite:object", {"object": "orange"}
+        return "favourite", "favourite:color", {"attribute": "color", "value": colors[0]}
+    if objects:
+        return "favourite", "favourite:object", {"object": objects[0]}
+    if shapes:
+        return "favourite", "favourite:shape", {"attribute": "shape", "value": shapes[0]}
+    return None
+
+
+def signature(op: Operation) -> tuple:
+    """What a correct extraction must get right (the bench's precision and recall)."""
+    if op.kind == "free_text":
+        return (op.op, op.kind)
+    value = {k: v for k, v in sorted(op.value.items()) if k not in ("text", "scope")}
+    if op.op == "remove":
+        return (op.op, op.kind, op.key)
+    return (op.op, op.kind, op.key, tuple(sorted((k, str(v)) for k, v in value.items())))

@@ -1,0 +1,255 @@
+"""`tabletalk bench profiles`: retrieval latency at 10 / 1,000 / 100,000 preferences,
+extraction latency and precision/recall on the labelled messages, and tidying accuracy on
+held-out synthetic scenarios — each beside a baseline measured in the same run:
+
+- retrieval: a full scan (every active preference read and scored, no term index);
+- extraction latency: one bare text-model encode of the message; precision/recall: the
+  rules alone, without the text model;
+- inference: each unseen object placed where its nearest seen example (by name) went.
+"""
+
+from __future__ import annotations
+
+import random
+import tempfile
+import time
+from collections.abc import Callable
+from pathlib import Path
+
+import msgspec
+import numpy as np
+
+from bus.profile_messages import Operation, SceneItem
+from profiles import scenarios as synthetic
+from profiles import vocab
+from profiles.engine import ProfileEngine
+from profiles.evaluation import labelled_messages, score_extraction, score_inference
+from profiles.retrieval import KIND_PRIOR, TERM_WEIGHT, query_terms
+from profiles.store import ProfileStore
+from profiles.textmodel import TextModel
+from profiles.understanding import Understanding
+
+USER = "bench"
+BASELINE_QUERIES = 20  # the full scan is slow at 100,000: fewer, still a p50
+INSERT_BATCH = 5000
+
+
+class Latency(msgspec.Struct):
+    p50_ms: float
+    p99_ms: float
+    baseline_p50_ms: float
+    baseline_p99_ms: float
+    ratio_p50: float  # ours / baseline
+    queries: int
+    baseline_queries: int
+
+
+class Extraction(msgspec.Struct):
+    messages: int
+    precision: float
+    recall: float
+    f1: float
+    kind_precision: float
+    kind_recall: float
+    no_preference_correct: float
+    baseline_precision: float  # rules alone
+    baseline_recall: float
+    p50_ms: float
+    p99_ms: float
+    baseline_p50_ms: float  # one bare encode
+    ratio_p50: float
+
+
+class Inference(msgspec.Struct):
+    scenarios: int
+    objects: int
+    accuracy: float
+    baseline_accuracy: float  # nearest seen example
+    by_rule: dict[str, dict[str, float]]
+    ms_per_scenario: float
+    split: str = "test"
+
+
+class ProfilesBench(msgspec.Struct):
+    retrieval: dict[str, Latency]
+    extraction: Extraction
+    inference: Inference
+    model_load_s: float
+
+
+class RulesOnly(Understanding):
+    """The baseline extractor: the same rules, no text model decisions."""
+
+    def states_preference(self, text: str) -> bool:
+        return False
+
+    def nearest_category(self, phrase: str) -> str | None:
+        return None
+
+
+def _synthetic_ops(n: int, rng: random.Random) -> list[Operation]:
+    """n distinct active preferences: placements, favourites and free text on many objects."""
+    ops = []
+    for i in range(n):
+        color = rng.choice(vocab.COLORS)
+        obj = f"{rng.choice(vocab.OBJECTS)} {i}"
+        kind = i % 3
+        if kind == 0:
+            region = rng.choice(vocab.REGIONS)
+            value = {"subject": {"object": obj}, "target": {"region": region}}
+            key, words = f"placement:object={obj}", f"the {obj} goes {region}"
+            ops.append(Operation(op="add", kind="placement", key=key, value=value, words=words))
+        elif kind == 1:
+            place = rng.choice(vocab.RECEPTACLES)
+            value = {"subject": {"color": color, "shape": f"s{i}"}, "target": {"receptacle": place}}
+            key, words = f"placement:c{i}", f"{color} things go in the {place}"
+            ops.append(Operation(op="add", kind="placement", key=key, value=value, words=words))
+        else:
+            text = f"I like my {obj} near the {rng.choice(vocab.RECEPTACLES)}"
+            ops.append(Operation(op="add", kind="free_text", key=f"free_text:{i}",
+                                 value={"text": text}, words=text))  # fmt: skip
+    return ops
+
+
+def _full_scan(store: ProfileStore, instruction: str, scene: list[SceneItem]) -> list:
+    """The baseline: read every active preference and score it by the same terms."""
+    from profiles.retrieval import preference_terms
+
+    terms = query_terms(instruction, scene)
+    scored = []
+    for pref in store.preferences(USER):
+        score = KIND_PRIOR.get(pref.kind, 0.0)
+        for term in preference_terms(pref.kind, pref.value):
+            if term in terms:
+                score += TERM_WEIGHT.get(term.partition(":")[0], 0.3) * terms[term]
+        scored.append((score, pref.id))
+    scored.sort(reverse=True)
+    return scored[:10]
+
+
+def _percentiles(samples: list[float]) -> tuple[float, float]:
+    return float(np.percentile(samples, 50)), float(np.percentile(samples, 99))
+
+
+def _queries(rng: random.Random, n: int) -> list[tuple[str, list[SceneItem]]]:
+    out = []
+    for _ in range(n):
+        obj, color = rng.choice(vocab.OBJECTS), rng.choice(vocab.COLORS)
+        scene = [SceneItem(name=rng.choice(vocab.OBJECTS)) for _ in range(4)]
+        out.append((f"put the {color} {obj} away", scene))
+    return out
+
+
+def _retrieval(
+    engine: ProfileEngine, sizes: list[int], queries: int, progress: Callable[[str], None]
+) -> dict[str, Latency]:
+    rng = random.Random(0)
+    out: dict[str, Latency] = {}
+    done = 0
+    all_ops = _synthetic_ops(max(sizes), rng)
+    for size in sorted(sizes):
+        progress(f"retrieval at {size:,} preferences ...")
+        for start in range(done, size, INSERT_BATCH):
+            engine.store.apply(USER, all_ops[start : min(size, start + INSERT_BATCH)])
+        done = size
+        from bus.profile_messages import RetrieveRequest
+
+        qs = _queries(rng, queries)
+        engine.retrieve(USER, RetrieveRequest(instruction=qs[0][0], scene=qs[0][1]))  # warm
+        ours = []
+        for instruction, scene in qs:
+            t0 = time.perf_counter()
+            engine.retrieve(USER, RetrieveRequest(instruction=instruction, scene=scene))
+            ours.append(1000 * (time.perf_counter() - t0))
+        base = []
+        for instruction, scene in qs[: min(queries, BASELINE_QUERIES)]:
+            t0 = time.perf_counter()
+            _full_scan(engine.store, instruction, scene)
+            base.append(1000 * (time.perf_counter() - t0))
+        p50, p99 = _percentiles(ours)
+        b50, b99 = _percentiles(base)
+        out[str(size)] = Latency(p50, p99, b50, b99, p50 / b50, len(ours), len(base))
+    return out
+
+
+def _extraction(model: TextModel, progress: Callable[[str], None]) -> Extraction:
+    progress("extraction on the labelled messages ...")
+    data = labelled_messages()
+    understanding = Understanding(model)
+    score = score_extraction(understanding, data)
+    baseline = score_extraction(RulesOnly(model), data)
+    ours, bare = [], []
+    for item in data:
+        text = item.text + " "  # not in the encode cache: time a real encode
+        t0 = time.perf_counter()
+        understanding.extract(text)
+        ours.append(1000 * (time.perf_counter() - t0))
+        t0 = time.perf_counter()
+        model.encode([text + "."])
+        bare.append(1000 * (time.perf_counter() - t0))
+    p50, p99 = _percentiles(ours)
+    b50, _ = _percentiles(bare)
+    return Extraction(
+        messages=score.messages, precision=score.precision, recall=score.recall, f1=score.f1,
+        kind_precision=score.kind_precision, kind_recall=score.kind_recall,
+        no_preference_correct=score.no_preference_correct,
+        baseline_precision=baseline.precision, baseline_recall=baseline.recall,
+        p50_ms=p50, p99_ms=p99, baseline_p50_ms=b50, ratio_p50=p50 / b50,
+    )  # fmt: skip
+
+
+def run(
+    sizes: list[int], queries: int, n_scenarios: int, progress: Callable[[str], None]
+) -> ProfilesBench:
+    progress("loading all-MiniLM-L6-v2 ...")
+    t0 = time.perf_counter()
+    model = TextModel()
+    load_s = time.perf_counter() - t0
+    with tempfile.TemporaryDirectory() as tmp:
+        engine = ProfileEngine(Path(tmp) / "bench.db", model)
+        try:
+            retrieval = _retrieval(engine, sizes, queries, progress)
+        finally:
+            engine.close()
+    extraction = _extraction(model, progress)
+    progress(f"inference on {n_scenarios} held-out synthetic scenarios ...")
+    from profiles.inference import TidyInference
+
+    score = score_inference(TidyInference(model), synthetic.scenarios("test", n_scenarios))
+    inference = Inference(
+        scenarios=score.scenarios, objects=score.objects, accuracy=score.accuracy,
+        baseline_accuracy=score.baseline_accuracy, by_rule=score.by_rule,
+        ms_per_scenario=score.ms_per_scenario,
+    )  # fmt: skip
+    return ProfilesBench(retrieval, extraction, inference, load_s)
+
+
+def format_table(b: ProfilesBench) -> str:
+    lines = [f"{'figure':<40} {'value':>10} {'baseline':>10} {'ratio':>7}"]
+    for size, r in b.retrieval.items():
+        lines.append(
+            f"{'retrieval p50 ms @ ' + size:<40} {r.p50_ms:>10.2f} {r.baseline_p50_ms:>10.2f} "
+            f"{r.ratio_p50:>7.2f}  (baseline: full scan)"
+        )
+        label = f"retrieval p99 ms @ {size}"
+        lines.append(f"{label:<40} {r.p99_ms:>10.2f} {r.baseline_p99_ms:>10.2f}")
+    e = b.extraction
+    lines += [
+        f"{'extraction p50 ms':<40} {e.p50_ms:>10.2f} {e.baseline_p50_ms:>10.2f} "
+        f"{e.ratio_p50:>7.2f}  (baseline: one bare encode)",
+        f"{'extraction p99 ms':<40} {e.p99_ms:>10.2f}",
+        f"{'extraction precision':<40} {e.precision:>10.3f} {e.baseline_precision:>10.3f}"
+        "           (baseline: rules alone)",
+        f"{'extraction recall':<40} {e.recall:>10.3f} {e.baseline_recall:>10.3f}",
+        f"{'extraction messages':<40} {e.messages:>10}",
+    ]
+    i = b.inference
+    lines.append(
+        f"{'inference accuracy (test split)':<40} {i.accuracy:>10.3f} {i.baseline_accuracy:>10.3f}"
+        f" {i.accuracy / i.baseline_accuracy:>7.2f}  (baseline: nearest seen example)"
+    )
+    for rule, r in i.by_rule.items():
+        lines.append(f"{'  rule ' + rule:<40} {r['accuracy']:>10.3f} {r['baseline']:>10.3f}")
+    lines.append(f"{'inference ms per scenario':<40} {i.ms_per_scenario:>10.1f}")
+    lines.append(f"{'model load s':<40} {b.model_load_s:>10.2f}")
+    return "\n".join(lines)
