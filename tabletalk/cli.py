@@ -159,6 +159,10 @@ def cmd_train(args: argparse.Namespace) -> int:
         raise SystemExit(f"tabletalk train: {error}") from None
     variant = "" if config.referrals else "-noref"
     out = Path(args.out or f"runs/{args.config}-{args.encoder}{variant}")
+    if args.threads:
+        import torch
+
+        torch.set_num_threads(args.threads)
     result = train.main(config, out, encoder=args.encoder, resume=args.resume)
     print(json.dumps(result))
     return 0
@@ -256,6 +260,10 @@ def build_parser() -> argparse.ArgumentParser:
         help='ablation: no "Obj j is <obj_j>" referrals; objects as a bare run',
     )
     p.add_argument("--steps", type=_positive_int, help="override the config's step count")
+    p.add_argument(
+        "--threads", type=int, default=0, metavar="N",
+        help="torch threads (default 0: one per core; 1 is much faster on a busy machine)",
+    )  # fmt: skip
     p.add_argument("--out", help="run folder (default: runs/CONFIG-ENCODER)")
     p.set_defaults(func=cmd_train)
 
