@@ -107,6 +107,11 @@ def cmd_bench_sim(args: argparse.Namespace) -> int:
 def cmd_model(args: argparse.Namespace) -> int:
     from pathlib import Path
 
+    if args.action is not None:
+        from tabletalk import model_commands
+
+        return model_commands.main(_bus_config(args), args.robot, args.action, args)
+
     from model_host import service
     from tabletalk.eval_command import DEFAULT_CHECKPOINT
 
@@ -279,6 +284,20 @@ def build_parser() -> argparse.ArgumentParser:
         help="torch threads (default 0: one per core; 1 is steadier on a busy machine)",
     )  # fmt: skip
     p.set_defaults(func=cmd_model)
+    model_sub = p.add_subparsers(dest="action", metavar="ACTION")
+    for action, what in (
+        ("step", 'the next step for an instruction, e.g. "Stack <obj_1> on <obj_2>."'),
+        ("plan", "the whole plan for an instruction, open loop from the current scene"),
+        ("ask", 'answer a question about the scene, e.g. "What colour is <obj_2>?"'),
+    ):
+        q = model_sub.add_parser(action, help=f"ask the running model host for {what}")
+        q.add_argument("text", help="the instruction or question")
+        q.add_argument("--robot", default="sim", help="whose current scene (default: sim)")
+        q.add_argument("--json", action="store_true", help="print the reply message as JSON")
+        if action != "ask":
+            q.add_argument("--steps", nargs="*", metavar="STEP", help="steps already done")
+        if action == "plan":
+            q.add_argument("--max-steps", type=_positive_int, default=12)
 
     bench = sub.add_parser("bench", help="benchmarks, each against a baseline from the same run")
     bench_sub = bench.add_subparsers(dest="bench", required=True, metavar="BENCH")
