@@ -4,8 +4,8 @@ Each preference is indexed by the terms it is about ("color:red", "object:apple"
 "region:top_left", words of free text); the instruction and the scene give the query terms,
 so even 100,000 preferences cost one indexed lookup. Preferences that bear on every request
 (handedness, style, name, confirmation, constraints) are always candidates. Candidates are
-scored by the terms they meet, their kind and confidence, and (with the text model) by how
-close the person's words are to the instruction.
+scored by the terms they meet, their kind and confidence; the best free-text candidates
+also by how close (all-MiniLM-L6-v2) the person's words are to the instruction.
 """
 
 from __future__ import annotations
@@ -27,7 +27,7 @@ KIND_PRIOR = {"constraint": 0.6, "placement": 0.4, "favourite": 0.3, "confirmati
 SCENE_FACTOR = 0.5  # a term met only through the scene counts this much of a mentioned one
 CONFIDENCE_WEIGHT = 0.2
 SEMANTIC_WEIGHT = 0.5
-SEMANTIC_TOP = 50  # only the best candidates by terms are embedded
+SEMANTIC_TOP = 8  # free-text candidates re-ranked by the text model (one batched encode)
 FAVOURITE_BONUS = 1.0  # the instruction says "favourite"
 
 
@@ -128,14 +128,16 @@ def retrieve(
             reasons.append(f"a {pref.kind} preference applies to every request")
         scored.append((score, pref, reasons))
     scored.sort(key=lambda s: (-s[0], -s[1].valid_from))
-    if model is not None and scored:
-        top = scored[:SEMANTIC_TOP]
-        sims = model.similarity([instruction], [p.words or p.key for _, p, _ in top])[0]
-        top = [
-            (score + SEMANTIC_WEIGHT * float(np.clip(sim, 0.0, 1.0)), pref, reasons)
-            for (score, pref, reasons), sim in zip(top, sims, strict=True)
-        ]
-        scored = sorted(top, key=lambda s: (-s[0], -s[1].valid_from)) + scored[SEMANTIC_TOP:]
+    free = [i for i, (_, pref, _) in enumerate(scored) if pref.kind == "free_text"]
+    if model is not None and free:
+        # structured preferences are matched by their terms; free text by its meaning
+        chosen = free[:SEMANTIC_TOP]
+        sims = model.similarity([instruction], [scored[i][1].words for i in chosen])[0]
+        for i, sim in zip(chosen, sims, strict=True):
+            score, pref, reasons = scored[i]
+            bonus = SEMANTIC_WEIGHT * float(np.clip(sim, 0.0, 1.0))
+            scored[i] = (score + bonus, pref, [*reasons, f"close in meaning ({sim:.2f})"])
+        scored.sort(key=lambda s: (-s[0], -s[1].valid_from))
     return [
         Retrieved(preference=pref, score=round(score, 4), reasons=reasons)
         for score, pref, reasons in scored[:limit]

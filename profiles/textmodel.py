@@ -53,6 +53,11 @@ class TextModel:
                 return np.zeros((0, DIM), np.float32)
             return np.stack([self._cache[t] for t in texts])
 
+    def clear_cache(self) -> None:
+        """Forget cached embeddings (benchmarks time real encodes this way)."""
+        with self._lock:
+            self._cache.clear()
+
     def similarity(self, a: Sequence[str], b: Sequence[str]) -> np.ndarray:
         """Cosine similarities, shape (len(a), len(b))."""
         return self.encode(a) @ self.encode(b).T

@@ -24,7 +24,7 @@ from profiles import scenarios as synthetic
 from profiles import vocab
 from profiles.engine import ProfileEngine
 from profiles.evaluation import labelled_messages, score_extraction, score_inference
-from profiles.retrieval import KIND_PRIOR, TERM_WEIGHT, query_terms
+from profiles.retrieval import KIND_PRIOR, TERM_WEIGHT, query_terms, retrieve
 from profiles.store import ProfileStore
 from profiles.textmodel import TextModel
 from profiles.understanding import Understanding
@@ -35,13 +35,15 @@ INSERT_BATCH = 5000
 
 
 class Latency(msgspec.Struct):
-    p50_ms: float
+    p50_ms: float  # as served: term index + text-model re-ranking of free text
     p99_ms: float
     baseline_p50_ms: float
     baseline_p99_ms: float
     ratio_p50: float  # ours / baseline
     queries: int
     baseline_queries: int
+    terms_only_p50_ms: float  # the index alone, no text model
+    terms_only_p99_ms: float
 
 
 class Extraction(msgspec.Struct):
@@ -156,11 +158,15 @@ def _retrieval(
 
         qs = _queries(rng, queries)
         engine.retrieve(USER, RetrieveRequest(instruction=qs[0][0], scene=qs[0][1]))  # warm
-        ours = []
+        ours, terms_only = [], []
         for instruction, scene in qs:
+            engine.model.clear_cache()  # every query pays its real encodes
             t0 = time.perf_counter()
             engine.retrieve(USER, RetrieveRequest(instruction=instruction, scene=scene))
             ours.append(1000 * (time.perf_counter() - t0))
+            t0 = time.perf_counter()
+            retrieve(engine.store, USER, instruction, scene, 10, None)
+            terms_only.append(1000 * (time.perf_counter() - t0))
         base = []
         for instruction, scene in qs[: min(queries, BASELINE_QUERIES)]:
             t0 = time.perf_counter()
@@ -168,7 +174,8 @@ def _retrieval(
             base.append(1000 * (time.perf_counter() - t0))
         p50, p99 = _percentiles(ours)
         b50, b99 = _percentiles(base)
-        out[str(size)] = Latency(p50, p99, b50, b99, p50 / b50, len(ours), len(base))
+        t50, t99 = _percentiles(terms_only)
+        out[str(size)] = Latency(p50, p99, b50, b99, p50 / b50, len(ours), len(base), t50, t99)
     return out
 
 
@@ -180,12 +187,13 @@ def _extraction(model: TextModel, progress: Callable[[str], None]) -> Extraction
     baseline = score_extraction(RulesOnly(model), data)
     ours, bare = [], []
     for item in data:
-        text = item.text + " "  # not in the encode cache: time a real encode
+        model.clear_cache()  # time real encodes, not cache hits
         t0 = time.perf_counter()
-        understanding.extract(text)
+        understanding.extract(item.text)
         ours.append(1000 * (time.perf_counter() - t0))
+        model.clear_cache()
         t0 = time.perf_counter()
-        model.encode([text + "."])
+        model.encode([item.text])
         bare.append(1000 * (time.perf_counter() - t0))
     p50, p99 = _percentiles(ours)
     b50, _ = _percentiles(bare)
@@ -233,6 +241,8 @@ def format_table(b: ProfilesBench) -> str:
         )
         label = f"retrieval p99 ms @ {size}"
         lines.append(f"{label:<40} {r.p99_ms:>10.2f} {r.baseline_p99_ms:>10.2f}")
+        label = f"  terms only p50 / p99 ms @ {size}"
+        lines.append(f"{label:<40} {r.terms_only_p50_ms:>10.2f} {r.terms_only_p99_ms:>10.2f}")
     e = b.extraction
     lines += [
         f"{'extraction p50 ms':<40} {e.p50_ms:>10.2f} {e.baseline_p50_ms:>10.2f} "
