@@ -102,9 +102,16 @@ def _lr(config: TrainConfig, step: int) -> float:
 
 def main(
     config: TrainConfig, out: Path, encoder: str = "state", resume: bool = False,
-    progress: Callable[[str], None] = print,
+    progress: Callable[[str], None] = print, init: Path | None = None,
+    freeze_backbone: bool = False, rerun_path: Path | None = None,
 ) -> dict:  # fmt: skip
+    """Train and checkpoint into ``out``. ``init`` starts from another checkpoint's weights
+    and tokenizer (whatever matches: e.g. a state model's language backbone under a new ViT
+    encoder); ``freeze_backbone`` then trains only the encoders, as PaLM-E does with its
+    frozen LLM. ``rerun_path`` also records the loss curve as a rerun .rrd file."""
     out.mkdir(parents=True, exist_ok=True)
+    if freeze_backbone and init is None:
+        raise ValueError("--freeze-backbone needs --init CHECKPOINT: a random backbone is useless")
     torch.manual_seed(config.seed)
     examples = build(data_mix(config, encoder), config.tasks, config.data_workers,
                      cache_dir=out.parent / "data", progress=progress)  # fmt: skip
@@ -112,6 +119,9 @@ def main(
     tokenizer_path = out / "tokenizer.json"
     if resume and tokenizer_path.exists():
         tokenizer = tok.load(tokenizer_path)
+    elif init is not None:  # the init model's token ids
+        tokenizer = tok.load(init / "tokenizer.json")
+        tokenizer.save(str(tokenizer_path))
     else:
         corpus = _tokenizer_corpus(examples, config.referrals, random.Random(config.seed))
         tokenizer = tok.train(corpus, config.vocab_size)
@@ -120,6 +130,7 @@ def main(
         vocab_size=tokenizer.get_vocab_size(), block_size=config.block_size,
         n_layer=config.n_layer, n_head=config.n_head, n_embd=config.n_embd,
         state_dim=STATE_DIM, encoder=encoder, image_size=IMAGE_SIZE,
+        freeze_backbone=freeze_backbone,
     )  # fmt: skip
     fmt = PromptFormat.of(model_config, config.referrals)
     encoded: list[Encoded] = [_encode(tokenizer, e, fmt, None) for e in examples]
@@ -127,6 +138,13 @@ def main(
     if longest > config.block_size:
         raise ValueError(f"an example has {longest} tokens; raise block_size ({config.block_size})")
     model = EmbodiedLM(model_config)
+    if init is not None and not resume:
+        weights = load_file(str(init / CHECKPOINT))
+        mine = model.state_dict()
+        shared = {k: v for k, v in weights.items() if k in mine and mine[k].shape == v.shape}
+        model.load_state_dict(shared, strict=False)
+        progress(f"init: {len(shared)}/{len(mine)} tensors from {init}")
+    recording = _rerun_recording(rerun_path, out.name) if rerun_path else None
     optimizer = torch.optim.AdamW(
         model.trainable_parameters(), lr=config.lr, weight_decay=config.weight_decay
     )
@@ -160,6 +178,11 @@ def main(
         step += 1
         tokens += int(batch.idx.numel())
         history.append((step, loss.item()))
+        if recording is not None:
+            import rerun as rr
+
+            rr.set_time("step", sequence=step, recording=recording)
+            rr.log("train/loss", rr.Scalars(loss.item()), recording=recording)
         if step % config.log_every == 0 or step == config.steps:
             rate = tokens / max(time.monotonic() - tick, 1e-9)
             progress(f"step {step}/{config.steps}  loss {loss.item():.4f}  {rate:,.0f} tok/s")
@@ -168,6 +191,14 @@ def main(
             _save(out, model, optimizer, step, history, config, model_config)
     return {"steps": step, "final_loss": history[-1][1], "examples": len(encoded),
             "params": model.num_params(), "out": str(out)}  # fmt: skip
+
+
+def _rerun_recording(path: Path, name: str):
+    import rerun as rr
+
+    recording = rr.RecordingStream(f"tabletalk-train-{name}")
+    recording.save(str(path))
+    return recording
 
 
 def _save(out: Path, model, optimizer, step, history, config, model_config) -> None:

@@ -168,7 +168,14 @@ def cmd_train(args: argparse.Namespace) -> int:
         import torch
 
         torch.set_num_threads(args.threads)
-    result = train.main(config, out, encoder=args.encoder, resume=args.resume)
+    try:
+        result = train.main(
+            config, out, encoder=args.encoder, resume=args.resume,
+            init=Path(args.init) if args.init else None, freeze_backbone=args.freeze_backbone,
+            rerun_path=Path(args.rerun) if args.rerun else None,
+        )  # fmt: skip
+    except ValueError as error:
+        raise SystemExit(f"tabletalk train: {error}") from None
     print(json.dumps(result))
     return 0
 
@@ -265,6 +272,10 @@ def build_parser() -> argparse.ArgumentParser:
         help='ablation: no "Obj j is <obj_j>" referrals; objects as a bare run',
     )
     p.add_argument("--steps", type=_positive_int, help="override the config's step count")
+    p.add_argument("--init", metavar="DIR", help="start from this checkpoint's matching weights")
+    p.add_argument("--freeze-backbone", action="store_true",
+                   help="train only the encoders (needs --init)")  # fmt: skip
+    p.add_argument("--rerun", metavar="FILE.rrd", help="also record the loss curve for rerun")
     p.add_argument(
         "--threads", type=int, default=0, metavar="N",
         help="torch threads (default 0: one per core; 1 is much faster on a busy machine)",

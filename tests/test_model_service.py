@@ -232,3 +232,14 @@ def test_doctor_shows_model_version_and_checkpoint_hash(model, procs, loaded):
     assert details["model"].startswith("EmbodiedLM")
     table = procs.run("doctor", "--expect", "router,model")
     assert f"checkpoint_sha256={sha[:12]}" in table.stdout
+
+
+def test_cli_asks_the_model_about_the_running_sims_scene(model, procs, loaded):
+    procs.tabletalk("sim", "--robot", "cli-sim", "--publish-hz", "0", "--camera-hz", "0")
+    wait_until(lambda: LiveService("sim", "cli-sim") in list_alive(model), READY_S)
+    step = procs.run("model", "step", "Stack <obj_1> on <obj_2>.", "--robot", "cli-sim", "--json")
+    assert step.returncode == 0, step.stdout + step.stderr
+    reply = json.loads(step.stdout)
+    assert reply["model"] and reply["step"] == reply["step"].strip() and reply["step"]
+    bad = procs.run("model", "ask", "What colour is <obj_9>?", "--robot", "cli-sim")
+    assert bad.returncode == 1 and "unknown entity <obj_9>" in bad.stderr

@@ -2,6 +2,7 @@
 
 import json
 
+import pytest
 from safetensors.torch import load_file
 
 from model_host import train
@@ -25,3 +26,21 @@ def test_tiny_training_learns_checkpoints_and_resumes(tmp_path):
     model = EmbodiedLM.from_config(config["model"])
     model.load_state_dict(load_file(str(tmp_path / train.CHECKPOINT)))
     assert model.num_params() == resumed["params"]
+
+
+def test_a_vit_encoder_trains_under_a_frozen_backbone_from_a_checkpoint(tmp_path):
+    base = tmp_path / "state"
+    train.main(train.config_named("tiny", steps=20), base, progress=lambda _: None)
+    vit = tmp_path / "vit"
+    train.main(
+        train.config_named("tiny", steps=20, episodes_per_task=1, tasks=("q1", "p1")), vit,
+        encoder="vit", init=base, freeze_backbone=True, rerun_path=tmp_path / "loss.rrd",
+        progress=lambda _: None,
+    )  # fmt: skip
+    before, after = load_file(str(base / train.CHECKPOINT)), load_file(str(vit / train.CHECKPOINT))
+    backbone = [k for k in before if k.startswith("transformer.")]
+    assert backbone and all((before[k] == after[k]).all() for k in backbone)
+    assert any(k.startswith("phi_vit.") for k in after)
+    assert (tmp_path / "loss.rrd").stat().st_size > 0
+    with pytest.raises(ValueError, match="needs --init"):
+        train.main(train.config_named("tiny"), tmp_path / "x", freeze_backbone=True)
