@@ -9,6 +9,7 @@ import time
 from collections.abc import Callable
 from dataclasses import asdict, dataclass, replace
 from pathlib import Path
+from typing import Literal
 
 import torch
 from safetensors.torch import load_file, save_file
@@ -38,6 +39,9 @@ class TrainConfig:
     color_episodes: int = 0  # per object-naming family, objects named by colour
     disturb_episodes: int = 0  # per planning family, an object moved after the first step
     relabel_fraction: float = 0.5  # share of each batch with objects renamed (augment.py)
+    # "examples": uniform over examples, so a family weighs what its episodes yield (a plan
+    # gives one example per step); "tasks": each family equally often
+    sampling: Literal["examples", "tasks"] = "examples"
     referrals: bool = True  # entity referrals "Obj j is <obj_j>" (False: PaLM-E's ablation)
     data_workers: int = 2  # processes generating oracle episodes
     batch_size: int = 32
@@ -92,6 +96,14 @@ def _tokenizer_corpus(examples: list[Example], referrals: bool, rng: random.Rand
         body, answer, obs = relabel(e.body, e.answer, e.observation, rng)
         yield full_prompt(obs, body, referrals)
         yield answer
+
+
+def _pick(config: TrainConfig, by_task: dict[str, list[int]], n: int, rng: random.Random):
+    """A batch's example indices under ``config.sampling``."""
+    if config.sampling == "tasks":
+        tasks = sorted(by_task)
+        return [rng.choice(by_task[rng.choice(tasks)]) for _ in range(config.batch_size)]
+    return rng.sample(range(n), min(config.batch_size, n))
 
 
 def _lr(config: TrainConfig, step: int) -> float:
@@ -156,10 +168,13 @@ def main(
         step, history = state["step"], state["history"]
         progress(f"resumed at step {step}")
     rng = random.Random(config.seed * 7919 + step)
+    by_task: dict[str, list[int]] = {}
+    for i, e in enumerate(examples):
+        by_task.setdefault(e.task, []).append(i)
     model.train()
     tokens, tick = 0, time.monotonic()
     while step < config.steps:
-        picks = rng.sample(range(len(examples)), min(config.batch_size, len(examples)))
+        picks = _pick(config, by_task, len(examples), rng)
         batch = collate(tokenizer, [
             _encode(tokenizer, examples[i], fmt, rng)
             if rng.random() < config.relabel_fraction else encoded[i]
