@@ -22,15 +22,6 @@ LENGTHS = (5, 12, 9, 3, 12)  # prompt lengths of the batch rows (different on pu
 N_NEW = 10
 
 
-@pytest.fixture(autouse=True, scope="module")
-def _single_thread():
-    """Tiny models run much faster on one intra-op thread than when threads contend."""
-    threads = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(threads)
-
-
 def tiny_model(encoder: str = "state", block_size: int = 64, seed: int = 0) -> EmbodiedLM:
     torch.manual_seed(seed)
     config = EmbodiedLMConfig(

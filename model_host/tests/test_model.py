@@ -24,15 +24,6 @@ OVERFIT_STEPS = 300
 OVERFIT_TARGET_LOSS = 0.1
 
 
-@pytest.fixture(autouse=True, scope="module")
-def _single_thread():
-    """Tiny models run ~10x faster on one intra-op thread than when threads contend."""
-    threads = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(threads)
-
-
 def tiny_config(encoder: str = "state", **overrides: object) -> EmbodiedLMConfig:
     base = dict(
         vocab_size=VOCAB,

@@ -4,21 +4,11 @@ LoadedModel.complete answers one at a time, on real prompts and real sim scenes.
 from __future__ import annotations
 
 import pytest
-import torch
 
 from model_host.planner import LoadedModel
 from model_host.serving import answer_body, complete_batch, step_body
 from sim_host.env import TabletopEnv
 from tabletalk.eval_command import DEFAULT_CHECKPOINT
-
-
-@pytest.fixture(autouse=True, scope="module")
-def _single_thread():
-    """Keep to one intra-op thread: the CI box has two cores and other work on them."""
-    threads = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(threads)
 
 
 @pytest.fixture(scope="module")
