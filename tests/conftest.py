@@ -94,8 +94,11 @@ def endpoint() -> str:
 
 
 @pytest.fixture
-def procs(endpoint: str) -> Iterator[Processes]:
-    env = {**os.environ, ROUTER_ENV: endpoint, "PYTHONUNBUFFERED": "1"}
+def procs(endpoint: str, tmp_path: Path) -> Iterator[Processes]:
+    # a profiles service started by a test (e.g. under `tabletalk up`) writes here, never
+    # to the person's real database
+    env = {**os.environ, ROUTER_ENV: endpoint, "PYTHONUNBUFFERED": "1",
+           "TABLETALK_PROFILES_DB": str(tmp_path / "profiles.db")}  # fmt: skip
     env.pop("TABLETALK_PARENT_PID", None)
     processes = Processes(env)
     yield processes
