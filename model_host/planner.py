@@ -87,10 +87,17 @@ class ModelPlanner:
         )
 
     def answer(self, task: Task, episode: Episode, obs: Observation) -> str:
-        return self.model.complete(qa_prompt(episode.question), obs, self._frame())
+        return self._complete(qa_prompt(episode.question), obs)
 
     def next_step(
         self, task: Task, episode: Episode, obs: Observation, history: list[StepRecord]
     ) -> str:
-        body = planning_prompt(episode.question, [r.step for r in history])
-        return self.model.complete(body, obs, self._frame())
+        return self._complete(planning_prompt(episode.question, [r.step for r in history]), obs)
+
+    def _complete(self, body: str, obs: Observation) -> str:
+        """An unreadable prompt (the model's own earlier step named an object the scene does
+        not have) is an empty answer, a failed step, not the end of the evaluation."""
+        try:
+            return self.model.complete(body, obs, self._frame())
+        except ValueError:
+            return ""
