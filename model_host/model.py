@@ -356,15 +356,21 @@ class EmbodiedLM(nn.Module):
 
     # --------------------------------------------------------------- transformer
 
-    def _decode(self, x: Tensor, past: KVCache | None = None) -> tuple[Tensor, KVCache]:
-        """Run the causal stack on embeddings x that follow ``past``; return logits, cache."""
+    def _decode(
+        self, x: Tensor, past: KVCache | None = None, pos_offset: Tensor | None = None
+    ) -> tuple[Tensor, KVCache]:
+        """Run the causal stack on embeddings x that follow ``past``; return logits, cache.
+        ``pos_offset`` (B,) shifts each row's positions (training only: randomised
+        positions, so every position embedding is trained and longer prompts than the
+        training ones, e.g. more objects, do not land on untrained positions)."""
         past_len = 0 if past is None else past[0][0].size(2)
         T = x.size(1)
-        if past_len + T > self.config.block_size:
-            raise ValueError(
-                f"sequence length {past_len + T} > block_size {self.config.block_size}"
-            )
+        longest = past_len + T + (0 if pos_offset is None else int(pos_offset.max()))
+        if longest > self.config.block_size:
+            raise ValueError(f"sequence length {longest} > block_size {self.config.block_size}")
         pos = torch.arange(past_len, past_len + T, dtype=torch.long, device=x.device)
+        if pos_offset is not None:
+            pos = pos[None, :] + pos_offset[:, None]
         x = self.transformer.drop(x + self.transformer.wpe(pos))
         cache: KVCache = []
         for i, block in enumerate(self.transformer.h):
@@ -382,6 +388,7 @@ class EmbodiedLM(nn.Module):
         images: Tensor | None = None,
         targets: Tensor | None = None,
         loss_mask: Tensor | None = None,
+        pos_offset: Tensor | None = None,
     ) -> tuple[Tensor, Tensor | None]:
         """Return (logits (B, T, V), loss or None).
 
@@ -391,7 +398,7 @@ class EmbodiedLM(nn.Module):
         targets.
         """
         x = self.embed(idx, obs_slots, states, state_mask, images)
-        logits, _ = self._decode(x)
+        logits, _ = self._decode(x, pos_offset=pos_offset)
         if targets is None:
             return logits, None
         keep = targets != IGNORE_INDEX

@@ -42,6 +42,7 @@ class TrainConfig:
     # "examples": uniform over examples, so a family weighs what its episodes yield (a plan
     # gives one example per step); "tasks": each family equally often
     sampling: Literal["examples", "tasks"] = "examples"
+    position_shift: float = 0.0  # share of rows whose positions start at a random offset
     referrals: bool = True  # entity referrals "Obj j is <obj_j>" (False: PaLM-E's ablation)
     data_workers: int = 2  # processes generating oracle episodes
     batch_size: int = 32
@@ -104,6 +105,16 @@ def _pick(config: TrainConfig, by_task: dict[str, list[int]], n: int, rng: rando
         tasks = sorted(by_task)
         return [rng.choice(by_task[rng.choice(tasks)]) for _ in range(config.batch_size)]
     return rng.sample(range(n), min(config.batch_size, n))
+
+
+def _position_offsets(config: TrainConfig, shape, rng: random.Random) -> torch.Tensor | None:
+    """Random start positions for ``config.position_shift`` of the rows, 0 for the rest."""
+    if not config.position_shift:
+        return None
+    rows, length = shape
+    room = config.block_size - length
+    return torch.tensor([rng.randint(0, room) if rng.random() < config.position_shift else 0
+                         for _ in range(rows)])  # fmt: skip
 
 
 def _lr(config: TrainConfig, step: int) -> float:
@@ -185,6 +196,7 @@ def main(
         _, loss = model(
             batch.idx, batch.slots, batch.states, batch.state_mask, batch.images,
             targets=batch.targets, loss_mask=batch.loss_mask,
+            pos_offset=_position_offsets(config, batch.idx.shape, rng),
         )  # fmt: skip
         optimizer.zero_grad(set_to_none=True)
         loss.backward()

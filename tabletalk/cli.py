@@ -159,6 +159,8 @@ def cmd_train(args: argparse.Namespace) -> int:
         overrides = {"referrals": not args.no_referrals}
         if args.balance_tasks:
             overrides["sampling"] = "tasks"
+        if args.position_shift is not None:
+            overrides["position_shift"] = args.position_shift
         if args.steps is not None:
             overrides["steps"] = args.steps
         config = train.config_named(args.config, **overrides)
@@ -277,6 +279,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--init", metavar="DIR", help="start from this checkpoint's matching weights")
     p.add_argument("--balance-tasks", action="store_true",
                    help="sample every family equally often (default: every example)")  # fmt: skip
+    p.add_argument("--position-shift", type=float, metavar="P",
+                   help="share of rows trained at a random position offset")  # fmt: skip
     p.add_argument("--freeze-backbone", action="store_true",
                    help="train only the encoders (needs --init)")  # fmt: skip
     p.add_argument("--rerun", metavar="FILE.rrd", help="also record the loss curve for rerun")

@@ -271,3 +271,17 @@ def test_tiny_overfit() -> None:
             break
     assert loss is not None and loss.item() < OVERFIT_TARGET_LOSS, (step, loss.item())
     print(f"overfit: loss {loss.item():.4f} after {step + 1} steps")
+
+
+def test_position_offsets_shift_only_the_position_embeddings():
+    config = EmbodiedLMConfig(vocab_size=50, block_size=32, n_layer=1, n_embd=16, n_head=2)
+    model = EmbodiedLM(config).eval()
+    idx = torch.randint(0, 50, (2, 6))
+    slots = torch.full_like(idx, TEXT_SLOT)
+    plain, _ = model(idx, slots)
+    zero, _ = model(idx, slots, pos_offset=torch.tensor([0, 0]))
+    shifted, _ = model(idx, slots, pos_offset=torch.tensor([0, 5]))
+    assert torch.equal(plain, zero) and torch.equal(plain[0], shifted[0])
+    assert not torch.allclose(plain[1], shifted[1])
+    with pytest.raises(ValueError, match="sequence length 33 > block_size 32"):
+        model(idx, slots, pos_offset=torch.tensor([0, 27]))
