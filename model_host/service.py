@@ -184,15 +184,21 @@ def _unreadable(completion: Completion) -> RequestRejected:
     return RequestRejected(completion.error)
 
 
+def _check_planning(request: StepRequest | PlanRequest) -> None:
+    """What a step and a plan request both need: an instruction, a readable observation,
+    and only objects that scene has, in the instruction and in the steps so far."""
+    _check_text(request.instruction, "$.instruction", "instruction")
+    check_observation(request.observation)
+    _check_mentions(request.instruction, "$.instruction", request.observation)
+    _check_steps(request.steps, request.observation)
+
+
 class StepJob(Job):
     kind = "step"
 
     def __init__(self, query: zenoh.Query, model: str, request: StepRequest) -> None:
         super().__init__(query, model)
-        _check_text(request.instruction, "$.instruction", "instruction")
-        check_observation(request.observation)
-        _check_mentions(request.instruction, "$.instruction", request.observation)
-        _check_steps(request.steps, request.observation)
+        _check_planning(request)
         self.request = request
 
     def prompt(self) -> tuple[str, Observation]:
@@ -213,10 +219,7 @@ class PlanJob(Job):
 
     def __init__(self, query: zenoh.Query, model: str, request: PlanRequest) -> None:
         super().__init__(query, model)
-        _check_text(request.instruction, "$.instruction", "instruction")
-        check_observation(request.observation)
-        _check_mentions(request.instruction, "$.instruction", request.observation)
-        _check_steps(request.steps, request.observation)
+        _check_planning(request)
         if not 1 <= request.max_steps <= MAX_PLAN_STEPS:
             raise RequestRejected(
                 f"max_steps must be 1 to {MAX_PLAN_STEPS}, got {request.max_steps}",
