@@ -134,6 +134,21 @@ def serve(
     :class:`RequestRejected` for a request it understands but cannot serve. Any other
     exception becomes an error reply too; the service keeps serving.
     """
+    return serve_keyed(
+        session, key, request_type, lambda _key, request: handler(request), service=service
+    )
+
+
+def serve_keyed(
+    session: zenoh.Session,
+    key: str,
+    request_type: type[M],
+    handler: Callable[[str, M], Message],
+    *,
+    service: str,
+) -> Served:
+    """:func:`serve` for a wildcard key: the handler also gets the key each query was sent
+    to (e.g. the user in ``tt/profiles/<user>/get``)."""
     queryable = session.declare_queryable(key, zenoh.handlers.FifoChannel(QUERY_CHANNEL_DEPTH))
 
     def loop() -> None:
@@ -151,11 +166,11 @@ def serve(
 def _answer(
     query: zenoh.Query,
     request_type: type[M],
-    handler: Callable[[M], Message],
+    handler: Callable[[str, M], Message],
     service: str,
 ) -> None:
     try:
-        reply = handler(read_request(query, request_type))
+        reply = handler(str(query.key_expr), read_request(query, request_type))
     except Exception as exc:
         reply_failure(query, service, exc)
         return

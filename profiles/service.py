@@ -12,9 +12,7 @@ wrong, and the service keeps serving.
 from __future__ import annotations
 
 import logging
-import threading
 import time
-import traceback
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
@@ -22,7 +20,6 @@ from pathlib import Path
 import zenoh
 
 from bus import keys
-from bus.messages import ErrorReply
 from bus.node import ServiceNode
 from bus.profile_messages import (
     ApplyReply,
@@ -35,8 +32,8 @@ from bus.profile_messages import (
     ProfileChanged,
     RetrieveRequest,
 )
-from bus.rpc import QUERY_CHANNEL_DEPTH, RequestRejected
-from bus.schema import DecodeFailure, Message, decode, encode
+from bus.rpc import RequestRejected, Served, serve_keyed
+from bus.schema import Message, encode
 from bus.session import BusConfig
 from profiles.engine import ProfileEngine
 from profiles.store import StoreError, default_db_path
@@ -68,49 +65,18 @@ def serve_users(
     request_type: type[Message],
     handler: UserHandler,
     service: str,
-) -> zenoh.Queryable:
-    """One wildcard queryable for ``operation``; ``handler(user, request)`` on a worker.
+) -> Served:
+    """One wildcard queryable for ``operation``; ``handler(user, request)`` on a worker, the
+    user named by the key. A store or value error is the request's fault: an error reply."""
 
-    Like :func:`bus.rpc.serve`, but the handler also gets the user named by the key.
-    """
-    queryable = session.declare_queryable(
-        keys.profiles_all(operation), zenoh.handlers.FifoChannel(QUERY_CHANNEL_DEPTH)
-    )
+    def answer(key: str, request: Message) -> Message:
+        try:
+            user, _ = keys.parse_profiles(key)
+            return handler(user, request)
+        except (StoreError, ValueError) as bad:
+            raise RequestRejected(str(bad)) from None
 
-    def loop() -> None:
-        for query in queryable:
-            try:
-                _answer(query, request_type, handler, service)
-            finally:
-                query.drop()
-
-    threading.Thread(target=loop, name=f"profiles:{operation}", daemon=True).start()
-    return queryable
-
-
-def _answer(query: zenoh.Query, request_type: type[Message], handler: UserHandler, service: str):
-    try:
-        user, _ = keys.parse_profiles(str(query.key_expr))
-        payload = query.payload.to_bytes() if query.payload is not None else b""
-        encoding = str(query.encoding) if query.encoding is not None else None
-        reply = handler(user, decode(payload or b"{}", request_type, encoding))
-    except DecodeFailure as failure:
-        error = ErrorReply(
-            service=service, error=str(failure), field=failure.field, value=repr(failure.value)
-        )
-    except RequestRejected as rejected:
-        error = ErrorReply(
-            service=service, error=rejected.error, field=rejected.field, value=rejected.value
-        )
-    except (StoreError, ValueError) as bad:
-        error = ErrorReply(service=service, error=str(bad))
-    except Exception as exc:
-        log.error("%s: handler failed on %s\n%s", service, query.key_expr, traceback.format_exc())
-        error = ErrorReply(service=service, error=f"internal error: {type(exc).__name__}: {exc}")
-    else:
-        query.reply(query.key_expr, encode(reply), encoding=zenoh.Encoding(reply.encoding()))
-        return
-    query.reply_err(encode(error), encoding=zenoh.Encoding(error.encoding()))
+    return serve_keyed(session, keys.profiles_all(operation), request_type, answer, service=service)
 
 
 def main(bus: BusConfig, config: ProfilesConfig) -> None:
@@ -157,12 +123,12 @@ def main(bus: BusConfig, config: ProfilesConfig) -> None:
                 "import": (ImportRequest, on_import),
                 "forget": (ForgetRequest, on_forget),
             }
-            queryables = [
+            served = [
                 serve_users(session, op, req, handler, node.name)
                 for op, (req, handler) in handlers.items()
             ]
             node.wait()
-            for queryable in queryables:
-                queryable.undeclare()
+            for queryable in served:
+                queryable.close()
     finally:
         engine.close()
