@@ -371,13 +371,23 @@ class EmbodiedLM(nn.Module):
         pos = torch.arange(past_len, past_len + T, dtype=torch.long, device=x.device)
         if pos_offset is not None:
             pos = pos[None, :] + pos_offset[:, None]
+        x, cache = self._stack(x, pos, past)
+        return self._logits(x), cache
+
+    def _stack(
+        self, x: Tensor, pos: Tensor, past: KVCache | None, attn_mask: Tensor | None = None
+    ) -> tuple[Tensor, KVCache]:
+        """Position embeddings, then every block; the hidden states and the new cache."""
         x = self.transformer.drop(x + self.transformer.wpe(pos))
         cache: KVCache = []
         for i, block in enumerate(self.transformer.h):
-            x, kv = block(x, None if past is None else past[i])
+            x, kv = block(x, None if past is None else past[i], attn_mask)
             cache.append(kv)
-        x = self.transformer.ln_f(x)
-        return F.linear(x, self.transformer.wte.weight), cache
+        return x, cache
+
+    def _logits(self, x: Tensor) -> Tensor:
+        """Final layer norm and the tied LM head."""
+        return F.linear(self.transformer.ln_f(x), self.transformer.wte.weight)
 
     def forward(
         self,
@@ -484,13 +494,8 @@ class EmbodiedLM(nn.Module):
     ) -> tuple[Tensor, KVCache]:
         """Like :meth:`_decode`, but each row has its own positions ``pos`` (B, T) and the
         caller's ``attn_mask`` (B, 1, T, past + T); returns the last position's logits."""
-        x = self.transformer.drop(x + self.transformer.wpe(pos))
-        cache: KVCache = []
-        for i, block in enumerate(self.transformer.h):
-            x, kv = block(x, None if past is None else past[i], attn_mask)
-            cache.append(kv)
-        x = self.transformer.ln_f(x[:, -1])
-        return F.linear(x, self.transformer.wte.weight), cache
+        x, cache = self._stack(x, pos, past, attn_mask)
+        return self._logits(x[:, -1]), cache
 
     @torch.no_grad()
     def generate_batch(

@@ -39,7 +39,6 @@ class LoadedModel:
         self.eos = tok.special_id(self.tokenizer, tok.EOS)
         # checkpoints from before the ablation option were all trained with referrals
         self.format = PromptFormat.of(self.model.config, config["train"].get("referrals", True))
-        self.config = config
 
     @property
     def needs_frames(self) -> bool:

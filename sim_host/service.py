@@ -147,7 +147,7 @@ class SimServer:
 
         def job() -> Frame:
             rgb, _ = self.env.render(request.size, request.size, request.camera, segmentation=False)
-            return Frame(self.env.observe().step, rgb.shape[1], rgb.shape[0], to_png(rgb))
+            return Frame(self.env.steps, rgb.shape[1], rgb.shape[0], to_png(rgb))
 
         try:
             return self._call(job)
