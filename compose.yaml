@@ -35,6 +35,10 @@ services:
     command: ["tabletalk", "profiles", "--db", "/data/profiles/profiles.db"]
     volumes: ["profiles-db:/data/profiles"]
 
+  assistant:
+    <<: *client
+    command: ["tabletalk", "assistant"]
+
   doctor:
     <<: *client
     command: ["tabletalk", "doctor", "--wait", "30"]

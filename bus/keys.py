@@ -114,6 +114,23 @@ def assistant(user: str, leaf: str) -> str:
     return _key("assistant", _chunk(user, "user"), leaf)
 
 
+def assistant_all(leaf: str) -> str:
+    """Every user's conversation: ``tt/assistant/*/<leaf>``."""
+    if leaf not in {"in", "events"}:
+        raise ValueError(f"unknown assistant key {leaf!r}")
+    return _key("assistant", "*", leaf)
+
+
+def parse_assistant(key: str) -> tuple[str, str]:
+    """``tt/assistant/<user>/<leaf>`` → (user, leaf); ValueError for any other key."""
+    prefix = _key("assistant") + "/"
+    rest = key[len(prefix) :] if key.startswith(prefix) else ""
+    user, _, leaf = rest.partition("/")
+    if not user or leaf not in {"in", "events"}:
+        raise ValueError(f"not an assistant key: {key!r}")
+    return _chunk(user, "user"), leaf
+
+
 # benchmarks
 def bench(leaf: str) -> str:
     return _key("bench", _chunk(leaf, "bench key"))

@@ -14,8 +14,8 @@ from collections.abc import Iterable
 
 import numpy as np
 
+from bus import vocab
 from bus.profile_messages import Preference, Retrieved, SceneItem
-from profiles import vocab
 from profiles.store import ProfileStore
 from profiles.textmodel import TextModel
 

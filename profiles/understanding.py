@@ -15,8 +15,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from bus import vocab
 from bus.profile_messages import Operation
-from profiles import vocab
 from profiles.textmodel import TextModel
 
 PREFERENCE_MIN_SIM = 0.45  # nearest preference prototype must be at least this similar …

@@ -19,9 +19,9 @@ from pathlib import Path
 import msgspec
 import numpy as np
 
+from bus import vocab
 from bus.profile_messages import Operation, SceneItem
 from profiles import scenarios as synthetic
-from profiles import vocab
 from profiles.engine import ProfileEngine
 from profiles.evaluation import labelled_messages, score_extraction, score_inference
 from profiles.retrieval import KIND_PRIOR, TERM_WEIGHT, query_terms, retrieve

@@ -8,7 +8,7 @@ import os
 import sys
 
 from bus.session import MODES, BusConfig, RouterUnreachable
-from tabletalk import profile_commands
+from tabletalk import assistant_commands, profile_commands
 
 LOG_FORMAT = "%(asctime)s %(levelname).1s %(name)s: %(message)s"
 
@@ -351,6 +351,7 @@ def build_parser() -> argparse.ArgumentParser:
     )  # fmt: skip
     p.set_defaults(func=cmd_bench_model)
     profile_commands.add_parsers(sub, bench_sub, _bus_config)
+    assistant_commands.add_parsers(sub, bench_sub, _bus_config)
     return parser
 
 

@@ -23,7 +23,8 @@ ROUTER = ServiceSpec("router", ("router",))
 SIM = ServiceSpec("sim", ("sim", "--robot", "sim"))
 MODEL = ServiceSpec("model", ("model",))
 PROFILES = ServiceSpec("profiles", ("profiles",))  # database: platformdirs user data folder
-SERVICES: tuple[ServiceSpec, ...] = (SIM, MODEL, PROFILES)  # the assistant joins as it arrives
+ASSISTANT = ServiceSpec("assistant", ("assistant",))
+SERVICES: tuple[ServiceSpec, ...] = (SIM, MODEL, PROFILES, ASSISTANT)
 
 
 def graph() -> tuple[ServiceSpec, ...]:

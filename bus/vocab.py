@@ -1,6 +1,8 @@
-"""Words the preference rules know: colours, shapes, object categories, table regions,
-receptacles. Regions follow the world's names (README, "The world"); categories are the
-household ones plus common synonyms. The text model covers what these lists miss."""
+"""The words the world is named by: colours, shapes, object categories, table regions,
+receptacles. Shared by every process that reads a person's text (profiles' preference rules,
+the assistant's instructions), so both read "upper left corner" the same way. Regions follow
+the world's names (README, "The world"); categories are the household ones plus common
+synonyms. The text model covers what these lists miss."""
 
 from __future__ import annotations
 

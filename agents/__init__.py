@@ -1,0 +1,1 @@
+"""The assistant: dialogue, personalisation, closed-loop execution, explanations."""

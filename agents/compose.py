@@ -1,0 +1,389 @@
+"""Personalisation: a parsed request + the live scene + the person's profile → the
+instructions the model plans, each with the goal the physics must show at its end and the
+preferences behind it. Instructions use the model's trained wording (tasks.prompts).
+"""
+
+from __future__ import annotations
+
+import re
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+from agents.grounding import Grounding, describe, ground
+from agents.preferences import Profile
+from agents.requests import Clause, Request
+from bus.profile_messages import Preference, Scenario
+from bus.sim_messages import ObjectState, Observation
+from tasks import thresholds as T
+from tasks import world_view as W
+from tasks.langtable import SortGoal
+from tasks.planning import PLACES, CenterClear, GraspGoal, MaxHeight, NoTouch, PlaceGoal, StackGoal
+from tasks.prompts import CONSTRAINT_CLAUSES, TEMPLATES
+from tasks.tidy import PLURAL, TidyGoal
+
+REGION_WORDS = {
+    **PLACES,
+    "top": "top edge of the table",
+    "bottom": "bottom edge of the table",
+    "left": "left side of the table",
+    "right": "right side of the table",
+}
+DEFAULT_BUDGET = 10
+FAVOURITE_RE = re.compile(r"\bmy (favourite|favorite|fave)( one| block| thing| object)?\b")
+
+# Infer(scenario) → receptacle name per unseen object (the profiles inference API)
+Infer = Callable[[Scenario], list[list[str]]]
+
+
+@dataclass
+class SubTask:
+    """One instruction for the model, closed loop, and what must hold when it is done."""
+
+    instruction: str
+    goal: object  # tasks' goal dataclasses: GraspGoal, StackGoal, PlaceGoal, TidyGoal, SortGoal
+    summary: str  # for the person: "put the red cube (<obj_1>) in the top left corner"
+    budget: int = DEFAULT_BUDGET
+    constraints: list[object] = field(default_factory=list)  # NoTouch, MaxHeight, CenterClear
+    because: list[Preference] = field(default_factory=list)
+
+
+@dataclass
+class Composition:
+    subtasks: list[SubTask]
+    used: list[Preference] = field(default_factory=list)
+    notes: list[str] = field(default_factory=list)  # what could not be personalised, and why
+
+
+@dataclass
+class Clarify:
+    """Two or more objects fit: ask which one."""
+
+    question: str
+    role: str  # "subject" | "target"
+    candidates: list[ObjectState]
+
+
+@dataclass
+class Cannot:
+    reason: str
+
+
+def _entity(o: ObjectState) -> str:
+    return o.entity
+
+
+def _clarify(g: Grounding, role: str) -> Clarify:
+    listed = ", ".join(describe(o) for o in g.matches[:-1]) + f" or {describe(g.matches[-1])}"
+    return Clarify(f'Which one do you mean by "{g.phrase}": {listed}?', role, list(g.matches))
+
+
+def _favourite_phrase(phrase: str, profile: Profile) -> tuple[str, Preference | None] | Cannot:
+    if not FAVOURITE_RE.search(phrase):
+        return phrase, None
+    fav = profile.favourite()
+    if fav is None:
+        return Cannot(
+            'You haven\'t told me your favourite yet. Tell me, e.g. "my favourite colour is green".'
+        )
+    if "object" in fav.value:
+        return FAVOURITE_RE.sub(f"the {fav.value['object']}", phrase), fav
+    value = str(fav.value.get("value", ""))
+    noun = "block" if fav.value.get("attribute") == "color" else ""
+    return FAVOURITE_RE.sub(f"the {value} {noun}".strip(), phrase), fav
+
+
+def resolve(
+    phrase: str,
+    obs: Observation,
+    profile: Profile,
+    role: str,
+    last: int | None,
+    chosen: dict[str, int],
+) -> tuple[ObjectState, Preference | None] | Clarify | Cannot:
+    """One object for ``phrase``; ``chosen`` holds answers to earlier clarifying questions."""
+    if role in chosen:
+        return W.by_id(obs, chosen[role]), None
+    resolved = _favourite_phrase(phrase, profile)
+    if isinstance(resolved, Cannot):
+        return resolved
+    text, fav = resolved
+    g = ground(text, obs, last)
+    if g.ambiguous:
+        return _clarify(g, role)
+    if g.unique is None:
+        return Cannot(
+            f"I can't see {text} on the table."
+            if g.words
+            else f'I don\'t know which object "{text}" means.'
+        )
+    return g.unique, fav
+
+
+def _constraints(
+    clauses: list[Clause], obs: Observation, profile: Profile, exclude: set[int]
+) -> tuple[list[object], list[str], list[Preference], list[str]]:
+    """The instruction's constraints, said now or held in the profile: goal predicates, the
+    model's clause wording, the preferences they came from, and notes."""
+    wanted: list[tuple[Clause, Preference | None]] = [(c, None) for c in clauses]
+    for p in profile.constraints():
+        kind = p.value.get("type", "")
+        if kind == "no_touch":
+            wanted.append((Clause("no_touch", str(p.value.get("object", ""))), p))
+        elif kind == "max_height":
+            wanted.append((Clause("max_height"), p))
+        elif kind == "keep_clear" and p.value.get("region") == "center":
+            wanted.append((Clause("keep_clear"), p))
+    predicates, words, used, notes = [], [], [], []
+    for clause, pref in wanted:
+        if clause.kind == "no_touch":
+            g = ground(clause.object, obs)
+            target = g.unique
+            if target is None or target.id in exclude:
+                if pref is None:
+                    notes.append(f'I can\'t tell which object "{clause.object}" means.')
+                continue
+            predicates.append(NoTouch(target.id))
+            words.append(CONSTRAINT_CLAUSES["c1"]["train"][0].format(c=target.color))
+        elif clause.kind == "max_height":
+            predicates.append(MaxHeight())
+            words.append(CONSTRAINT_CLAUSES["c2"]["train"][0])
+        else:
+            predicates.append(CenterClear())
+            words.append(CONSTRAINT_CLAUSES["c3"]["train"][0])
+        if pref is not None:
+            used.append(pref)
+    return predicates, words, used, notes
+
+
+def _with_clauses(base: str, words: list[str]) -> str:
+    """The model was trained on one clause per stack instruction: the first one is worded,
+    every one is checked on the physics."""
+    return f"{base.rstrip('.?')} {words[0]}." if words else base
+
+
+def compose(
+    request: Request,
+    obs: Observation,
+    profile: Profile,
+    infer: Infer,
+    last: int | None = None,
+    chosen: dict[str, int] | None = None,
+) -> Composition | Clarify | Cannot:
+    chosen = chosen or {}
+    action = request.action
+    if action == "tidy":
+        return _tidy(obs, profile, infer)
+    if action == "sort":
+        colors = W.unique_colors(obs)
+        if not colors or len(colors) > 4:
+            return Cannot("Sorting into corners needs one to four block colours on the table.")
+        budget = T.SORT_STEP_BUDGET_PER_BLOCK * len(W.blocks(obs))
+        return Composition(
+            [
+                SubTask(
+                    TEMPLATES["t2"]["train"][1],
+                    SortGoal(colors),
+                    "sort the blocks by colour into corners",
+                    budget,
+                )
+            ]
+        )
+    subject = resolve(request.subject, obs, profile, "subject", last, chosen)
+    if not isinstance(subject, tuple):
+        return subject
+    obj, fav = subject
+    used = [fav] if fav else []
+    if obj.kind == "receptacle" and action != "grasp":
+        return Cannot(f"{describe(obj)} is a receptacle; I move things into it, not it.")
+    if action == "grasp":
+        task = SubTask(
+            TEMPLATES["p1"]["train"][1].format(e=obj.entity),
+            GraspGoal(obj.id),
+            f"pick up {describe(obj)}",
+            T.GRASP_STEP_BUDGET,
+        )
+        return _finish([task], used, request, obs, profile, {obj.id})
+    if action == "stack":
+        target = resolve(request.target, obs, profile, "target", obj.id, chosen)
+        if not isinstance(target, tuple):
+            return target
+        bottom, fav2 = target
+        if bottom.id == obj.id:
+            return Cannot("I can't stack something on itself.")
+        used += [fav2] if fav2 else []
+        text = TEMPLATES["p2"]["train"][1].format(a=obj.entity, b=bottom.entity)
+        task = SubTask(
+            text,
+            StackGoal(obj.id, bottom.id),
+            f"stack {describe(obj)} on {describe(bottom)}",
+            T.STACK_STEP_BUDGET,
+        )
+        return _finish([task], used, request, obs, profile, {obj.id, bottom.id})
+    if action == "place":
+        return _finish([_place(obj, request.region)], used, request, obs, profile, {obj.id})
+    if action == "put_in":
+        target = resolve(request.target, obs, profile, "target", obj.id, chosen)
+        if not isinstance(target, tuple):
+            return target
+        bin_, _ = target
+        if bin_.kind != "receptacle":
+            return Cannot(f"{describe(bin_)} is not a bin or a tray.")
+        task = _into(obj, bin_)
+        return _finish([task], used, request, obs, profile, {obj.id})
+    # place_preferred: where the profile says this object goes
+    rule = profile.placement_for(obj)
+    if rule is None:
+        return Cannot(
+            f"You haven't told me where {describe(obj)} goes. Tell me, e.g. \"I like "
+            f'{obj.color} things in the top left corner".'
+        )
+    task = _by_rule(obj, rule, obs)
+    if isinstance(task, Cannot):
+        return task
+    return _finish([task], [*used, rule], request, obs, profile, {obj.id})
+
+
+def _finish(
+    tasks: list[SubTask],
+    used: list[Preference],
+    request: Request,
+    obs: Observation,
+    profile: Profile,
+    involved: set[int],
+) -> Composition:
+    predicates, words, from_profile, notes = _constraints(request.clauses, obs, profile, involved)
+    for task in tasks:
+        task.constraints = predicates
+        if isinstance(task.goal, StackGoal):
+            task.instruction = _with_clauses(task.instruction, words)
+            task.budget += 2 if words else 0
+        task.because = _unique([*task.because, *used, *from_profile])
+    return Composition(tasks, _unique([*used, *from_profile]), notes)
+
+
+def _place(obj: ObjectState, region: str) -> SubTask:
+    place = REGION_WORDS.get(region, region.replace("_", " "))
+    text = TEMPLATES["l1"]["train"][0].format(e=obj.entity, place=place)
+    return SubTask(
+        text, PlaceGoal(obj.id, region), f"put {describe(obj)} in the {place}", T.PLACE_STEP_BUDGET
+    )
+
+
+def _into(obj: ObjectState, bin_: ObjectState) -> SubTask:
+    group = PLURAL.get(obj.category, obj.name)
+    rules = f"{group} go in the {bin_.color} {bin_.shape}"
+    text = TEMPLATES["ty"]["train"][0].format(rules=rules)
+    return SubTask(
+        text,
+        TidyGoal({obj.id: bin_.id}, {}),
+        f"put {describe(obj)} in {describe(bin_)}",
+        T.TIDY_STEP_BUDGET_PER_OBJECT + 2,
+    )
+
+
+def _receptacle(name: str, obs: Observation) -> ObjectState | None:
+    g = ground(name, obs)
+    return g.unique if g.unique is not None and g.unique.kind == "receptacle" else None
+
+
+def _by_rule(obj: ObjectState, rule: Preference, obs: Observation) -> SubTask | Cannot:
+    target = rule.value.get("target", {})
+    if "region" in target:
+        task = _place(obj, str(target["region"]))
+    elif "receptacle" in target:
+        bin_ = _receptacle(str(target["receptacle"]), obs)
+        if bin_ is None:
+            return Cannot(
+                f"You want {describe(obj)} in the {target['receptacle']}, but I can't "
+                "see one on the table."
+            )
+        task = _into(obj, bin_)
+    else:
+        return Cannot(f'I don\'t understand where "{rule.words}" puts things.')
+    task.because = [rule]
+    return task
+
+
+def _tidy(obs: Observation, profile: Profile, infer: Infer) -> Composition | Cannot:
+    """Every loose object to where the person wants it: a rule that fits it, else the
+    profiles inference from what is known (seen and ruled objects → unseen ones)."""
+    movable = [o for o in obs.objects if o.kind != "receptacle"]
+    bins = [o for o in obs.objects if o.kind == "receptacle"]
+    ruled: dict[int, Preference] = {}
+    for o in movable:
+        p = profile.placement_for(o)
+        if p is not None:
+            ruled[o.id] = p
+    placements: dict[int, ObjectState] = {}
+    regions: dict[int, str] = {}
+    because: dict[int, list[Preference]] = {}
+    notes: list[str] = []
+    for o in movable:
+        if o.id not in ruled:
+            continue
+        target = ruled[o.id].value.get("target", {})
+        because[o.id] = [ruled[o.id]]
+        if "region" in target:
+            regions[o.id] = str(target["region"])
+        elif (bin_ := _receptacle(str(target.get("receptacle", "")), obs)) is not None:
+            placements[o.id] = bin_
+    unseen = [o for o in movable if o.id not in ruled and o.kind == "object"]
+    if unseen and bins:
+        seen = [[W.by_id(obs, i).name, f"{b.color} {b.shape}"] for i, b in placements.items()]
+        answer = infer(
+            Scenario([f"{b.color} {b.shape}" for b in bins], seen, [o.name for o in unseen])
+        )
+        for o, (_, place) in zip(unseen, answer, strict=True):
+            bin_ = _receptacle(place, obs)
+            if bin_ is not None:
+                placements[o.id] = bin_
+                because[o.id] = [ruled[i] for i in placements if i in ruled][:2]
+                notes.append(
+                    f"I guessed {describe(o)} goes in {describe(bin_)} from what you've "
+                    "told me about the others."
+                )
+    left = [o for o in movable if o.id not in placements and o.id not in regions]
+    if left:
+        notes.append(
+            "I left "
+            + ", ".join(describe(o) for o in left)
+            + " where "
+            + ("it is" if len(left) == 1 else "they are")
+            + ": nothing you've told me says where it goes."
+        )
+    tasks: list[SubTask] = []
+    if placements:
+        groups: dict[str, ObjectState] = {}
+        for i, b in placements.items():
+            groups.setdefault(PLURAL.get(W.by_id(obs, i).category, W.by_id(obs, i).name), b)
+        rules = ", ".join(f"{g} go in the {b.color} {b.shape}" for g, b in groups.items())
+        text = TEMPLATES["ty"]["train"][0].format(rules=rules)
+        goal = TidyGoal({i: b.id for i, b in placements.items()}, {})
+        tasks.append(
+            SubTask(
+                text,
+                goal,
+                "tidy "
+                + ", ".join(describe(W.by_id(obs, i)) for i in placements)
+                + " into the bins",
+                T.TIDY_STEP_BUDGET_PER_OBJECT * len(placements),
+                because=_unique([p for i in placements for p in because.get(i, [])]),
+            )
+        )
+    for i, region in regions.items():
+        task = _place(W.by_id(obs, i), region)
+        task.because = because[i]
+        tasks.append(task)
+    if not tasks:
+        return Cannot(
+            "I don't know where anything on the table goes yet. Tell me, e.g. "
+            '"fruit goes in the blue bin" or "I like red things top left".'
+        )
+    return Composition(tasks, _unique([p for t in tasks for p in t.because]), notes)
+
+
+def _unique(prefs: list[Preference]) -> list[Preference]:
+    seen: dict[int, Preference] = {}
+    for p in prefs:
+        seen.setdefault(p.id, p)
+    return list(seen.values())

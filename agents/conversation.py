@@ -1,0 +1,405 @@
+"""One person's conversation: each message is a turn that streams events and ends with a
+:class:`TurnSummary`. Holds what the next turn needs: a pending question (which object?
+go ahead?), the last episode (for "why?" and corrections) and the last object named."""
+
+from __future__ import annotations
+
+import json
+import threading
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+import msgspec
+
+from agents import explain
+from agents.clients import ModelClient, ProfilesClient
+from agents.compose import Cannot, Clarify, Composition, compose
+from agents.executor import EpisodeRecord, Executor, WaitFor
+from agents.grounding import ground
+from agents.intents import classify
+from agents.preferences import Profile
+from agents.questions import answer
+from agents.requests import Request, parse
+from bus.assistant_messages import AssistantEvent, ChatMessage, Citation, TurnSummary
+from bus.profile_messages import Preference, SceneItem
+from bus.rpc import RequestFailed, ServiceUnavailable
+from bus.sim_messages import ObjectState, Observation
+from tasks.sim_client import BusSimClient
+
+RETRIEVE_LIMIT = 20
+POLICY_KINDS = frozenset({"confirmation", "style", "name", "favourite", "constraint"})
+HELP = """I can move things on the table and remember how you like them.
+
+- **Instructions**: "put the red block on the blue one", "pick up the apple",
+  "put the green cube in the top left corner", "tidy up", "sort the blocks by colour into corners"
+- **Preferences**: "I like red things in the top left corner", "fruit goes in the blue bin",
+  "my favourite colour is green", "never stack more than two high", "always ask before you move"
+- **Then**: "put the red block where I like it", "put my favourite block on the yellow one"
+- **Corrections** after a job: "no, reds go bottom right" (I update what I know and redo it)
+- **Questions**: "what do you see?", "what colour is the cube?", "why did you do that?",
+  "what do you know about me?"
+- **Your data**: "export my profile", "forget me"; "stop" cancels what I'm doing."""
+
+
+@dataclass
+class Pending:
+    kind: str  # "clarification" | "confirmation" | "forget"
+    request: Request | None = None
+    role: str = ""
+    candidates: list[ObjectState] = field(default_factory=list)
+    chosen: dict[str, int] = field(default_factory=dict)
+    composition: Composition | None = None
+
+
+@dataclass
+class Episode:
+    request: Request
+    composition: Composition
+    record: EpisodeRecord
+    explanation: str
+
+
+class Turn:
+    """Numbers and publishes one turn's events, and collects its summary."""
+
+    def __init__(self, user: str, message: ChatMessage, publish: Callable[[AssistantEvent], None]):
+        self.publish = publish
+        self.started = time.monotonic()
+        self.seq = 0
+        self.summary = TurnSummary(user=user, message_id=message.message_id, reply="", intent="")
+
+    def emit(self, kind: str, **fields) -> None:
+        event = AssistantEvent(
+            user=self.summary.user,
+            message_id=self.summary.message_id,
+            seq=self.seq,
+            kind=kind,
+            at=time.time(),
+            **fields,
+        )
+        self.seq += 1
+        self.publish(event)
+
+    def say(self, text: str) -> None:
+        self.summary.reply = f"{self.summary.reply}\n\n{text}".strip()
+        self.emit("reply", text=text)
+
+    def finish(self) -> TurnSummary:
+        self.summary.elapsed_s = round(time.monotonic() - self.started, 3)
+        self.emit("done", summary=self.summary)
+        return self.summary
+
+
+def citation(p: Preference) -> Citation:
+    return Citation(id=p.id, text=p.words, source=p.source, said_at=p.said_at or p.valid_from)
+
+
+class Conversation:
+    def __init__(
+        self,
+        user: str,
+        session,
+        publish: Callable[[AssistantEvent], None],
+        wait_for: WaitFor,
+    ) -> None:
+        self.user = user
+        self.session = session
+        self.publish = publish
+        self.wait_for = wait_for
+        self.model = ModelClient(session)
+        self.profiles = ProfilesClient(session, user)
+        self.cancel = threading.Event()
+        self.pending: Pending | None = None
+        self.last_episode: Episode | None = None
+        self.last_object: int | None = None
+
+    # --- the turn ---------------------------------------------------------------------------
+    def handle(self, message: ChatMessage) -> TurnSummary:
+        turn = Turn(self.user, message, self.publish)
+        self.cancel.clear()
+        turn.emit("received", text=message.text)
+        try:
+            self._dispatch(turn, message)
+        except ServiceUnavailable as error:
+            turn.summary.intent = turn.summary.intent or "error"
+            turn.emit("error", text=str(error))
+            turn.say(
+                f"Sorry: {_part(error)} is not available right now ({error}). "
+                "Try again when it's back; `tabletalk doctor` shows what is running."
+            )
+        except RequestFailed as error:
+            turn.emit("error", text=str(error))
+            turn.say(f"Sorry, that didn't work: {error}")
+        except Exception as error:  # a bug must not end the conversation
+            turn.emit("error", text=f"{type(error).__name__}: {error}")
+            turn.say(
+                f"Sorry, something went wrong on my side ({type(error).__name__}: {error}). "
+                "I'm still here."
+            )
+        return turn.finish()
+
+    def _dispatch(self, turn: Turn, message: ChatMessage) -> None:
+        text = message.text
+        intent = classify(text)
+        pending = self.pending
+        answering = pending and pending.kind == "clarification" and intent not in ("cancel", "help")
+        if answering and self._answer_clarification(turn, message, pending):
+            return
+        if pending and intent in ("confirm", "deny"):
+            self.pending = None
+            turn.summary.intent = intent
+            turn.emit("intent", text=intent)
+            if intent == "deny":
+                turn.say("OK, I won't.")
+            elif pending.kind == "forget":
+                self._forget(turn)
+            elif pending.composition is not None and pending.request is not None:
+                self._execute(turn, message, pending.request, pending.composition)
+            return
+        self.pending = None
+        if intent == "maybe_preference":
+            intent = self._preference_or_unknown(turn, message)
+            if intent in ("preference", "unknown"):
+                return
+        turn.summary.intent = intent
+        turn.emit("intent", text=intent)
+        handler = {
+            "help": lambda: turn.say(HELP),
+            "empty": lambda: turn.say('Say something, or "help" to see what I can do.'),
+            "cancel": lambda: turn.say("OK, dropped that." if pending else "Nothing to stop."),
+            "confirm": lambda: turn.say("There's nothing waiting for a yes right now."),
+            "deny": lambda: turn.say("OK."),
+            "greeting": lambda: turn.say(self._greeting()),
+            "thanks": lambda: turn.say("You're welcome."),
+            "forget": lambda: self._ask_forget(turn),
+            "export": lambda: self._export(turn),
+            "profile": lambda: self._profile(turn),
+            "why": lambda: self._why(turn),
+            "question": lambda: self._question(turn, message),
+            "correction": lambda: self._correction(turn, message),
+            "instruction": lambda: self._instruction(turn, message),
+        }[intent]
+        handler()
+
+    # --- dialogue pieces --------------------------------------------------------------------
+    def _sim(self, message: ChatMessage) -> BusSimClient:
+        return BusSimClient(self.session, message.robot)
+
+    def _profile_now(self, instruction: str, obs: Observation, turn: Turn) -> Profile:
+        """The preferences that apply: retrieved for this instruction and scene, plus the
+        policies (confirmation, style, name, favourite, constraints) that always apply."""
+        try:
+            scene = [
+                SceneItem(name=o.name, color=o.color, shape=o.shape, category=o.category)
+                for o in obs.objects
+            ]
+            retrieved = self.profiles.retrieve(instruction, scene, RETRIEVE_LIMIT).items
+            everything = self.profiles.get().preferences
+        except ServiceUnavailable as error:
+            turn.emit(
+                "status",
+                text=f"The profiles service is not answering ({error}); I'll go "
+                "without your preferences.",
+            )
+            turn.say("(I can't reach your preferences right now, so I'm going without them.)")
+            return Profile()
+        chosen = {r.preference.id: r.preference for r in retrieved}
+        for p in everything:
+            if p.kind in POLICY_KINDS or p.kind == "placement":
+                chosen.setdefault(p.id, p)
+        return Profile(list(chosen.values()))
+
+    def _greeting(self) -> str:
+        try:
+            name = Profile(self.profiles.get().preferences).name()
+        except RequestFailed:
+            name = ""
+        return f'Hello{", " + name if name else ""}! Tell me what to do, or say "help".'
+
+    def _preference_or_unknown(self, turn: Turn, message: ChatMessage) -> str:
+        dry = self.profiles.apply(message.text, dry_run=True)
+        if not dry.operations:
+            turn.summary.intent = "unknown"
+            turn.emit("intent", text="unknown")
+            turn.say(
+                "Sorry, I didn't understand that. I can move things (\"put the red block on "
+                'the blue one"), remember what you like ("I like red things in the top '
+                'left corner") and answer questions ("what do you see?"). Say "help" '
+                "for more."
+            )
+            return "unknown"
+        turn.summary.intent = "preference"
+        turn.emit("intent", text="preference")
+        applied = self.profiles.apply(
+            message.text, message_id=message.message_id, said_at=message.sent_at or time.time()
+        )
+        turn.summary.preferences_used = [citation(p) for p in applied.changed if p.valid_to is None]
+        turn.say(explain.noted(applied.operations))
+        return "preference"
+
+    def _ask_forget(self, turn: Turn) -> None:
+        self.pending = Pending("forget")
+        turn.summary.awaiting = "confirmation"
+        turn.say(
+            "This erases everything I know about you: preferences, examples and history. "
+            'Say "yes" to erase, or "no" to keep it.'
+        )
+
+    def _forget(self, turn: Turn) -> None:
+        counts = self.profiles.forget()
+        self.last_episode = None
+        total = sum(counts.rows.values())
+        turn.say(f"Done: I've forgotten everything about you ({total} stored rows erased).")
+
+    def _export(self, turn: Turn) -> None:
+        exported = self.profiles.export()
+        data = json.loads(msgspec.json.encode(exported))
+        active = sum(1 for p in exported.preferences if p.valid_to is None)
+        turn.say(
+            f"Here is everything I store about you ({active} active preferences, "
+            f"{len(exported.preferences)} with history, {len(exported.examples)} examples):"
+            f"\n\n```json\n{json.dumps(data, indent=2)}\n```"
+        )
+
+    def _profile(self, turn: Turn) -> None:
+        prefs = [p for p in self.profiles.get().preferences if p.valid_to is None]
+        turn.summary.preferences_used = [citation(p) for p in prefs]
+        turn.say(explain.profile_text(prefs))
+
+    def _why(self, turn: Turn) -> None:
+        episode = self.last_episode
+        if episode is None:
+            turn.say("I haven't done anything for you yet in this conversation.")
+            return
+        turn.summary.preferences_used = [citation(p) for p in episode.composition.used]
+        text = explain.why(episode.composition, episode.record)
+        turn.summary.explanation = text
+        turn.emit("explanation", text=text)
+        turn.say(text)
+
+    def _question(self, turn: Turn, message: ChatMessage) -> None:
+        obs = self._sim(message).state()
+        result = answer(message.text, obs, self.model.answer)
+        turn.summary.scene = obs
+        if result.clarify:
+            turn.say(result.clarify)
+            return
+        if result.by_model:
+            turn.summary.instruction = result.question
+            turn.say(f"{result.text[:1].upper()}{result.text[1:]}")
+        else:
+            turn.say(result.text)
+
+    def _answer_clarification(self, turn: Turn, message: ChatMessage, pending: Pending) -> bool:
+        """True when the message answered the question (or was a new instruction)."""
+        if parse(message.text) is not None:
+            self.pending = None
+            return False
+        obs = self._sim(message).state()
+        g = ground(message.text, obs, among=pending.candidates)
+        if g.unique is None:
+            return False
+        self.pending = None
+        turn.summary.intent = "clarification"
+        turn.emit("intent", text="clarification")
+        assert pending.request is not None
+        pending.chosen[pending.role] = g.unique.id
+        self._plan_and_run(turn, message, pending.request, obs, pending.chosen)
+        return True
+
+    def _instruction(self, turn: Turn, message: ChatMessage) -> None:
+        request = parse(message.text)
+        if request is None:
+            turn.say(
+                "I can see that's an instruction, but not what to do. Try \"put the red "
+                'block on the blue one" or "tidy up"; "help" has more.'
+            )
+            return
+        obs = self._sim(message).state()
+        self._plan_and_run(turn, message, request, obs, {})
+
+    def _correction(self, turn: Turn, message: ChatMessage) -> None:
+        dry = self.profiles.apply(message.text, dry_run=True)
+        if not dry.operations:
+            turn.say('Sorry, I didn\'t get what to change. Say it like "no, reds go bottom right".')
+            return
+        ops = [msgspec.structs.replace(op, source="correction") for op in dry.operations]
+        applied = self.profiles.apply(
+            message.text,
+            message_id=message.message_id,
+            said_at=message.sent_at or time.time(),
+            operations=ops,
+        )
+        turn.say(explain.noted(applied.operations))
+        episode = self.last_episode
+        if episode is None:
+            return
+        turn.say("Redoing the last job the way you want it.")
+        obs = self._sim(message).state()
+        self._plan_and_run(turn, message, episode.request, obs, {})
+
+    # --- planning and execution -------------------------------------------------------------
+    def _plan_and_run(
+        self,
+        turn: Turn,
+        message: ChatMessage,
+        request: Request,
+        obs: Observation,
+        chosen: dict[str, int],
+    ) -> None:
+        profile = self._profile_now(request.text, obs, turn)
+        result = compose(request, obs, profile, self.profiles.infer, self.last_object, chosen)
+        turn.summary.scene = obs
+        if isinstance(result, Cannot):
+            turn.say(result.reason)
+            return
+        if isinstance(result, Clarify):
+            self.pending = Pending(
+                "clarification", request, result.role, result.candidates, dict(chosen)
+            )
+            turn.summary.awaiting = "clarification"
+            turn.say(result.question)
+            return
+        turn.summary.preferences_used = [citation(p) for p in result.used]
+        turn.summary.instruction = "; ".join(t.instruction for t in result.subtasks)
+        if profile.confirmation() == "always":
+            self.pending = Pending("confirmation", request, composition=result)
+            turn.summary.awaiting = "confirmation"
+            turn.emit("explanation", text=explain.intent_text(result))
+            turn.say(f"{explain.intent_text(result)} Shall I go ahead? (yes / no)")
+            return
+        self._execute(turn, message, request, result, profile)
+
+    def _execute(
+        self,
+        turn: Turn,
+        message: ChatMessage,
+        request: Request,
+        composition: Composition,
+        profile: Profile | None = None,
+    ) -> None:
+        summary = turn.summary
+        summary.instruction = "; ".join(t.instruction for t in composition.subtasks)
+        summary.preferences_used = [citation(p) for p in composition.used]
+        summary.intent = summary.intent or "instruction"
+        turn.emit("explanation", text=explain.intent_text(composition))
+        executor = Executor(self._sim(message), self.model, turn.emit, self.cancel, self.wait_for)
+        record = executor.run(composition.subtasks)
+        summary.plan = record.plan
+        summary.executed = record.executed
+        summary.success = record.success
+        summary.scene = record.final
+        text = explain.outcome(composition, record)
+        summary.explanation = text
+        turn.emit("explanation", text=text)
+        verbosity = (profile or Profile()).verbosity()
+        turn.say(explain.reply(composition, record, verbosity))
+        self.last_episode = Episode(request, composition, record, text)
+        touched = [t.goal for t in composition.subtasks]
+        ids = [getattr(g, "target", getattr(g, "top", None)) for g in touched]
+        self.last_object = next((i for i in ids if i is not None), self.last_object)
+
+
+def _part(error: RequestFailed) -> str:
+    return error.service

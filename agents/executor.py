@@ -1,0 +1,223 @@
+"""Closed-loop execution, PaLM-E's planning loop: the model picks the next step from the
+current observation and the steps so far, the sim runs it, the physics says how it went.
+
+A failed step stays in the history the model reads, so the next step is a re-plan from
+the new state; a ``done`` that the physics does not confirm, or a run of failures, starts
+the instruction again from the current scene. A sim or model host that stops answering
+pauses the episode until its liveliness token is back. The person's cancel, the step
+budget and ``done`` end it. Every step is judged by the sim's result, cross-checked with
+the model's failure detection.
+"""
+
+from __future__ import annotations
+
+import threading
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Protocol, TypeVar
+
+from agents.compose import SubTask
+from bus.assistant_messages import ExecutedStep
+from bus.model_messages import StepReply
+from bus.rpc import ServiceUnavailable
+from bus.sim_messages import Observation, SkillResult
+from tasks import world_view as W
+from tasks.base import StepRecord
+from tasks.langtable import SortGoal, sorted_into_corners
+from tasks.planning import GraspGoal, PlaceGoal, StackGoal, at_place, constraint_holds, stacked
+from tasks.runner import SkillRefused
+from tasks.tidy import TidyGoal, tidied
+
+MAX_REPLANS = 2  # fresh starts of one instruction after an unconfirmed done or failures
+MAX_FAILURES_IN_A_ROW = 3
+RESUME_WAIT_S = 120.0  # how long a paused episode waits for a service to come back
+PICK_PREFIX = "pick "
+T = TypeVar("T")
+
+
+class SimPort(Protocol):
+    def state(self) -> Observation: ...
+    def skill(self, text: str) -> SkillResult: ...
+
+
+class ModelPort(Protocol):
+    def step(self, instruction: str, obs: Observation, steps: list[str]) -> StepReply: ...
+    def answer(self, question: str, obs: Observation) -> str: ...
+
+
+Emit = Callable[..., None]  # emit(kind, **event fields)
+WaitFor = Callable[[str, float], bool]  # wait_for(role, timeout_s) -> alive again?
+PARTS = {"model": "model host", "sim": "simulator"}
+
+
+class Stopped(Exception):
+    """The episode cannot go on: a service stayed down, or the person cancelled."""
+
+
+@dataclass
+class EpisodeRecord:
+    """What happened, for the summary and for "why did you do that?"."""
+
+    subtasks: list[SubTask]
+    initial: Observation
+    final: Observation
+    plan: list[str] = field(default_factory=list)  # every step the model chose
+    executed: list[ExecutedStep] = field(default_factory=list)
+    achieved: list[bool] = field(default_factory=list)  # per sub-task, on the physics
+    replans: int = 0
+    stopped: str = ""  # why it ended early: "cancelled", "budget", a service down
+
+    @property
+    def success(self) -> bool:
+        return len(self.achieved) == len(self.subtasks) and all(self.achieved)
+
+
+def achieved(task: SubTask, initial: Observation, record: list[StepRecord]) -> bool:
+    """The sub-task's goal on the physical state at its end, and its constraints throughout."""
+    obs = record[-1].observation if record else initial
+    goal = task.goal
+    if isinstance(goal, GraspGoal):
+        ok = W.held(obs) == goal.target
+    elif isinstance(goal, StackGoal):
+        ok = stacked(obs, goal.top, goal.bottom)
+    elif isinstance(goal, PlaceGoal):
+        ok = at_place(obs, goal.target, goal.region)
+    elif isinstance(goal, TidyGoal):
+        ok = tidied(obs, goal.placement)
+    elif isinstance(goal, SortGoal):
+        ok = sorted_into_corners(obs, goal.colors)
+    else:
+        raise TypeError(f"unknown goal {goal!r}")
+    return ok and all(constraint_holds(c, initial, record) for c in task.constraints)
+
+
+class Executor:
+    def __init__(
+        self, sim: SimPort, model: ModelPort, emit: Emit, cancel: threading.Event,
+        wait_for: WaitFor,
+    ) -> None:  # fmt: skip
+        self.sim, self.model, self.emit = sim, model, emit
+        self.cancel = cancel
+        self.wait_for = wait_for
+
+    def _call(self, role: str, job: Callable[[], T]) -> T:
+        """Run a request; while the service is down, say so and wait for it to return."""
+        try:
+            return job()
+        except ServiceUnavailable as error:
+            part = PARTS[role]
+            self.emit("status", text=f"The {part} is not answering ({error}). I'll carry on "
+                                     "when it's back.")  # fmt: skip
+        deadline_wait = RESUME_WAIT_S
+        while not self.cancel.is_set():
+            if not self.wait_for(role, min(deadline_wait, 1.0)):
+                deadline_wait -= 1.0
+                if deadline_wait <= 0:
+                    raise Stopped(f"the {PARTS[role]} is unavailable")
+                continue
+            try:
+                result = job()
+            except ServiceUnavailable:
+                deadline_wait -= 1.0
+                if deadline_wait <= 0:
+                    raise Stopped(f"the {PARTS[role]} is unavailable") from None
+                continue
+            self.emit("status", text=f"The {PARTS[role]} is back; carrying on.")
+            return result
+        raise Stopped("cancelled")
+
+    def run(self, subtasks: list[SubTask]) -> EpisodeRecord:
+        initial = self._call("sim", self.sim.state)
+        rec = EpisodeRecord(subtasks, initial, initial)
+        try:
+            for task in subtasks:
+                rec.achieved.append(self._run_one(task, rec))
+                if rec.stopped:
+                    break
+        except Stopped as stop:
+            rec.stopped = str(stop)
+        return rec
+
+    def _run_one(self, task: SubTask, rec: EpisodeRecord) -> bool:
+        start = rec.final
+        record: list[StepRecord] = []
+        steps: list[str] = []  # what the model reads as "steps so far"
+        failures = replans = used = 0
+        seen_disturbances = start.disturbances
+        self.emit("instruction", text=task.instruction)
+        while True:
+            if self.cancel.is_set():
+                rec.stopped = "cancelled"
+                return False
+            if used >= task.budget:
+                rec.stopped = "budget"
+                return achieved(task, start, record)
+            obs = rec.final
+            if obs.disturbances > seen_disturbances:
+                seen_disturbances = obs.disturbances
+                self.emit("scene", observation=obs)
+                self.emit("status", text="Something moved on the table; re-planning from "
+                                         "what I see now.")  # fmt: skip
+            reply = self._call(
+                "model", lambda o=obs, s=list(steps): self.model.step(task.instruction, o, s)
+            )
+            if reply.done:
+                if achieved(task, start, record):
+                    return True
+                if replans >= MAX_REPLANS:
+                    return False
+                replans += 1
+                rec.replans += 1
+                steps = []
+                self.emit("status", text=f"The model said done, but the table does not show "
+                                         f"\"{task.summary}\" yet; re-planning.")  # fmt: skip
+                continue
+            rec.plan.append(reply.step)
+            self.emit("plan", plan=list(rec.plan))
+            self.emit("step_started", step=reply.step)
+            result = self._execute(reply.step, obs)
+            record.append(StepRecord(reply.step, result.ok, result.reason, result.observation))
+            rec.final = result.observation
+            rec.executed.append(result.summary())
+            # re-read the disturbance counter after our own step: only later changes count
+            seen_disturbances = max(seen_disturbances, rec.final.disturbances)
+            self.emit("step_finished", step=reply.step, ok=result.ok, reason=result.reason)
+            self.emit("scene", observation=rec.final)
+            steps.append(reply.step)
+            used += 1
+            failures = 0 if result.ok else failures + 1
+            if failures >= MAX_FAILURES_IN_A_ROW and replans < MAX_REPLANS:
+                replans += 1
+                rec.replans += 1
+                failures = 0
+                steps = []
+                self.emit("status", text="Several steps failed in a row; re-planning from "
+                                         "the current scene.")  # fmt: skip
+
+    def _execute(self, step: str, before: Observation) -> _Result:
+        try:
+            result = self._call("sim", lambda: self.sim.skill(step))
+        except SkillRefused as refused:
+            return _Result(step, False, f"refused: {refused}", before)
+        reason = result.reason
+        if step.startswith(PICK_PREFIX):
+            verdict = self._call(
+                "model",
+                lambda: self.model.answer(f"Was {step} successful?", result.observation),
+            )  # fmt: skip
+            said_ok = verdict.strip().lower().startswith("yes")
+            if said_ok != result.ok:
+                note = f'the model\'s failure detection said "{verdict}"'
+                reason = f"{reason}; {note}" if reason else note
+        return _Result(step, result.ok, reason, result.observation)
+
+
+@dataclass
+class _Result:
+    step: str
+    ok: bool
+    reason: str
+    observation: Observation
+
+    def summary(self) -> ExecutedStep:
+        return ExecutedStep(step=self.step, ok=self.ok, reason=self.reason)

@@ -1,0 +1,100 @@
+"""Explanations: every plan says why, citing the preference it followed and when it was said;
+"why did you do that?" is answered from the episode's record."""
+
+from __future__ import annotations
+
+from agents.compose import Composition
+from agents.executor import EpisodeRecord
+from agents.preferences import cite, when_said
+from bus.profile_messages import Operation, Preference
+
+STOP_REASONS = {
+    "budget": "I ran out of steps",
+    "cancelled": "you asked me to stop",
+}
+
+
+def _because(prefs: list[Preference]) -> str:
+    if not prefs:
+        return "as you asked"
+    return "because " + " and ".join(cite(p) for p in prefs)
+
+
+def intent_text(c: Composition) -> str:
+    """What the assistant is about to do and why: one sentence per sub-task."""
+    parts = [f"I'll {t.summary}, {_because(t.because)}." for t in c.subtasks]
+    return " ".join([*parts, *c.notes])
+
+
+def outcome(c: Composition, record: EpisodeRecord) -> str:
+    lines = []
+    for i, task in enumerate(c.subtasks):
+        done = record.achieved[i] if i < len(record.achieved) else None
+        state = "Done" if done else "Not done" if done is False else "Not started"
+        lines.append(f"{state}: {task.summary}, {_because(task.because)}.")
+    failed = [s for s in record.executed if not s.ok]
+    if failed:
+        lines.append(
+            f"{len(failed)} of {len(record.executed)} steps failed "
+            f"({'; '.join(f'{s.step}: {s.reason}' for s in failed[:3])}), and I "
+            "re-planned from what I saw."
+        )
+    if record.replans:
+        lines.append(f"I started over {record.replans} time(s) from the current scene.")
+    if record.stopped:
+        lines.append(f"I stopped because {STOP_REASONS.get(record.stopped, record.stopped)}.")
+    return " ".join([*lines, *c.notes])
+
+
+def reply(c: Composition, record: EpisodeRecord, verbosity: str) -> str:
+    """The turn's answer, as brief or detailed as the person likes."""
+    if record.success:
+        head = "Done."
+    elif record.stopped == "cancelled":
+        head = "Stopped."
+    else:
+        head = "I couldn't finish that."
+    if verbosity == "brief":
+        return head
+    body = outcome(c, record)
+    if verbosity == "detailed":
+        steps = "\n".join(
+            f"{i + 1}. {s.step}: {'ok' if s.ok else s.reason}"
+            for i, s in enumerate(record.executed)
+        )
+        return f"{head} {body}\n\nSteps:\n{steps}" if steps else f"{head} {body}"
+    return f"{head} {body}"
+
+
+def why(c: Composition, record: EpisodeRecord) -> str:
+    steps = ", ".join(s.step for s in record.executed) or "no steps"
+    return (
+        f"You asked me to {' and '.join(t.summary for t in c.subtasks)}. I planned it step "
+        f"by step from what I saw: {steps}. {outcome(c, record)}"
+    )
+
+
+def _operation_text(op: Operation) -> str:
+    if op.kind == "placement":
+        subject = op.value.get("subject", {})
+        target = op.value.get("target", {})
+        what = " ".join(str(v) for v in subject.values()) or "those"
+        where = target.get("region", target.get("receptacle", "there"))
+        return f"{what} things go {'in the ' + str(where).replace('_', ' ')}"
+    return op.words or op.kind
+
+
+def noted(ops: list[Operation]) -> str:
+    if not ops:
+        return "I didn't find anything to remember in that."
+    said = "; ".join(
+        ("I'll forget that " if op.op == "remove" else "") + _operation_text(op) for op in ops
+    )
+    return f"Got it: {said}. I'll remember that."
+
+
+def profile_text(prefs: list[Preference]) -> str:
+    if not prefs:
+        return "I don't know anything about you yet. Tell me what you like!"
+    lines = [f"- {p.words} ({p.kind}, {p.source} {when_said(p)})" for p in prefs]
+    return "Here's what I know about you:\n" + "\n".join(lines)

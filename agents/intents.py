@@ -1,0 +1,82 @@
+"""What a message is: an instruction, a preference, a question, a correction, ... by rules
+over its wording. Whether a statement holds a preference is the profiles service's call
+(its extraction), so "maybe_preference" goes there before "unknown" is said."""
+
+from __future__ import annotations
+
+import re
+from typing import Literal
+
+from agents.requests import looks_like_instruction, normalise, parse
+
+Intent = Literal[
+    "help",
+    "cancel",
+    "confirm",
+    "deny",
+    "forget",
+    "export",
+    "profile",
+    "why",
+    "question",
+    "correction",
+    "instruction",
+    "greeting",
+    "thanks",
+    "maybe_preference",
+    "empty",
+]
+
+_RULES: tuple[tuple[Intent, re.Pattern[str]], ...] = tuple(
+    (intent, re.compile(pattern))
+    for intent, pattern in (
+        ("help", r"^(/?help|\?|what can you do|how do(es)? (this|it|you) work|commands)\b"),
+        ("cancel", r"^(stop|cancel|abort|halt|never ?mind|forget it|wait,? stop)\b"),
+        (
+            "confirm",
+            r"^(yes|yeah|yep|yup|sure|ok|okay|go ahead|do it|please do|confirm|y|"
+            r"sounds good|go for it)$",
+        ),
+        ("deny", r"^(no|nope|nah|n|don't|do not|no thanks|not now)$"),
+        (
+            "forget",
+            r"\bforget (me|everything|all about me|what you know)|\b(delete|erase|wipe|"
+            r"remove) (me|my|all my|everything about me)\b",
+        ),
+        ("export", r"\bexport\b|\b(download|give me|send me) (a copy of )?my (data|profile)\b"),
+        (
+            "profile",
+            r"what do you (know|remember) about me|what (are|'re) my preferences|what "
+            r"do i like|what have i told you|\bmy profile\b|who am i\b",
+        ),
+        ("why", r"^(why|how come)\b|\bexplain (that|yourself|what you did|why)\b"),
+        (
+            "correction",
+            r"^(no|nope|actually|wrong|not there|that's wrong|that's not right|"
+            r"incorrect)\b[ ,;:!-]+\S",
+        ),
+        ("greeting", r"^(hi|hello|hey|hiya|good (morning|afternoon|evening)|yo)\b"),
+        ("thanks", r"^(thanks|thank you|cheers|great|nice|cool|awesome|perfect|well done)\b"),
+    )
+)
+FUTURE_RE = re.compile(r"\b(always|from now on|in (the )?future|whenever|every time|by default)\b")
+QUESTION_RE = re.compile(
+    r"^(what|which|where|who|how many|how much|is|are|was|were|do|does|did|can|could|will|"
+    r"would|should|has|have)\b"
+)
+
+
+def classify(text: str) -> Intent:
+    low = normalise(text)
+    if not low:
+        return "empty"
+    for intent, pattern in _RULES:
+        if pattern.search(low):
+            return intent
+    if FUTURE_RE.search(low):
+        return "maybe_preference"  # "always put fruit in the blue bin" is a rule, not a job
+    if parse(text) is not None or looks_like_instruction(text):
+        return "instruction"
+    if text.strip().endswith("?") or QUESTION_RE.match(low):
+        return "question"
+    return "maybe_preference"

@@ -1,0 +1,169 @@
+"""`tabletalk assistant`: one conversation per user over ``tt/assistant/<user>/in`` → ``/events``.
+
+The Zenoh callback only queues samples; a dispatcher thread decodes them and hands each to
+its user's worker thread, so one person's long episode never delays another's turn. A
+"stop" is seen by the dispatcher at once and cancels the running episode between steps.
+A payload that does not decode gets an ``error`` event (when the key names a user) and the
+service keeps serving. Liveliness tells a paused episode when the model host or the sim is
+back.
+"""
+
+from __future__ import annotations
+
+import logging
+import queue
+import threading
+import time
+import uuid
+from dataclasses import dataclass
+
+import zenoh
+
+from agents.conversation import Conversation
+from agents.intents import classify
+from bus import keys
+from bus.assistant_messages import AssistantEvent, ChatMessage
+from bus.liveliness import LiveService, watch_alive
+from bus.node import ServiceNode
+from bus.schema import DecodeFailure, decode, encode
+from bus.session import BusConfig
+
+log = logging.getLogger(__name__)
+ROLE = "assistant"
+INBOX_DEPTH = 1024
+MAX_MESSAGE_CHARS = 4000  # longer messages are refused with a clear error
+
+
+@dataclass(frozen=True)
+class AssistantConfig:
+    """Nothing to configure yet beyond the bus; kept so `main(config, …)` has one shape."""
+
+    max_message_chars: int = MAX_MESSAGE_CHARS
+
+
+class Presence:
+    """Which roles are alive right now, from liveliness; ``wait_for`` blocks until one is."""
+
+    def __init__(self) -> None:
+        self._alive: dict[str, set[str]] = {}
+        self._changed = threading.Condition()
+
+    def update(self, service: LiveService, alive: bool) -> None:
+        with self._changed:
+            ids = self._alive.setdefault(service.role, set())
+            (ids.add if alive else ids.discard)(service.id)
+            self._changed.notify_all()
+
+    def alive(self, role: str) -> bool:
+        with self._changed:
+            return bool(self._alive.get(role))
+
+    def wait_for(self, role: str, timeout_s: float) -> bool:
+        with self._changed:
+            return self._changed.wait_for(lambda: bool(self._alive.get(role)), timeout_s)
+
+
+class UserWorker:
+    """A user's turns, one at a time, in arrival order."""
+
+    def __init__(self, conversation: Conversation) -> None:
+        self.conversation = conversation
+        self.inbox: queue.Queue[ChatMessage | None] = queue.Queue()
+        self.busy = threading.Event()
+        self.thread = threading.Thread(
+            target=self._loop, name=f"user-{conversation.user}", daemon=True
+        )
+        self.thread.start()
+
+    def _loop(self) -> None:
+        while (message := self.inbox.get()) is not None:
+            self.busy.set()
+            try:
+                self.conversation.handle(message)
+            finally:
+                self.busy.clear()
+
+    def stop(self) -> None:
+        self.conversation.cancel.set()
+        self.inbox.put(None)
+        self.thread.join(timeout=5.0)
+
+
+def main(bus: BusConfig, config: AssistantConfig) -> None:
+    with ServiceNode(ROLE, bus) as node:
+        session = node.session
+        presence = Presence()
+        workers: dict[str, UserWorker] = {}
+
+        def publish(event: AssistantEvent) -> None:
+            session.put(
+                keys.assistant(event.user, "events"),
+                encode(event),
+                encoding=zenoh.Encoding(event.encoding()),
+            )
+
+        def refuse(user: str, error: str) -> None:
+            log.warning("refused a message for %s: %s", user, error)
+            publish(
+                AssistantEvent(
+                    user=user, message_id="", seq=0, kind="error", at=time.time(), text=error
+                )
+            )
+
+        def route(sample: zenoh.Sample) -> None:
+            try:
+                user, _ = keys.parse_assistant(str(sample.key_expr))
+            except ValueError as bad:
+                log.warning("ignored a message on %s: %s", sample.key_expr, bad)
+                return
+            try:
+                message = decode(sample.payload.to_bytes(), ChatMessage, str(sample.encoding))
+            except DecodeFailure as failure:
+                refuse(user, f"the assistant cannot read that message: {failure}")
+                return
+            if len(message.text) > config.max_message_chars:
+                refuse(
+                    user,
+                    f"message too long: {len(message.text)} characters (at most "
+                    f"{config.max_message_chars})",
+                )
+                return
+            if not message.message_id:
+                message = ChatMessage(
+                    text=message.text,
+                    message_id=uuid.uuid4().hex[:12],
+                    robot=message.robot,
+                    sent_at=message.sent_at,
+                )
+            try:
+                keys.sim(message.robot, "state")
+            except ValueError as bad:
+                refuse(user, f"bad robot id: {bad}")
+                return
+            worker = workers.get(user)
+            if worker is None:
+                worker = workers[user] = UserWorker(
+                    Conversation(user, session, publish, presence.wait_for)
+                )
+            if worker.busy.is_set() and classify(message.text) == "cancel":
+                worker.conversation.cancel.set()
+            worker.inbox.put(message)
+
+        inbox = session.declare_subscriber(
+            keys.assistant_all("in"), zenoh.handlers.FifoChannel(INBOX_DEPTH)
+        )
+
+        def dispatch() -> None:
+            for sample in inbox:
+                try:
+                    route(sample)
+                except Exception:  # one bad message must not stop the dispatcher
+                    log.exception("dispatching a message failed")
+
+        with watch_alive(session, presence.update):
+            thread = threading.Thread(target=dispatch, name="assistant-dispatch", daemon=True)
+            thread.start()
+            node.wait()
+            inbox.undeclare()
+            for worker in workers.values():
+                worker.stop()

@@ -1,0 +1,103 @@
+"""The client side of a conversation with the assistant: send a message, read its events.
+
+Used by `tabletalk ask`, the end-to-end bench and the TUI (which talks to the assistant only
+over the bus). Events arrive on a Zenoh subscriber and are handed to a queue by a thread of
+ours, so a caller can wait with a timeout.
+"""
+
+from __future__ import annotations
+
+import queue
+import threading
+import time
+import uuid
+from collections.abc import Callable
+
+import zenoh
+
+from bus import keys
+from bus.assistant_messages import DEFAULT_ROBOT, AssistantEvent, ChatMessage, TurnSummary
+from bus.liveliness import list_alive
+from bus.schema import DecodeFailure, decode, encode
+
+ASSISTANT_ROLE = "assistant"
+DEFAULT_TURN_TIMEOUT_S = 300.0
+EVENT_DEPTH = 4096
+
+
+class AssistantUnavailable(RuntimeError):
+    """No assistant is alive, or a turn did not finish in time."""
+
+
+class ChatClient:
+    """One user's side of the conversation. Use in a ``with`` block."""
+
+    def __init__(self, session: zenoh.Session, user: str, robot: str = DEFAULT_ROBOT) -> None:
+        self.session = session
+        self.user = user
+        self.robot = robot
+        self.in_key = keys.assistant(user, "in")
+        self.events: queue.Queue[AssistantEvent] = queue.Queue()
+        self._subscriber = session.declare_subscriber(
+            keys.assistant(user, "events"), zenoh.handlers.FifoChannel(EVENT_DEPTH)
+        )
+        self._thread = threading.Thread(target=self._pump, name=f"chat-{user}", daemon=True)
+        self._thread.start()
+
+    def _pump(self) -> None:
+        for sample in self._subscriber:
+            try:
+                self.events.put(
+                    decode(sample.payload.to_bytes(), AssistantEvent, str(sample.encoding))
+                )
+            except DecodeFailure:
+                continue  # not ours to fix: the assistant's own events always decode
+
+    def assistant_alive(self) -> bool:
+        return any(s.role == ASSISTANT_ROLE for s in list_alive(self.session))
+
+    def send(self, text: str) -> str:
+        """Publish one message; returns its message id."""
+        message = ChatMessage(
+            text=text, message_id=uuid.uuid4().hex[:12], robot=self.robot, sent_at=time.time()
+        )
+        self.session.put(self.in_key, encode(message), encoding=zenoh.Encoding(message.encoding()))
+        return message.message_id
+
+    def ask(
+        self,
+        text: str,
+        timeout_s: float = DEFAULT_TURN_TIMEOUT_S,
+        on_event: Callable[[AssistantEvent], None] | None = None,
+    ) -> TurnSummary:
+        """One turn: send ``text`` and wait for its ``done`` event."""
+        message_id = self.send(text)
+        deadline = time.monotonic() + timeout_s
+        while True:
+            left = deadline - time.monotonic()
+            if left <= 0:
+                raise AssistantUnavailable(
+                    f"the assistant did not finish the turn within {timeout_s:g} s"
+                )
+            try:
+                event = self.events.get(timeout=min(left, 1.0))
+            except queue.Empty:
+                continue
+            if event.message_id not in (message_id, ""):
+                continue
+            if on_event is not None:
+                on_event(event)
+            if event.kind == "error" and not event.message_id:
+                raise AssistantUnavailable(event.text)  # refused before it became a turn
+            if event.kind == "done" and event.summary is not None:
+                return event.summary
+
+    def close(self) -> None:
+        self._subscriber.undeclare()
+        self._thread.join(timeout=2.0)
+
+    def __enter__(self) -> ChatClient:
+        return self
+
+    def __exit__(self, *_exc: object) -> None:
+        self.close()
