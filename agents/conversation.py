@@ -28,6 +28,7 @@ from bus.sim_messages import ObjectState, Observation
 from tasks.sim_client import BusSimClient
 
 RETRIEVE_LIMIT = 20
+REDO_ACTIONS = frozenset({"place_preferred", "tidy"})  # jobs a changed placement rule redoes
 POLICY_KINDS = frozenset({"confirmation", "style", "name", "favourite", "constraint"})
 HELP = """I can move things on the table and remember how you like them.
 
@@ -58,6 +59,7 @@ class Episode:
     composition: Composition
     record: EpisodeRecord
     explanation: str
+    chosen: dict[str, int]  # the answers to clarifying questions it needed
 
 
 class Turn:
@@ -155,7 +157,9 @@ class Conversation:
             elif pending.kind == "forget":
                 self._forget(turn)
             elif pending.composition is not None and pending.request is not None:
-                self._execute(turn, message, pending.request, pending.composition)
+                self._execute(
+                    turn, message, pending.request, pending.composition, chosen=pending.chosen
+                )
             return
         self.pending = None
         if intent == "maybe_preference":
@@ -333,11 +337,11 @@ class Conversation:
         )
         turn.say(explain.noted(applied.operations))
         episode = self.last_episode
-        if episode is None:
+        if episode is None or episode.request.action not in REDO_ACTIONS:
             return
         turn.say("Redoing the last job the way you want it.")
         obs = self._sim(message).state()
-        self._plan_and_run(turn, message, episode.request, obs, {})
+        self._plan_and_run(turn, message, episode.request, obs, dict(episode.chosen))
 
     # --- planning and execution -------------------------------------------------------------
     def _plan_and_run(
@@ -364,12 +368,12 @@ class Conversation:
         turn.summary.preferences_used = [citation(p) for p in result.used]
         turn.summary.instruction = "; ".join(t.instruction for t in result.subtasks)
         if profile.confirmation() == "always":
-            self.pending = Pending("confirmation", request, composition=result)
+            self.pending = Pending("confirmation", request, composition=result, chosen=dict(chosen))
             turn.summary.awaiting = "confirmation"
             turn.emit("explanation", text=explain.intent_text(result))
             turn.say(f"{explain.intent_text(result)} Shall I go ahead? (yes / no)")
             return
-        self._execute(turn, message, request, result, profile)
+        self._execute(turn, message, request, result, profile, chosen)
 
     def _execute(
         self,
@@ -378,6 +382,7 @@ class Conversation:
         request: Request,
         composition: Composition,
         profile: Profile | None = None,
+        chosen: dict[str, int] | None = None,
     ) -> None:
         summary = turn.summary
         summary.instruction = "; ".join(t.instruction for t in composition.subtasks)
@@ -395,7 +400,7 @@ class Conversation:
         turn.emit("explanation", text=text)
         verbosity = (profile or Profile()).verbosity()
         turn.say(explain.reply(composition, record, verbosity))
-        self.last_episode = Episode(request, composition, record, text)
+        self.last_episode = Episode(request, composition, record, text, dict(chosen or {}))
         touched = [t.goal for t in composition.subtasks]
         ids = [getattr(g, "target", getattr(g, "top", None)) for g in touched]
         self.last_object = next((i for i in ids if i is not None), self.last_object)

@@ -57,13 +57,14 @@ def reply(c: Composition, record: EpisodeRecord, verbosity: str) -> str:
     if verbosity == "brief":
         return head
     body = outcome(c, record)
+    text = body if record.success else f"{head} {body}"
     if verbosity == "detailed":
         steps = "\n".join(
             f"{i + 1}. {s.step}: {'ok' if s.ok else s.reason}"
             for i, s in enumerate(record.executed)
         )
-        return f"{head} {body}\n\nSteps:\n{steps}" if steps else f"{head} {body}"
-    return f"{head} {body}"
+        return f"{text}\n\nSteps:\n{steps}" if steps else text
+    return text
 
 
 def why(c: Composition, record: EpisodeRecord) -> str:

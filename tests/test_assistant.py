@@ -1,0 +1,218 @@
+"""The assistant end to end over real processes: a router, the MuJoCo sim, the model host
+with the shipped checkpoint, the profiles service on a SQLite file, and the assistant.
+Outcomes are checked on the physics (the sim's own state), not on what the assistant says."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import threading
+from collections.abc import Iterator
+
+import pytest
+import zenoh
+
+from bus import keys
+from bus.assistant_messages import AssistantEvent
+from bus.chat import ChatClient
+from bus.liveliness import list_alive
+from bus.session import ROUTER_ENV, BusConfig, open_session
+from bus.sim_messages import Observation, ResetRequest, Scene, SceneObject
+from tabletalk.local_graph import free_endpoint
+from tasks.planning import at_place, stacked
+from tasks.sim_client import BusSimClient
+from tests.conftest import Processes, wait_listening, wait_until
+
+READY_S = 90
+TURN_S = 180
+ROLES = {"router", "sim", "model", "profiles", "assistant"}
+
+
+def block(color: str, x: float, y: float, shape: str = "cube") -> SceneObject:
+    return SceneObject(kind="block", color=color, shape=shape, size="large", position=[x, y])
+
+
+ONE_RED = Scene(
+    objects=[
+        block("red", 0.12, -0.05),
+        block("blue", -0.1, -0.08),
+        block("green", 0.02, 0.1, "cylinder"),
+    ]
+)
+TWO_RED = Scene(
+    objects=[block("red", -0.15, 0.0), block("red", 0.15, 0.0), block("blue", 0.0, -0.12)]
+)
+
+
+class Stack:
+    def __init__(self, procs: Processes, endpoint: str) -> None:
+        self.procs = procs
+        self.endpoint = endpoint
+        self.model: object = None
+
+    def start_model(self) -> None:
+        self.model = self.procs.tabletalk("model", "--threads", "1", "--id", "e2e")
+
+
+@pytest.fixture(scope="module")
+def stack(tmp_path_factory) -> Iterator[Stack]:
+    endpoint = free_endpoint()
+    db = tmp_path_factory.mktemp("assistant") / "profiles.db"
+    env = {
+        **os.environ,
+        ROUTER_ENV: endpoint,
+        "PYTHONUNBUFFERED": "1",
+        "TABLETALK_PROFILES_DB": str(db),
+        "MUJOCO_GL": "egl",
+        "HF_HUB_OFFLINE": "1",
+    }
+    env.pop("TABLETALK_PARENT_PID", None)
+    procs = Processes(env)
+    try:
+        procs.tabletalk("router", stdout=None, stderr=None)
+        wait_listening(int(endpoint.rsplit(":", 1)[1]))
+        procs.tabletalk("sim", "--robot", "sim", "--publish-hz", "0", "--camera-hz", "0")
+        s = Stack(procs, endpoint)
+        s.start_model()
+        procs.tabletalk("profiles")
+        procs.tabletalk("assistant")
+        with open_session(BusConfig(router=endpoint)) as session:
+            wait_until(lambda: {x.role for x in list_alive(session)} >= ROLES, READY_S, 0.5)
+        yield s
+    finally:
+        procs.close()
+
+
+@pytest.fixture
+def session(stack: Stack) -> Iterator[zenoh.Session]:
+    with open_session(BusConfig(router=stack.endpoint)) as s:
+        yield s
+
+
+def reset(session, scene: Scene) -> Observation:
+    return BusSimClient(session, "sim").reset(ResetRequest(scene=scene))
+
+
+def by_color(obs: Observation, color: str) -> int:
+    (found,) = [o.id for o in obs.objects if o.color == color]
+    return found
+
+
+def test_put_the_red_block_on_the_blue_one_ends_stacked_in_the_physics(session):
+    obs = reset(session, ONE_RED)
+    red, blue = by_color(obs, "red"), by_color(obs, "blue")
+    with ChatClient(session, "ada") as chat:
+        summary = chat.ask("put the red block on the blue one", TURN_S)
+    assert summary.intent == "instruction"
+    assert summary.instruction == f"Stack <obj_{red}> on <obj_{blue}>."
+    final = BusSimClient(session, "sim").state()
+    assert stacked(final, red, blue), summary.reply
+    assert summary.success is True and summary.executed and summary.plan
+    assert summary.scene is not None and stacked(summary.scene, red, blue)
+
+
+def test_a_preference_from_one_turn_is_used_and_cited_in_a_later_one(session):
+    obs = reset(session, ONE_RED)
+    red = by_color(obs, "red")
+    with ChatClient(session, "bo") as chat:
+        said = chat.ask("I like red things in the bottom left corner", TURN_S)
+        assert said.intent == "preference" and said.preferences_used
+        summary = chat.ask("put the red block where I like it", TURN_S)
+    assert [c.text for c in summary.preferences_used] == [
+        "I like red things in the bottom left corner"
+    ]
+    assert "you said" in summary.explanation and "bottom left" in summary.explanation
+    assert at_place(BusSimClient(session, "sim").state(), red, "bottom_left"), summary.reply
+    assert summary.success is True
+
+
+def test_a_correction_updates_the_profile_and_the_redo_satisfies_it(session, stack):
+    obs = reset(session, ONE_RED)
+    red = by_color(obs, "red")
+    with ChatClient(session, "cy") as chat:
+        chat.ask("I like red things in the bottom left corner", TURN_S)
+        chat.ask("put the red block where I like it", TURN_S)
+        summary = chat.ask("no, reds go bottom right", TURN_S)
+    assert summary.intent == "correction"
+    assert any(c.source == "correction" for c in summary.preferences_used)
+    assert at_place(BusSimClient(session, "sim").state(), red, "bottom_right"), summary.reply
+    shown = stack.procs.run("profile", "show", "--user", "cy", "--json")
+    active = json.loads(shown.stdout)["preferences"]
+    placements = [p["value"]["target"] for p in active if p["kind"] == "placement"]
+    assert placements == [{"region": "bottom_right"}]
+
+
+def test_two_users_never_see_each_others_preferences(session):
+    reset(session, ONE_RED)
+    with ChatClient(session, "dee") as dee, ChatClient(session, "eve") as eve:
+        dee.ask("I like red things in the bottom left corner", TURN_S)
+        known = eve.ask("what do you know about me?", TURN_S)
+        assert known.preferences_used == [] and "anything about you" in known.reply
+        attempt = eve.ask("put the red block where I like it", TURN_S)
+        assert attempt.executed == [] and attempt.preferences_used == []
+        assert "haven't told me" in attempt.reply
+        mine = dee.ask("what do you know about me?", TURN_S)
+    assert [c.text for c in mine.preferences_used] == [
+        "I like red things in the bottom left corner"
+    ]
+
+
+def test_an_ambiguous_instruction_gets_a_question_then_the_answer_runs(session):
+    obs = reset(session, TWO_RED)
+    blue = by_color(obs, "blue")
+    left_red = min((o for o in obs.objects if o.color == "red"), key=lambda o: o.position[0])
+    with ChatClient(session, "fay") as chat:
+        asked = chat.ask("put the red block on the blue one", TURN_S)
+        assert asked.awaiting == "clarification" and asked.executed == []
+        assert asked.reply.count("red cube") == 2
+        done = chat.ask("the left one", TURN_S)
+    assert stacked(BusSimClient(session, "sim").state(), left_red.id, blue), done.reply
+
+
+def test_garbage_gets_an_error_event_and_the_assistant_keeps_serving(session):
+    reset(session, ONE_RED)
+    with ChatClient(session, "gus") as chat:
+        session.put(
+            keys.assistant("gus", "in"),
+            b"\xff not json",
+            encoding=zenoh.Encoding("application/json;tt.ChatMessage/1"),
+        )
+        event = chat.events.get(timeout=20)
+        assert event.kind == "error" and "cannot read" in event.text
+        odd = chat.ask("🙃 ??? 12345 <obj_99> DROP TABLE", TURN_S)
+        assert odd.reply  # a sensible reply, not a crash
+        fine = chat.ask("what do you see?", TURN_S)
+    assert "red cube" in fine.reply
+
+
+def test_the_model_host_killed_mid_episode_is_reported_then_work_resumes(session, stack):
+    obs = reset(session, ONE_RED)
+    red, blue = by_color(obs, "red"), by_color(obs, "blue")
+    events: list[AssistantEvent] = []
+    killed = threading.Event()
+
+    def on_event(event: AssistantEvent) -> None:
+        events.append(event)
+        if event.kind == "step_finished" and not killed.is_set():
+            os.killpg(stack.model.pid, signal.SIGKILL)  # type: ignore[attr-defined]
+            killed.set()
+
+    with ChatClient(session, "hal") as chat:
+        result: list = []
+        worker = threading.Thread(
+            target=lambda: result.append(
+                chat.ask("put the red block on the blue one", TURN_S, on_event)
+            )
+        )
+        worker.start()
+        wait_until(
+            lambda: any(e.kind == "status" and "not answering" in e.text for e in events), 60, 0.1
+        )
+        stack.start_model()
+        worker.join(TURN_S)
+    statuses = [e.text for e in events if e.kind == "status"]
+    assert any("model host is not answering" in s for s in statuses), statuses
+    assert any("back" in s for s in statuses), statuses
+    assert result and result[0].success is True, result
+    assert stacked(BusSimClient(session, "sim").state(), red, blue)
