@@ -174,7 +174,7 @@ def compose(
     if action == "tidy":
         return _tidy(obs, profile, infer)
     if action == "sort":
-        colors = W.unique_colors(obs)
+        colors = sorted({o.color for o in W.blocks(obs)})
         if not colors or len(colors) > 4:
             return Cannot("Sorting into corners needs one to four block colours on the table.")
         budget = T.SORT_STEP_BUDGET_PER_BLOCK * len(W.blocks(obs))

@@ -216,3 +216,15 @@ def test_the_model_host_killed_mid_episode_is_reported_then_work_resumes(session
     assert any("back" in s for s in statuses), statuses
     assert result and result[0].success is True, result
     assert stacked(BusSimClient(session, "sim").state(), red, blue)
+
+
+def test_bench_e2e_json_has_its_figures(stack):
+    run = stack.procs.run("bench", "e2e", "--conversations", "4", "--json", timeout=600)
+    assert run.returncode == 0, run.stderr[-2000:]
+    bench = json.loads(run.stdout)
+    assert bench["conversations"] == 4 and len(bench["details"]) == 4
+    assert set(bench["first_skill_ms"]) == {"p50", "p99", "n"}
+    assert bench["first_skill_baseline_ms"]["n"] > 0
+    assert set(bench["episode_s"]) == {"stack", "sort"}
+    assert 0.0 <= bench["success_rate"] <= 1.0 and 0.0 <= bench["direct_success_rate"] <= 1.0
+    assert set(bench["success_by_kind"]) == {"stack", "place", "preference", "sort"}
