@@ -1,0 +1,146 @@
+"""Intents, instruction parsing, grounding and personalisation on observations from the
+real simulator (no services: these are the assistant's pure parts)."""
+
+from __future__ import annotations
+
+import time
+
+import pytest
+
+from agents.compose import Cannot, Clarify, Composition, compose
+from agents.grounding import ground
+from agents.intents import classify
+from agents.preferences import Profile, cite
+from agents.requests import parse
+from bus.profile_messages import Preference
+from bus.sim_messages import ResetRequest, Scene, SceneObject
+from sim_host.env import TabletopEnv
+from tasks.planning import PlaceGoal, StackGoal
+
+
+@pytest.fixture(scope="module")
+def env():
+    e = TabletopEnv("agents-test")
+    yield e
+    e.close()
+
+
+def block(color: str, x: float, y: float, shape: str = "cube") -> SceneObject:
+    return SceneObject(kind="block", color=color, shape=shape, size="large", position=[x, y])
+
+
+def observe(env, *objects: SceneObject):
+    return env.reset_request(ResetRequest(scene=Scene(objects=list(objects))))
+
+
+def pref(pid: int, kind: str, value: dict, words: str, source: str = "stated") -> Preference:
+    now = time.time()
+    return Preference(
+        id=pid,
+        kind=kind,
+        key=f"{kind}:{pid}",
+        value=value,
+        words=words,
+        source=source,
+        confidence=1.0,
+        valid_from=now,
+        said_at=now,
+    )
+
+
+def no_inference(_scenario):
+    raise AssertionError("inference was not expected here")
+
+
+@pytest.mark.parametrize(
+    ("text", "intent"),
+    [
+        ("I like red things in the top left corner", "maybe_preference"),
+        ("put the red block where I like it", "instruction"),
+        ("Can you put the red block on the blue one?", "instruction"),
+        ("no, reds go bottom right", "correction"),
+        ("What do you know about me?", "profile"),
+        ("forget me", "forget"),
+        ("why did you do that?", "why"),
+        ("What colour is the cube?", "question"),
+        ("yes", "confirm"),
+        ("stop", "cancel"),
+        ("always put fruit in the blue bin", "maybe_preference"),
+        ("help", "help"),
+        ("   ", "empty"),
+    ],
+)
+def test_intents(text, intent):
+    assert classify(text) == intent
+
+
+def test_instructions_parse_into_requests_with_clauses():
+    r = parse("Please stack <obj_1> on <obj_2> without touching the black block.")
+    assert (r.action, r.subject, r.target) == ("stack", "<obj_1>", "<obj_2>")
+    assert [(c.kind, c.object) for c in r.clauses] == [("no_touch", "the black block")]
+    assert parse("move the green cube to the top left corner").region == "top_left"
+    assert parse("put the red block where I like it").action == "place_preferred"
+    assert parse("tidy up").action == "tidy"
+    assert parse("the weather is nice") is None
+
+
+def test_grounding_finds_one_asks_between_several_and_reads_left(env):
+    obs = observe(
+        env,
+        block("red", -0.15, 0.0),
+        block("red", 0.15, 0.0, "cylinder"),
+        block("blue", 0.0, -0.12),
+    )
+    assert ground("the blue one", obs).unique.color == "blue"
+    assert ground("the red block", obs).ambiguous
+    assert ground("the red cylinder", obs).unique.shape == "cylinder"
+    both = list(ground("the red block", obs).matches)
+    assert ground("the left one", obs, among=both).unique.position[0] < 0
+    assert ground("the purple block", obs).matches == ()
+    assert ground("<obj_3>", obs).unique.id == 3
+
+
+def test_a_placement_rule_and_a_constraint_become_the_instruction(env):
+    obs = observe(
+        env, block("red", 0.12, -0.05), block("blue", -0.1, -0.08), block("black", 0.02, 0.1)
+    )
+    rule = pref(
+        1,
+        "placement",
+        {"subject": {"color": "red"}, "target": {"region": "top_left"}},
+        "I like red things in the top left corner",
+    )
+    result = compose(parse("put the red block where I like it"), obs, Profile([rule]), no_inference)
+    assert isinstance(result, Composition)
+    (task,) = result.subtasks
+    assert task.instruction == "Put <obj_1> in the top left corner."
+    assert task.goal == PlaceGoal(1, "top_left") and task.because == [rule]
+    assert cite(rule).endswith('you said: "I like red things in the top left corner"')
+    careful = pref(
+        2,
+        "constraint",
+        {"type": "no_touch", "object": "black block"},
+        "never touch the black block",
+    )
+    stacked = compose(
+        parse("put the red block on the blue one"), obs, Profile([careful]), no_inference
+    )
+    assert (
+        stacked.subtasks[0].instruction
+        == "Stack <obj_1> on <obj_2> without touching the black block."
+    )
+    assert stacked.subtasks[0].goal == StackGoal(1, 2) and stacked.used == [careful]
+
+
+def test_missing_knowledge_and_ambiguity_are_said_not_guessed(env):
+    obs = observe(env, block("red", -0.15, 0.0), block("red", 0.15, 0.0), block("blue", 0.0, -0.12))
+    assert isinstance(
+        compose(parse("put the red block on the blue one"), obs, Profile(), no_inference), Clarify
+    )
+    nothing = compose(parse("put the blue block where I like it"), obs, Profile(), no_inference)
+    assert isinstance(nothing, Cannot) and "haven't told me" in nothing.reason
+    fav = compose(parse("pick up my favourite block"), obs, Profile(), no_inference)
+    assert isinstance(fav, Cannot) and "favourite" in fav.reason
+    green = pref(3, "favourite", {"attribute": "color", "value": "blue"}, "blue is my favourite")
+    picked = compose(parse("pick up my favourite block"), obs, Profile([green]), no_inference)
+    assert picked.subtasks[0].instruction == "Grasp <obj_3>." and picked.used == [green]
