@@ -79,10 +79,20 @@ def _operation_text(op: Operation) -> str:
     if op.kind == "placement":
         subject = op.value.get("subject", {})
         target = op.value.get("target", {})
-        what = " ".join(str(v) for v in subject.values()) or "those"
-        where = target.get("region", target.get("receptacle", "there"))
-        return f"{what} things go {'in the ' + str(where).replace('_', ' ')}"
+        where = str(target.get("region", target.get("receptacle", "there"))).replace("_", " ")
+        return f"{_subject_text(subject)} go in the {where}"
     return op.words or op.kind
+
+
+def _subject_text(subject: dict) -> str:
+    """{"color": "red"} → "red things"; {"object": "apple"} → "the apple"."""
+    if "object" in subject:
+        return f"the {subject['object']}"
+    if "category" in subject:
+        return str(subject["category"])
+    words = [str(subject[k]) for k in ("color", "shape") if k in subject]
+    noun = "s" if "shape" in subject else " things"
+    return " ".join(words) + noun if words else "those"
 
 
 def noted(ops: list[Operation]) -> str:
