@@ -15,7 +15,7 @@ import msgspec
 from agents import explain
 from agents.clients import ModelClient, ProfilesClient
 from agents.compose import Cannot, Clarify, Composition, compose
-from agents.executor import EpisodeRecord, Executor, WaitFor
+from agents.executor import EpisodeRecord, Executor, WaitFor, call_waiting
 from agents.grounding import ground
 from agents.intents import classify
 from agents.preferences import Profile
@@ -115,10 +115,12 @@ class Conversation:
         self.pending: Pending | None = None
         self.last_episode: Episode | None = None
         self.last_object: int | None = None
+        self.interrupted = False
 
     # --- the turn ---------------------------------------------------------------------------
     def handle(self, message: ChatMessage) -> TurnSummary:
         turn = Turn(self.user, message, self.publish)
+        self.interrupted = self.cancel.is_set()  # this message's "stop" already ended a job
         self.cancel.clear()
         turn.emit("received", text=message.text)
         try:
@@ -171,7 +173,13 @@ class Conversation:
         handler = {
             "help": lambda: turn.say(HELP),
             "empty": lambda: turn.say('Say something, or "help" to see what I can do.'),
-            "cancel": lambda: turn.say("OK, dropped that." if pending else "Nothing to stop."),
+            "cancel": lambda: turn.say(
+                "Stopped."
+                if self.interrupted
+                else "OK, dropped that."
+                if pending
+                else "Nothing to stop."
+            ),
             "confirm": lambda: turn.say("There's nothing waiting for a yes right now."),
             "deny": lambda: turn.say("OK."),
             "greeting": lambda: turn.say(self._greeting()),
@@ -189,6 +197,11 @@ class Conversation:
     # --- dialogue pieces --------------------------------------------------------------------
     def _sim(self, message: ChatMessage) -> BusSimClient:
         return BusSimClient(self.session, message.robot)
+
+    def _scene(self, turn: Turn, message: ChatMessage) -> Observation:
+        """The current observation for a job: a sim that is down is waited for."""
+        sim = self._sim(message)
+        return call_waiting("sim", sim.state, turn.emit, self.cancel, self.wait_for)
 
     def _profile_now(self, instruction: str, obs: Observation, turn: Turn) -> Profile:
         """The preferences that apply: retrieved for this instruction and scene, plus the
@@ -320,7 +333,7 @@ class Conversation:
                 'block on the blue one" or "tidy up"; "help" has more.'
             )
             return
-        obs = self._sim(message).state()
+        obs = self._scene(turn, message)
         self._plan_and_run(turn, message, request, obs, {})
 
     def _correction(self, turn: Turn, message: ChatMessage) -> None:
@@ -340,7 +353,7 @@ class Conversation:
         if episode is None or episode.request.action not in REDO_ACTIONS:
             return
         turn.say("Redoing the last job the way you want it.")
-        obs = self._sim(message).state()
+        obs = self._scene(turn, message)
         self._plan_and_run(turn, message, episode.request, obs, dict(episode.chosen))
 
     # --- planning and execution -------------------------------------------------------------
@@ -407,4 +420,8 @@ class Conversation:
 
 
 def _part(error: RequestFailed) -> str:
-    return error.service
+    """ "the simulator (robot sim)" rather than the client's internal service name."""
+    name = error.service
+    if name.startswith("sim "):
+        return f"the simulator (robot {name[4:]})"
+    return f"the {name}"

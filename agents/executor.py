@@ -31,6 +31,7 @@ from tasks.tidy import TidyGoal, tidied
 MAX_REPLANS = 2  # fresh starts of one instruction after an unconfirmed done or failures
 MAX_FAILURES_IN_A_ROW = 3
 RESUME_WAIT_S = 120.0  # how long a paused episode waits for a service to come back
+WAIT_POLL_S = 1.0
 PICK_PREFIX = "pick "
 T = TypeVar("T")
 
@@ -91,40 +92,52 @@ def achieved(task: SubTask, initial: Observation, record: list[StepRecord]) -> b
     return ok and all(constraint_holds(c, initial, record) for c in task.constraints)
 
 
+def call_waiting(
+    role: str, job: Callable[[], T], emit: Emit, cancel: threading.Event, wait_for: WaitFor
+) -> T:
+    """Run a request; while its service is down, say so once and wait for its liveliness
+    token (then try again), up to RESUME_WAIT_S. Raises Stopped when it stays down or the
+    person cancels."""
+    try:
+        return job()
+    except ServiceUnavailable as error:
+        emit(
+            "status",
+            text=f"The {PARTS[role]} is not answering ({error}). I'll carry on when it's back.",
+        )
+    waited = 0.0
+    while not cancel.is_set():
+        if waited >= RESUME_WAIT_S:
+            raise Stopped(f"the {PARTS[role]} is unavailable")
+        if not wait_for(role, WAIT_POLL_S):
+            waited += WAIT_POLL_S
+            continue
+        try:
+            result = job()
+        except ServiceUnavailable:
+            waited += WAIT_POLL_S
+            cancel.wait(WAIT_POLL_S)  # alive but not answering yet: still loading
+            continue
+        emit("status", text=f"The {PARTS[role]} is back; carrying on.")
+        return result
+    raise Stopped("cancelled")
+
+
 class Executor:
     def __init__(
-        self, sim: SimPort, model: ModelPort, emit: Emit, cancel: threading.Event,
+        self,
+        sim: SimPort,
+        model: ModelPort,
+        emit: Emit,
+        cancel: threading.Event,
         wait_for: WaitFor,
-    ) -> None:  # fmt: skip
+    ) -> None:
         self.sim, self.model, self.emit = sim, model, emit
         self.cancel = cancel
         self.wait_for = wait_for
 
     def _call(self, role: str, job: Callable[[], T]) -> T:
-        """Run a request; while the service is down, say so and wait for it to return."""
-        try:
-            return job()
-        except ServiceUnavailable as error:
-            part = PARTS[role]
-            self.emit("status", text=f"The {part} is not answering ({error}). I'll carry on "
-                                     "when it's back.")  # fmt: skip
-        deadline_wait = RESUME_WAIT_S
-        while not self.cancel.is_set():
-            if not self.wait_for(role, min(deadline_wait, 1.0)):
-                deadline_wait -= 1.0
-                if deadline_wait <= 0:
-                    raise Stopped(f"the {PARTS[role]} is unavailable")
-                continue
-            try:
-                result = job()
-            except ServiceUnavailable:
-                deadline_wait -= 1.0
-                if deadline_wait <= 0:
-                    raise Stopped(f"the {PARTS[role]} is unavailable") from None
-                continue
-            self.emit("status", text=f"The {PARTS[role]} is back; carrying on.")
-            return result
-        raise Stopped("cancelled")
+        return call_waiting(role, job, self.emit, self.cancel, self.wait_for)
 
     def run(self, subtasks: list[SubTask]) -> EpisodeRecord:
         initial = self._call("sim", self.sim.state)
@@ -156,8 +169,9 @@ class Executor:
             if obs.disturbances > seen_disturbances:
                 seen_disturbances = obs.disturbances
                 self.emit("scene", observation=obs)
-                self.emit("status", text="Something moved on the table; re-planning from "
-                                         "what I see now.")  # fmt: skip
+                self.emit(
+                    "status", text="Something moved on the table; re-planning from what I see now."
+                )
             reply = self._call(
                 "model", lambda o=obs, s=list(steps): self.model.step(task.instruction, o, s)
             )
@@ -169,8 +183,11 @@ class Executor:
                 replans += 1
                 rec.replans += 1
                 steps = []
-                self.emit("status", text=f"The model said done, but the table does not show "
-                                         f"\"{task.summary}\" yet; re-planning.")  # fmt: skip
+                self.emit(
+                    "status",
+                    text=f"The model said done, but the table does not show "
+                    f'"{task.summary}" yet; re-planning.',
+                )
                 continue
             rec.plan.append(reply.step)
             self.emit("plan", plan=list(rec.plan))
@@ -191,8 +208,10 @@ class Executor:
                 rec.replans += 1
                 failures = 0
                 steps = []
-                self.emit("status", text="Several steps failed in a row; re-planning from "
-                                         "the current scene.")  # fmt: skip
+                self.emit(
+                    "status",
+                    text="Several steps failed in a row; re-planning from the current scene.",
+                )
 
     def _execute(self, step: str, before: Observation) -> _Result:
         try:
@@ -204,7 +223,7 @@ class Executor:
             verdict = self._call(
                 "model",
                 lambda: self.model.answer(f"Was {step} successful?", result.observation),
-            )  # fmt: skip
+            )
             said_ok = verdict.strip().lower().startswith("yes")
             if said_ok != result.ok:
                 note = f'the model\'s failure detection said "{verdict}"'

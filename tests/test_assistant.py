@@ -186,6 +186,41 @@ def test_garbage_gets_an_error_event_and_the_assistant_keeps_serving(session):
     assert "red cube" in fine.reply
 
 
+def test_stop_cancels_a_running_episode_between_steps(session):
+    four = Scene(
+        objects=[
+            block("red", -0.15, 0.05),
+            block("blue", 0.15, 0.05),
+            block("red", 0.05, -0.1),
+            block("blue", -0.05, -0.1),
+        ]
+    )
+    reset(session, four)
+    stop_ids: list[str] = []
+
+    with ChatClient(session, "ivy") as chat:
+
+        def on_event(event: AssistantEvent) -> None:
+            if event.kind == "step_started" and not stop_ids:
+                stop_ids.append(chat.send("stop"))
+
+        sorting = chat.ask("sort the blocks by colour into corners", TURN_S, on_event)
+        stopped = None
+        while stopped is None:
+            event = chat.events.get(timeout=TURN_S)
+            if event.kind == "done" and event.message_id == stop_ids[0]:
+                stopped = event.summary
+    assert sorting.success is False and sorting.reply.startswith("Stopped")
+    assert len(sorting.executed) < 4, sorting.executed
+    assert stopped.intent == "cancel" and stopped.reply == "Stopped."
+
+
+def test_a_missing_simulator_is_named_plainly(session):
+    with ChatClient(session, "jo", robot="nosuch") as chat:
+        summary = chat.ask("what do you see?", TURN_S)
+    assert "the simulator (robot nosuch) is not available" in summary.reply
+
+
 def test_the_model_host_killed_mid_episode_is_reported_then_work_resumes(session, stack):
     obs = reset(session, ONE_RED)
     red, blue = by_color(obs, "red"), by_color(obs, "blue")
