@@ -73,9 +73,12 @@ class EpisodeRecord:
         return len(self.achieved) == len(self.subtasks) and all(self.achieved)
 
 
-def achieved(task: SubTask, initial: Observation, record: list[StepRecord]) -> bool:
-    """The sub-task's goal on the physical state at its end, and its constraints throughout."""
-    obs = record[-1].observation if record else initial
+def achieved(
+    task: SubTask, initial: Observation, record: list[StepRecord], now: Observation | None = None
+) -> bool:
+    """The sub-task's goal on the physical state ``now`` (default: after its last step), and
+    its constraints throughout."""
+    obs = now or (record[-1].observation if record else initial)
     goal = task.goal
     if isinstance(goal, GraspGoal):
         ok = W.held(obs) == goal.target
@@ -164,8 +167,9 @@ class Executor:
                 return False
             if used >= task.budget:
                 rec.stopped = "budget"
-                return achieved(task, start, record)
-            obs = rec.final
+                return achieved(task, start, record, rec.final)
+            # the live state, not the last skill's result: the world may have moved since
+            obs = rec.final = self._call("sim", self.sim.state)
             if obs.disturbances > seen_disturbances:
                 seen_disturbances = obs.disturbances
                 self.emit("scene", observation=obs)
@@ -176,7 +180,7 @@ class Executor:
                 "model", lambda o=obs, s=list(steps): self.model.step(task.instruction, o, s)
             )
             if reply.done:
-                if achieved(task, start, record):
+                if achieved(task, start, record, obs):
                     return True
                 if replans >= MAX_REPLANS:
                     return False
@@ -196,8 +200,6 @@ class Executor:
             record.append(StepRecord(reply.step, result.ok, result.reason, result.observation))
             rec.final = result.observation
             rec.executed.append(result.summary())
-            # re-read the disturbance counter after our own step: only later changes count
-            seen_disturbances = max(seen_disturbances, rec.final.disturbances)
             self.emit("step_finished", step=reply.step, ok=result.ok, reason=result.reason)
             self.emit("scene", observation=rec.final)
             steps.append(reply.step)

@@ -18,8 +18,9 @@ from bus.assistant_messages import AssistantEvent
 from bus.chat import ChatClient
 from bus.liveliness import list_alive
 from bus.session import ROUTER_ENV, BusConfig, open_session
-from bus.sim_messages import Observation, ResetRequest, Scene, SceneObject
+from bus.sim_messages import Disturbance, Observation, ResetRequest, Scene, SceneObject
 from tabletalk.local_graph import free_endpoint
+from tasks import world_view as W
 from tasks.planning import at_place, stacked
 from tasks.sim_client import BusSimClient
 from tests.conftest import Processes, wait_listening, wait_until
@@ -168,6 +169,36 @@ def test_an_ambiguous_instruction_gets_a_question_then_the_answer_runs(session):
         assert asked.reply.count("red cube") == 2
         done = chat.ask("the left one", TURN_S)
     assert stacked(BusSimClient(session, "sim").state(), left_red.id, blue), done.reply
+
+
+def test_a_disturbance_mid_episode_is_seen_and_planned_around(session):
+    four = Scene(
+        objects=[
+            block("red", -0.15, 0.05),
+            block("blue", 0.15, 0.05),
+            block("red", 0.05, -0.1),
+            block("blue", -0.05, -0.1),
+        ]
+    )
+    obs = reset(session, four)
+    sim = BusSimClient(session, "sim")
+    events: list[AssistantEvent] = []
+    moved: list[int] = []
+
+    def on_event(event: AssistantEvent) -> None:
+        events.append(event)
+        if event.kind == "step_finished" and event.ok and not moved:
+            held = int(event.step.split("<obj_")[1].split(">")[0])
+            other = next(o.id for o in obs.objects if o.id != held)
+            sim.disturb(Disturbance(object=other, kind="move", to=[0.0, 0.0]))
+            moved.append(other)
+
+    with ChatClient(session, "kit") as chat:
+        chat.ask("sort the blocks by colour into corners", TURN_S, on_event)
+    said = [i for i, e in enumerate(events) if e.kind == "status" and "Something moved" in e.text]
+    assert moved and said, [e.text for e in events if e.kind == "status"]
+    scene = next(e.observation for e in events[: said[0]][::-1] if e.kind == "scene")
+    assert W.distance_xy(W.by_id(scene, moved[0]).position, [0.0, 0.0]) < 0.03
 
 
 def test_garbage_gets_an_error_event_and_the_assistant_keeps_serving(session):
