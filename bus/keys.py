@@ -93,14 +93,19 @@ def profiles_all(operation: str) -> str:
     return _key("profiles", "*", operation)
 
 
+def _parse_user_key(area: str, key: str, leaves: frozenset[str]) -> tuple[str, str]:
+    """``tt/<area>/<user>/<leaf>`` → (user, leaf); ValueError for any other key."""
+    prefix = _key(area) + "/"
+    rest = key[len(prefix) :] if key.startswith(prefix) else ""
+    user, _, leaf = rest.partition("/")
+    if not user or leaf not in leaves:
+        raise ValueError(f"not {'an' if area[0] in 'aeiou' else 'a'} {area} key: {key!r}")
+    return _chunk(user, "user"), leaf
+
+
 def parse_profiles(key: str) -> tuple[str, str]:
     """``tt/profiles/<user>/<operation>`` → (user, operation); ValueError for any other key."""
-    prefix = _key("profiles") + "/"
-    rest = key[len(prefix) :] if key.startswith(prefix) else ""
-    user, _, operation = rest.partition("/")
-    if not user or operation not in PROFILE_OPERATIONS:
-        raise ValueError(f"not a profiles key: {key!r}")
-    return _chunk(user, "user"), operation
+    return _parse_user_key("profiles", key, PROFILE_OPERATIONS)
 
 
 def profiles_changed(user: str) -> str:
@@ -108,27 +113,25 @@ def profiles_changed(user: str) -> str:
 
 
 # assistant
+ASSISTANT_LEAVES = frozenset({"in", "events"})
+
+
 def assistant(user: str, leaf: str) -> str:
-    if leaf not in {"in", "events"}:
+    if leaf not in ASSISTANT_LEAVES:
         raise ValueError(f"unknown assistant key {leaf!r}")
     return _key("assistant", _chunk(user, "user"), leaf)
 
 
 def assistant_all(leaf: str) -> str:
     """Every user's conversation: ``tt/assistant/*/<leaf>``."""
-    if leaf not in {"in", "events"}:
+    if leaf not in ASSISTANT_LEAVES:
         raise ValueError(f"unknown assistant key {leaf!r}")
     return _key("assistant", "*", leaf)
 
 
 def parse_assistant(key: str) -> tuple[str, str]:
     """``tt/assistant/<user>/<leaf>`` → (user, leaf); ValueError for any other key."""
-    prefix = _key("assistant") + "/"
-    rest = key[len(prefix) :] if key.startswith(prefix) else ""
-    user, _, leaf = rest.partition("/")
-    if not user or leaf not in {"in", "events"}:
-        raise ValueError(f"not an assistant key: {key!r}")
-    return _chunk(user, "user"), leaf
+    return _parse_user_key("assistant", key, ASSISTANT_LEAVES)
 
 
 # benchmarks

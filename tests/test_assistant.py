@@ -45,6 +45,15 @@ TWO_RED = Scene(
     objects=[block("red", -0.15, 0.0), block("red", 0.15, 0.0), block("blue", 0.0, -0.12)]
 )
 
+FOUR = Scene(
+    objects=[
+        block("red", -0.15, 0.05),
+        block("blue", 0.15, 0.05),
+        block("red", 0.05, -0.1),
+        block("blue", -0.05, -0.1),
+    ]
+)
+
 
 class Stack:
     def __init__(self, procs: Processes, endpoint: str) -> None:
@@ -172,15 +181,7 @@ def test_an_ambiguous_instruction_gets_a_question_then_the_answer_runs(session):
 
 
 def test_a_disturbance_mid_episode_is_seen_and_planned_around(session):
-    four = Scene(
-        objects=[
-            block("red", -0.15, 0.05),
-            block("blue", 0.15, 0.05),
-            block("red", 0.05, -0.1),
-            block("blue", -0.05, -0.1),
-        ]
-    )
-    obs = reset(session, four)
+    obs = reset(session, FOUR)
     sim = BusSimClient(session, "sim")
     events: list[AssistantEvent] = []
     moved: list[int] = []
@@ -218,15 +219,7 @@ def test_garbage_gets_an_error_event_and_the_assistant_keeps_serving(session):
 
 
 def test_stop_cancels_a_running_episode_between_steps(session):
-    four = Scene(
-        objects=[
-            block("red", -0.15, 0.05),
-            block("blue", 0.15, 0.05),
-            block("red", 0.05, -0.1),
-            block("blue", -0.05, -0.1),
-        ]
-    )
-    reset(session, four)
+    reset(session, FOUR)
     stop_ids: list[str] = []
 
     with ChatClient(session, "ivy") as chat:
