@@ -1,0 +1,154 @@
+"""The app's panels. Each one is given data by the app (on the UI thread) and draws it."""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+from rich.text import Text
+from textual.binding import Binding
+from textual.message import Message
+from textual.widgets import DataTable, Input, Static
+
+from bus.profile_messages import Preference
+from bus.sim_messages import Observation
+from tui.scene_map import legend, render_map
+
+MAP_WIDTH = 36
+MAP_HEIGHT = 9
+
+
+class HistoryInput(Input):
+    """The chat input: up/down walk through what was sent before."""
+
+    BINDINGS = [
+        Binding("up", "older", "previous", show=False),
+        Binding("down", "newer", "next", show=False),
+    ]
+
+    def __init__(self, **kwargs) -> None:
+        super().__init__(**kwargs)
+        self.history: list[str] = []
+        self.cursor = 0
+
+    async def _on_key(self, event) -> None:
+        if event.character == "q" and not self.value:  # q on an empty line quits
+            event.stop()
+            event.prevent_default()
+            self.app.exit()
+            return
+        await super()._on_key(event)
+
+    def remember(self, text: str) -> None:
+        if text and (not self.history or self.history[-1] != text):
+            self.history.append(text)
+        self.cursor = len(self.history)
+
+    def action_older(self) -> None:
+        if self.history and self.cursor > 0:
+            self.cursor -= 1
+            self.value = self.history[self.cursor]
+            self.cursor_position = len(self.value)
+
+    def action_newer(self) -> None:
+        if self.cursor < len(self.history) - 1:
+            self.cursor += 1
+            self.value = self.history[self.cursor]
+        else:
+            self.cursor = len(self.history)
+            self.value = ""
+        self.cursor_position = len(self.value)
+
+
+class ScenePanel(Static):
+    """The live top-down map and what is on the table."""
+
+    def show(self, obs: Observation | None) -> None:
+        text = Text()
+        if obs is not None:
+            text.append(f"robot {obs.robot} · step {obs.step}\n", "dim")
+        text.append_text(render_map(obs, MAP_WIDTH, MAP_HEIGHT))
+        text.append("\n")
+        text.append_text(legend(obs))
+        self.update(text)
+
+
+@dataclass
+class PlanStep:
+    step: str
+    state: str = "running"  # running | done | failed
+    reason: str = ""
+
+
+@dataclass
+class PlanView:
+    instruction: str = ""
+    steps: list[PlanStep] = field(default_factory=list)
+    explanation: str = ""
+    status: str = ""
+
+
+ICONS = {"running": ("▶", "bold yellow"), "done": ("✓", "green"), "failed": ("✗", "bold red")}
+
+
+class PlanPanel(Static):
+    """The instruction the model plans, its steps (running / done / failed) and why."""
+
+    def show(self, plan: PlanView) -> None:
+        text = Text()
+        if not plan.instruction and not plan.steps:
+            text.append("no plan yet", "dim")
+        if plan.instruction:
+            text.append(plan.instruction + "\n", "bold")
+        for s in plan.steps:
+            icon, style = ICONS[s.state]
+            text.append(f"{icon} ", style)
+            text.append(s.step)
+            if s.reason:
+                text.append(f" — {s.reason}", "red" if s.state == "failed" else "dim")
+            text.append("\n")
+        if plan.status:
+            text.append(plan.status + "\n", "italic yellow")
+        if plan.explanation:
+            text.append(plan.explanation, "dim")
+        self.update(text)
+
+
+class ProfileTable(DataTable):
+    """Active preferences; ``d`` (or delete) removes the highlighted one."""
+
+    BINDINGS = [Binding("d,delete", "remove", "delete preference")]
+
+    class Remove(Message):
+        def __init__(self, preference: Preference) -> None:
+            super().__init__()
+            self.preference = preference
+
+    def on_mount(self) -> None:
+        self.cursor_type = "row"
+        self.add_columns("said", "source", "when")
+        self.preferences: list[Preference] = []
+
+    def show(self, preferences: list[Preference]) -> None:
+        self.preferences = [p for p in preferences if p.valid_to is None]
+        self.clear()
+        for p in self.preferences:
+            when = time.strftime("%d %b %H:%M", time.localtime(p.said_at or p.valid_from))
+            self.add_row(p.words, p.source, when, key=str(p.id))
+
+    def action_remove(self) -> None:
+        if self.preferences and 0 <= self.cursor_row < len(self.preferences):
+            self.post_message(self.Remove(self.preferences[self.cursor_row]))
+
+
+class StatusBar(Static):
+    """Which services are alive, the model version, the last latencies, who and which robot."""
+
+    def show(self, alive: dict[str, bool], model: str, latency: str, user: str, robot: str) -> None:
+        text = Text()
+        for role in ("router", "sim", "model", "profiles", "assistant"):
+            up = alive.get(role, False)
+            text.append("● " if up else "○ ", "green" if up else "red")
+            text.append(role + " ", "" if up else "dim")
+        text.append(f"│ model {model or '?'} │ {latency or 'no turns yet'} │ {user}@{robot}")
+        self.update(text)
