@@ -45,5 +45,12 @@ services:
     restart: "no"
     profiles: [tools]
 
+  recorder:  # `docker compose --profile tools up recorder`: one rerun recording of the stack
+    <<: *client
+    command: ["tabletalk", "record", "--rerun", "/data/recordings/run.rrd"]
+    volumes: ["./runs/recordings:/data/recordings"]
+    restart: "no"
+    profiles: [tools]
+
 volumes:
   profiles-db: {}

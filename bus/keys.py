@@ -56,14 +56,48 @@ def info(role: str, service_id: str) -> str:
 
 
 # sim host
+SIM_LEAVES = frozenset({"obs", "reset", "skill", "state", "disturb", "frame"})
+
+
 def sim(robot: str, leaf: str) -> str:
-    if leaf not in {"obs", "reset", "skill", "state", "disturb", "frame"}:
+    if leaf not in SIM_LEAVES:
         raise ValueError(f"unknown sim key {leaf!r}")
     return _key("sim", _chunk(robot, "robot id"), leaf)
 
 
 def sim_camera(robot: str, camera: str) -> str:
     return _key("sim", _chunk(robot, "robot id"), "camera", _chunk(camera, "camera name"))
+
+
+def sim_all(leaf: str) -> str:
+    """Every robot's ``leaf``: ``tt/sim/*/<leaf>``."""
+    if leaf not in SIM_LEAVES:
+        raise ValueError(f"unknown sim key {leaf!r}")
+    return _key("sim", "*", leaf)
+
+
+def sim_camera_all() -> str:
+    """Every camera of every robot: ``tt/sim/*/camera/*``."""
+    return _key("sim", "*", "camera", "*")
+
+
+def parse_sim(key: str) -> tuple[str, str]:
+    """``tt/sim/<robot>/<leaf>`` → (robot, leaf); ValueError for any other key."""
+    prefix = _key("sim") + "/"
+    rest = key[len(prefix) :] if key.startswith(prefix) else ""
+    robot, _, leaf = rest.partition("/")
+    if not robot or leaf not in SIM_LEAVES:
+        raise ValueError(f"not a sim key: {key!r}")
+    return _chunk(robot, "robot id"), leaf
+
+
+def parse_sim_camera(key: str) -> tuple[str, str]:
+    """``tt/sim/<robot>/camera/<name>`` → (robot, camera); ValueError for any other key."""
+    prefix = _key("sim") + "/"
+    parts = key[len(prefix) :].split("/") if key.startswith(prefix) else []
+    if len(parts) != 3 or parts[1] != "camera" or not parts[0] or not parts[2]:
+        raise ValueError(f"not a sim camera key: {key!r}")
+    return _chunk(parts[0], "robot id"), _chunk(parts[2], "camera name")
 
 
 # model host

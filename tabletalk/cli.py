@@ -30,7 +30,28 @@ def cmd_router(args: argparse.Namespace) -> int:
 def cmd_up(args: argparse.Namespace) -> int:
     from tabletalk import services, supervisor
 
-    return supervisor.main(_bus_config(args), services.graph())
+    return supervisor.main(_bus_config(args), services.graph(*_extra(args)))
+
+
+def _extra(args: argparse.Namespace) -> tuple:
+    """`up --rerun PATH.rrd` / `--rerun-spawn`: the recorder joins the graph."""
+    from tabletalk import services
+
+    if not args.rerun and not args.rerun_spawn:
+        return ()
+    return services.recorder(args.rerun, args.rerun_spawn)
+
+
+def cmd_record(args: argparse.Namespace) -> int:
+    from pathlib import Path
+
+    from tabletalk import recorder
+
+    if not args.rerun and not args.spawn:
+        raise SystemExit("tabletalk record: give --rerun PATH.rrd, --spawn, or both")
+    config = recorder.RecordConfig(path=Path(args.rerun) if args.rerun else None, spawn=args.spawn)
+    recorder.main(_bus_config(args), config)
+    return 0
 
 
 def cmd_doctor(args: argparse.Namespace) -> int:
@@ -218,7 +239,20 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("up", help="start and supervise the whole graph")
     p.add_argument("--headless", action="store_true", help="no TUI: services only")
+    p.add_argument(
+        "--rerun", metavar="PATH.rrd",
+        help="also run the recorder: sim, model and assistant into one rerun recording",
+    )  # fmt: skip
+    p.add_argument(
+        "--rerun-spawn", action="store_true",
+        help="also run the recorder, streaming to a rerun viewer it starts (with --rerun: both)",
+    )  # fmt: skip
     p.set_defaults(func=cmd_up)
+
+    p = sub.add_parser("record", help="record the running stack with rerun: a file and/or a viewer")
+    p.add_argument("--rerun", metavar="PATH.rrd", help="write the recording to this .rrd file")
+    p.add_argument("--spawn", action="store_true", help="start a rerun viewer and stream to it")
+    p.set_defaults(func=cmd_record)
 
     p = sub.add_parser("doctor", help="list live services; non-zero exit if one is missing")
     p.add_argument("--json", action="store_true", help="machine-readable output (see README)")

@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import sys
 from dataclasses import dataclass
+from pathlib import Path
 
 
 @dataclass(frozen=True)
@@ -27,9 +28,20 @@ ASSISTANT = ServiceSpec("assistant", ("assistant",))
 SERVICES: tuple[ServiceSpec, ...] = (SIM, MODEL, PROFILES, ASSISTANT)
 
 
-def graph() -> tuple[ServiceSpec, ...]:
-    """Router first: every other service connects to it."""
-    return (ROUTER, *SERVICES)
+def recorder(path: str | Path | None = None, spawn: bool = False) -> tuple[ServiceSpec]:
+    """The rerun recorder (`up --rerun PATH.rrd` / `--rerun-spawn`); never in the default graph.
+    The path is made absolute, so the recording lands where the person asked."""
+    args = ["record"]
+    if path:
+        args += ["--rerun", str(Path(path).expanduser().resolve())]
+    if spawn:
+        args.append("--spawn")
+    return (ServiceSpec("recorder", tuple(args)),)
+
+
+def graph(*extra: ServiceSpec) -> tuple[ServiceSpec, ...]:
+    """Router first: every other service connects to it; ``extra`` (the recorder) last."""
+    return (ROUTER, *SERVICES, *extra)
 
 
 def expected_roles() -> list[str]:
