@@ -30,7 +30,17 @@ def cmd_router(args: argparse.Namespace) -> int:
 def cmd_up(args: argparse.Namespace) -> int:
     from tabletalk import services, supervisor
 
-    return supervisor.main(_bus_config(args), services.graph(*_extra(args)))
+    if args.headless:
+        return supervisor.main(_bus_config(args), services.graph(*_extra(args)))
+    from tabletalk import up_with_tui
+
+    return up_with_tui.main(_bus_config(args), services.graph(*_extra(args)), args.user, args.robot)
+
+
+def cmd_tui(args: argparse.Namespace) -> int:
+    from tui import app
+
+    return app.main(_bus_config(args), args.user, args.robot)
 
 
 def _extra(args: argparse.Namespace) -> tuple:
@@ -247,7 +257,14 @@ def build_parser() -> argparse.ArgumentParser:
         "--rerun-spawn", action="store_true",
         help="also run the recorder, streaming to a rerun viewer it starts (with --rerun: both)",
     )  # fmt: skip
+    p.add_argument("--user", default="guest", help="who the app talks as (default: guest)")
+    p.add_argument("--robot", default="sim", help="which robot the app shows (default: sim)")
     p.set_defaults(func=cmd_up)
+
+    p = sub.add_parser("tui", help="the chat app, attached to a running stack")
+    p.add_argument("--user", default="guest", help="who you are (default: guest)")
+    p.add_argument("--robot", default="sim", help="which robot (default: sim)")
+    p.set_defaults(func=cmd_tui)
 
     p = sub.add_parser("record", help="record the running stack with rerun: a file and/or a viewer")
     p.add_argument("--rerun", metavar="PATH.rrd", help="write the recording to this .rrd file")

@@ -77,6 +77,7 @@ class TabletalkApp(App):
         self.connect = connect
         self.log_file = log_file
         self.alive: dict[str, set[str]] = {}
+        self.gone: set[str] = set()  # roles seen going away, not back yet
         self.model_version = ""
         self.latency = ""
         self.plan = PlanView()
@@ -180,8 +181,10 @@ class TabletalkApp(App):
         (ids.add if message.alive else ids.discard)(message.service.id)
         now = bool(ids)
         if was and not now:
+            self.gone.add(role)
             self.note(f"⚠ The **{role}** service went away; I'll say when it is back.", "error")
-        elif now and not was and self.model_version:
+        elif now and role in self.gone:
+            self.gone.discard(role)
             self.note(f"The **{role}** service is back.")
         if role == "model" and now:
             self.fetch_model_version()
@@ -272,7 +275,10 @@ class TabletalkApp(App):
 
     @work(thread=True, group="info")
     def fetch_model_version(self) -> None:
-        info = self.bridge.info("model")
+        try:
+            info = self.bridge.info("model")
+        except RequestFailed:
+            return  # not connected yet: the version comes with the next liveliness change
         if info is not None:
             self.model_version = info.details.get("checkpoint_sha256", info.version)
             self.call_from_thread(self._status)

@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import queue
 import threading
+import time
 from dataclasses import dataclass
 
 import zenoh
@@ -34,6 +35,7 @@ from bus.sim_messages import Observation, ResetRequest, StateRequest
 INFO_TIMEOUT_S = 2.0
 RESET_TIMEOUT_S = 30.0
 CLOSE_TIMEOUT_S = 5.0
+CONNECT_WAIT_S = 30.0
 
 
 class Connected(UIMessage):
@@ -173,8 +175,13 @@ class Bridge:
 
     # requests (call from worker threads) ---------------------------------------------------
     def _session(self) -> zenoh.Session:
-        if not self.ready.wait(timeout=30) or self.session is None:
-            raise RequestFailed("bus", f"not connected to the router at {self.config.router}")
+        """The session, waiting (up to CONNECT_WAIT_S) while it is being opened; never
+        longer than the app lives."""
+        deadline = time.monotonic() + CONNECT_WAIT_S
+        while not self.ready.wait(0.1):
+            if self._thread is None or self.stop.is_set() or time.monotonic() > deadline:
+                raise RequestFailed("bus", f"not connected to the router at {self.config.router}")
+        assert self.session is not None
         return self.session
 
     def send(self, text: str) -> str:

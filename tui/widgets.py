@@ -7,6 +7,7 @@ from dataclasses import dataclass, field
 
 from rich.text import Text
 from textual.binding import Binding
+from textual.containers import VerticalScroll
 from textual.message import Message
 from textual.widgets import DataTable, Input, Static
 
@@ -15,7 +16,8 @@ from bus.sim_messages import Observation
 from tui.scene_map import legend, render_map
 
 MAP_WIDTH = 36
-MAP_HEIGHT = 9
+MAP_HEIGHT = 7
+WORDS_WIDTH = 20  # the profile table's 'said' column
 
 
 class HistoryInput(Input):
@@ -64,10 +66,9 @@ class ScenePanel(Static):
     """The live top-down map and what is on the table."""
 
     def show(self, obs: Observation | None) -> None:
-        text = Text()
         if obs is not None:
-            text.append(f"robot {obs.robot} · step {obs.step}\n", "dim")
-        text.append_text(render_map(obs, MAP_WIDTH, MAP_HEIGHT))
+            self.border_subtitle = f"{obs.robot} · step {obs.step}"
+        text = render_map(obs, MAP_WIDTH, MAP_HEIGHT)
         text.append("\n")
         text.append_text(legend(obs))
         self.update(text)
@@ -91,8 +92,12 @@ class PlanView:
 ICONS = {"running": ("▶", "bold yellow"), "done": ("✓", "green"), "failed": ("✗", "bold red")}
 
 
-class PlanPanel(Static):
-    """The instruction the model plans, its steps (running / done / failed) and why."""
+class PlanPanel(VerticalScroll):
+    """The instruction the model plans, its steps (running / done / failed) and why; it
+    keeps the latest line in view."""
+
+    def compose(self):
+        yield Static(id="plan-text")
 
     def show(self, plan: PlanView) -> None:
         text = Text()
@@ -100,6 +105,9 @@ class PlanPanel(Static):
             text.append("no plan yet", "dim")
         if plan.instruction:
             text.append(plan.instruction + "\n", "bold")
+        why = plan.explanation.partition(" because ")[2] or plan.explanation
+        if why:
+            text.append(f"why: {why}\n", "dim")
         for s in plan.steps:
             icon, style = ICONS[s.state]
             text.append(f"{icon} ", style)
@@ -108,10 +116,10 @@ class PlanPanel(Static):
                 text.append(f" — {s.reason}", "red" if s.state == "failed" else "dim")
             text.append("\n")
         if plan.status:
-            text.append(plan.status + "\n", "italic yellow")
-        if plan.explanation:
-            text.append(plan.explanation, "dim")
-        self.update(text)
+            text.append(plan.status, "italic yellow")
+        text.rstrip()
+        self.query_one("#plan-text", Static).update(text)
+        self.scroll_end(animate=False)
 
 
 class ProfileTable(DataTable):
@@ -126,15 +134,18 @@ class ProfileTable(DataTable):
 
     def on_mount(self) -> None:
         self.cursor_type = "row"
-        self.add_columns("said", "source", "when")
+        self.add_column("said", width=WORDS_WIDTH)
+        self.add_column("source")
+        self.add_column("when")
         self.preferences: list[Preference] = []
 
     def show(self, preferences: list[Preference]) -> None:
         self.preferences = [p for p in preferences if p.valid_to is None]
         self.clear()
         for p in self.preferences:
-            when = time.strftime("%d %b %H:%M", time.localtime(p.said_at or p.valid_from))
-            self.add_row(p.words, p.source, when, key=str(p.id))
+            when = time.strftime("%d %b", time.localtime(p.said_at or p.valid_from)).lstrip("0")
+            words = p.words if len(p.words) <= WORDS_WIDTH else p.words[: WORDS_WIDTH - 1] + "…"
+            self.add_row(words, p.source, when, key=str(p.id))
 
     def action_remove(self) -> None:
         if self.preferences and 0 <= self.cursor_row < len(self.preferences):

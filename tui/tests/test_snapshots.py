@@ -1,0 +1,135 @@
+"""Snapshots of the main screens at 80x24, drawn from a real sim observation and the events
+of a real turn's shape (no bus: the app is given its data the way the bridge gives it).
+Update after a deliberate change with `pytest tui/tests --snapshot-update`; the README's
+screenshot is the main screen's SVG."""
+
+from __future__ import annotations
+
+import os
+import time
+
+import pytest
+
+from bus.assistant_messages import AssistantEvent, Citation, TurnSummary
+from bus.liveliness import LiveService
+from bus.profile_messages import Preference
+from bus.session import BusConfig
+from bus.sim_messages import ResetRequest, Scene, SceneObject
+from sim_host.env import TabletopEnv
+from tui.app import TabletalkApp
+from tui.bridge import ChatEvent, SceneUpdate, ServiceChange
+
+SAID_AT = 1797100000.0  # a fixed moment, so the profile's dates do not change
+
+
+@pytest.fixture(scope="module", autouse=True)
+def utc():
+    old = os.environ.get("TZ")
+    os.environ["TZ"] = "UTC"
+    time.tzset()
+    yield
+    if old is None:
+        os.environ.pop("TZ")
+    else:
+        os.environ["TZ"] = old
+    time.tzset()
+
+
+@pytest.fixture(scope="module")
+def scene():
+    env = TabletopEnv("snapshot")
+    try:
+        blocks = [
+            SceneObject(kind="block", color="red", shape="cube", size="large", position=p)
+            for p in ([-0.3, 0.2],)
+        ]
+        blocks += [
+            SceneObject(
+                kind="block", color="blue", shape="cube", size="large", position=[-0.1, -0.08]
+            ),
+            SceneObject(
+                kind="block", color="green", shape="cylinder", size="large", position=[0.15, 0.1]
+            ),
+        ]
+        return env.reset_request(ResetRequest(scene=Scene(objects=blocks)))
+    finally:
+        env.close()
+
+
+def event(kind: str, seq: int, **fields) -> AssistantEvent:
+    return AssistantEvent(user="sam", message_id="m1", seq=seq, kind=kind, at=SAID_AT, **fields)
+
+
+def fill(app: TabletalkApp, scene) -> None:
+    for role in ("router", "sim", "model", "profiles", "assistant"):
+        app.post_message(ServiceChange(LiveService(role, "x"), True))
+    app.model_version = "60a653f678e6"
+    app.post_message(SceneUpdate(scene))
+    pref = Preference(
+        id=1,
+        kind="placement",
+        key="placement:color=red",
+        value={"subject": {"color": "red"}, "target": {"region": "top_left"}},
+        words="I like red things in the top left corner",
+        source="stated",
+        confidence=1.0,
+        valid_from=SAID_AT,
+        said_at=SAID_AT,
+    )
+    app.query_one("#profile").show([pref])
+    app.say_user("put the red block where I like it")
+    because = 'because on 12 Dec you said: "I like red things in the top left corner"'
+    for e in [
+        event("instruction", 1, text="Put <obj_1> in the top left corner."),
+        event("step_started", 2, step="pick <obj_1>"),
+        event("step_finished", 3, step="pick <obj_1>", ok=True),
+        event("step_started", 4, step="place <obj_1> at top_left"),
+        event("step_finished", 5, step="place <obj_1> at top_left", ok=True),
+        event(
+            "explanation",
+            6,
+            text=f"Done: put the big red cube (<obj_1>) in the top left corner, {because}.",
+        ),
+        event(
+            "reply",
+            7,
+            text=f"Done: put the big red cube (<obj_1>) in the top left corner, {because}.",
+        ),
+        event(
+            "done",
+            8,
+            summary=TurnSummary(
+                user="sam",
+                message_id="m1",
+                reply="Done",
+                intent="instruction",
+                preferences_used=[
+                    Citation(id=1, text=pref.words, source="stated", said_at=SAID_AT)
+                ],
+                elapsed_s=0.41,
+            ),
+        ),
+    ]:
+        app.post_message(ChatEvent(e))
+
+
+def make_app() -> TabletalkApp:
+    return TabletalkApp(BusConfig(router="tcp/127.0.0.1:7447"), "sam", "sim", connect=False)
+
+
+def test_main_screen(snap_compare, scene):
+    async def run_before(pilot) -> None:
+        fill(pilot.app, scene)
+        await pilot.pause(0.3)
+
+    assert snap_compare(make_app(), terminal_size=(80, 24), run_before=run_before)
+
+
+def test_help_screen(snap_compare, scene):
+    async def run_before(pilot) -> None:
+        fill(pilot.app, scene)
+        await pilot.pause(0.1)
+        pilot.app.command("/help")
+        await pilot.pause(0.3)
+
+    assert snap_compare(make_app(), terminal_size=(100, 30), run_before=run_before)
