@@ -16,7 +16,7 @@ $(STAMP): pyproject.toml $(wildcard */__init__.py)
 	@touch $(STAMP)
 
 run: $(STAMP)
-	$(VENV)/bin/tabletalk up --headless
+	$(VENV)/bin/tabletalk up
 
 test: $(STAMP)
 	$(VENV)/bin/ruff check .
