@@ -37,6 +37,7 @@ from tasks import thresholds as T
 from tasks import world_view as W
 from tasks.langtable import SortGoal, sorted_into_corners
 from tasks.planning import PLACES, PlaceGoal, StackGoal, at_place, stacked
+from tasks.runner import SceneRefused
 from tasks.sim_client import BusSimClient
 
 FIRST_SKILL_AIM_MS = 300.0
@@ -46,6 +47,7 @@ COLORS = ("red", "green", "blue", "yellow", "white", "black", "purple", "orange"
 CORNERS = ("top_left", "top_right", "bottom_left", "bottom_right")
 ROBOT = "bench"
 BASELINE_ROUND_TRIPS = 50
+MAX_RESAMPLES = 60
 
 
 class Percentiles(msgspec.Struct):
@@ -103,6 +105,18 @@ def _scene(rng: random.Random, kind: str) -> tuple[Scene, list[str]]:
             )
         )
     return Scene(objects=objects), chosen
+
+
+def _placed_scene(sim: BusSimClient, rng: random.Random, kind: str) -> tuple[Scene, list[str]]:
+    """A sampled scene the sim accepts (it refuses overlaps: draw again)."""
+    for _ in range(MAX_RESAMPLES):
+        scene, colors = _scene(rng, kind)
+        try:
+            sim.reset(ResetRequest(scene=scene))
+        except SceneRefused:
+            continue
+        return scene, colors
+    raise RuntimeError(f"no {kind} scene fitted the table in {MAX_RESAMPLES} draws")
 
 
 def _script(rng: random.Random, kind: str, colors: list[str]) -> tuple[list[str], Callable]:
@@ -176,7 +190,7 @@ def run(conversations: int, threads: int, progress: Callable[[str], None] = prin
         details: list[Conversation] = []
         for i in range(conversations):
             kind = KINDS[i % len(KINDS)]
-            scene, colors = _scene(rng, kind)
+            scene, colors = _placed_scene(sim, rng, kind)
             messages, check = _script(rng, kind, colors)
             details.append(_converse(session, sim, model, i, kind, scene, messages, check))
             c = details[-1]
@@ -229,7 +243,7 @@ def _baseline(sim: BusSimClient, model: ModelClient) -> Percentiles:
 
 
 def _converse(session, sim, model, i, kind, scene, messages, check) -> Conversation:
-    sim.reset(ResetRequest(scene=scene))
+    """One conversation on the scene the sim holds now (``scene``, just reset)."""
     events: list[tuple[float, AssistantEvent]] = []
     lock = threading.Lock()
 

@@ -91,6 +91,29 @@ async def _switching_user(stack) -> None:  # noqa: F811
         assert app.query_one("#profile").border_title == "profile · quinn"
 
 
+def test_a_service_going_down_shows_in_the_status_bar_and_chat(stack):  # noqa: F811
+    asyncio.run(_service_down(stack))
+
+
+async def _service_down(stack) -> None:  # noqa: F811
+    app = TabletalkApp(BusConfig(router=stack.endpoint), "sol", "sim")
+    async with app.run_test(size=(100, 30)) as pilot:
+        await until(pilot, lambda: bool(app.alive.get("model")))
+        os.killpg(stack.model.pid, signal.SIGKILL)
+        await until(pilot, lambda: not app.alive.get("model"))
+        chat = " ".join(str(w.source) for w in app.query("#messages Markdown"))
+        assert "The **model** service went away" in chat
+        assert "○ model" in str(app.query_one("#status").render())
+        stack.start_model()
+        await until(pilot, lambda: bool(app.alive.get("model")))
+        await type_line(pilot, "what do you see?")  # the app kept working throughout
+        await until(
+            pilot,
+            lambda: "I see" in " ".join(str(w.source) for w in app.query("#messages Markdown")),
+        )
+        assert "● model" in str(app.query_one("#status").render())
+
+
 def _processes_with(marker: str) -> list[int]:
     """Pids whose environment holds ``marker`` (our private router endpoint)."""
     found = []
