@@ -42,6 +42,12 @@ class TrainConfig:
     # "examples": uniform over examples, so a family weighs what its episodes yield (a plan
     # gives one example per step); "tasks": each family equally often
     sampling: Literal["examples", "tasks"] = "examples"
+    # with sampling "tasks": (family, weight) pairs; a family not named weighs 1, so
+    # (("l1", 6.0),) draws l1 six times as often as each other family
+    task_weights: tuple[tuple[str, float], ...] = ()
+    # word pairs whose (tied input/output) token embeddings are pushed apart once, before
+    # this run's first step: see _separate
+    separate: tuple[tuple[str, str], ...] = ()
     position_shift: float = 0.0  # share of rows whose positions start at a random offset
     referrals: bool = True  # entity referrals "Obj j is <obj_j>" (False: PaLM-E's ablation)
     data_workers: int = 2  # processes generating oracle episodes
@@ -71,6 +77,12 @@ CONFIGS = {
     "small": TrainConfig("small", episodes_per_task=100, steps=4000, qa_episodes=200,
                          color_episodes=40, disturb_episodes=25, data_workers=1),
 }  # fmt: skip
+# the shipped model's last phase (docs/MODEL.md): the default data, families balanced but
+# l1 drawn 4x as often, and " top"/" bottom" pushed apart: in the earlier phases their
+# embeddings had collapsed into one (cosine 0.98), so "top" corners were never planned
+CONFIGS["default-l1x4"] = replace(CONFIGS["default"], name="default-l1x4", sampling="tasks",
+                                  task_weights=(("l1", 4.0),),
+                                  separate=(("top", "bottom"),))  # fmt: skip
 
 
 def data_mix(config: TrainConfig, encoder: str = "state") -> DataMix:
@@ -103,7 +115,11 @@ def _pick(config: TrainConfig, by_task: dict[str, list[int]], n: int, rng: rando
     """A batch's example indices under ``config.sampling``."""
     if config.sampling == "tasks":
         tasks = sorted(by_task)
-        return [rng.choice(by_task[rng.choice(tasks)]) for _ in range(config.batch_size)]
+        if not config.task_weights:
+            return [rng.choice(by_task[rng.choice(tasks)]) for _ in range(config.batch_size)]
+        weights = dict(config.task_weights)
+        drawn = rng.choices(tasks, [weights.get(t, 1.0) for t in tasks], k=config.batch_size)
+        return [rng.choice(by_task[t]) for t in drawn]
     return rng.sample(range(n), min(config.batch_size, n))
 
 
@@ -115,6 +131,29 @@ def _position_offsets(config: TrainConfig, shape, rng: random.Random) -> torch.T
     room = config.block_size - length
     return torch.tensor([rng.randint(0, room) if rng.random() < config.position_shift else 0
                          for _ in range(rows)])  # fmt: skip
+
+
+def _separate(model: EmbodiedLM, tokenizer, pairs, seed: int) -> None:
+    """Move each pair's token embeddings apart: ± one random vector of 3/4 their mean norm.
+
+    With a tied LM head, two words the model often cannot tell apart in its answers (which
+    corner a rule-driven family picks) are driven to equal logits, i.e. to one embedding;
+    then the instruction's word carries nothing either, and the gradient that would separate
+    them again is second order (a saddle). This starts them apart, for the data to keep."""
+    weight = model.transformer.wte.weight
+    generator = torch.Generator().manual_seed(seed)
+    with torch.no_grad():
+        for a, b in pairs:
+            ids = []
+            for word in (a, b):
+                encoded = tokenizer.encode(" " + word).ids
+                if len(encoded) != 1:
+                    raise ValueError(f"separate: {word!r} is not one token ({len(encoded)})")
+                ids.append(encoded[0])
+            direction = torch.randn(weight.shape[1], generator=generator)
+            length = 0.75 * weight[ids].norm(dim=1).mean()
+            weight[ids[0]] += direction / direction.norm() * length
+            weight[ids[1]] -= direction / direction.norm() * length
 
 
 def _lr(config: TrainConfig, step: int) -> float:
@@ -135,6 +174,13 @@ def main(
     out.mkdir(parents=True, exist_ok=True)
     if freeze_backbone and init is None:
         raise ValueError("--freeze-backbone needs --init CHECKPOINT: a random backbone is useless")
+    unknown = sorted({t for t, _ in config.task_weights} - set(config.tasks))
+    if unknown:
+        raise ValueError(f"task_weights names families not trained: {', '.join(unknown)}")
+    if any(w <= 0 for _, w in config.task_weights):
+        raise ValueError("task_weights must be positive")
+    if config.task_weights and config.sampling != "tasks":
+        raise ValueError("task_weights weigh families: they need sampling 'tasks'")
     torch.manual_seed(config.seed)
     examples = build(data_mix(config, encoder), config.tasks, config.data_workers,
                      cache_dir=out.parent / "data", progress=progress)  # fmt: skip
@@ -171,13 +217,19 @@ def main(
     optimizer = torch.optim.AdamW(
         model.trainable_parameters(), lr=config.lr, weight_decay=config.weight_decay
     )
-    step, history = 0, []
+    step, history, separated = 0, [], []
     if resume and (out / TRAIN_STATE).exists():
         model.load_state_dict(load_file(str(out / CHECKPOINT)))
         state = torch.load(out / TRAIN_STATE, weights_only=False)
         optimizer.load_state_dict(state["optimizer"])
         step, history = state["step"], state["history"]
+        separated = [tuple(pair) for pair in state.get("separated", [])]
         progress(f"resumed at step {step}")
+    todo = [tuple(pair) for pair in config.separate if tuple(pair) not in separated]
+    if todo:  # once per pair: a resumed run does not push them apart again
+        _separate(model, tokenizer, todo, config.seed + step)
+        separated += todo
+        progress(f"separated {', '.join('/'.join(pair) for pair in todo)} at step {step}")
     rng = random.Random(config.seed * 7919 + step)
     by_task: dict[str, list[int]] = {}
     for i, e in enumerate(examples):
@@ -215,7 +267,7 @@ def main(
             progress(f"step {step}/{config.steps}  loss {loss.item():.4f}  {rate:,.0f} tok/s")
             tokens, tick = 0, time.monotonic()
         if step % config.checkpoint_every == 0 or step == config.steps:
-            _save(out, model, optimizer, step, history, config, model_config)
+            _save(out, model, optimizer, step, history, separated, config, model_config)
     return {"steps": step, "final_loss": history[-1][1], "examples": len(encoded),
             "params": model.num_params(), "out": str(out)}  # fmt: skip
 
@@ -228,10 +280,10 @@ def _rerun_recording(path: Path, name: str):
     return recording
 
 
-def _save(out: Path, model, optimizer, step, history, config, model_config) -> None:
+def _save(out: Path, model, optimizer, step, history, separated, config, model_config) -> None:
     save_file(model.state_dict(), str(out / CHECKPOINT))
-    torch.save({"optimizer": optimizer.state_dict(), "step": step, "history": history},
-               out / TRAIN_STATE)  # fmt: skip
+    torch.save({"optimizer": optimizer.state_dict(), "step": step, "history": history,
+                "separated": separated}, out / TRAIN_STATE)  # fmt: skip
     (out / "config.json").write_text(
         json.dumps({"train": asdict(config), "model": model.config_dict()}, indent=2)
     )
