@@ -24,7 +24,7 @@ services:
 
   sim:
     <<: *client
-    command: ["tabletalk", "sim", "--robot", "sim"]
+    command: ["tabletalk", "sim", "--robot", "sim", "--seed", "1"]
 
   model:
     <<: *client

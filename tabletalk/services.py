@@ -21,7 +21,8 @@ class ServiceSpec:
 
 
 ROUTER = ServiceSpec("router", ("router",))
-SIM = ServiceSpec("sim", ("sim", "--robot", "sim"))
+# the first scene (seed 1) has one red and one blue block, for the README's first instruction
+SIM = ServiceSpec("sim", ("sim", "--robot", "sim", "--seed", "1"))
 MODEL = ServiceSpec("model", ("model",))
 PROFILES = ServiceSpec("profiles", ("profiles",))  # database: platformdirs user data folder
 ASSISTANT = ServiceSpec("assistant", ("assistant",))

@@ -7,6 +7,7 @@ import asyncio
 import fcntl
 import os
 import pty
+import re
 import select
 import signal
 import struct
@@ -127,7 +128,7 @@ def _processes_with(marker: str) -> list[int]:
     return found
 
 
-def test_tabletalk_up_draws_the_app_in_a_terminal_and_q_quits_cleanly(tmp_path):
+def test_tabletalk_up_draws_the_app_runs_an_instruction_and_q_quits_cleanly(tmp_path):
     endpoint = free_endpoint()
     env = {
         **os.environ,
@@ -170,6 +171,11 @@ def test_tabletalk_up_draws_the_app_in_a_terminal_and_q_quits_cleanly(tmp_path):
         for needle in (b"say something", b"assistant"):  # the input's placeholder, the status bar
             drain(LAUNCH_WAIT_S, lambda n=needle: n in seen or process.poll() is not None)
             assert needle in seen, f"no {needle!r} on the terminal: {seen[-800:]!r}"
+        os.write(main, b"put the blue block on the red one\r")  # sent once the assistant is up
+        drain(LAUNCH_WAIT_S, lambda: b"Done" in seen or process.poll() is not None)
+        assert b"Done" in seen, f"no reply on the terminal: {seen[-800:]!r}"
+        screen = re.sub(r"\x1b\[[0-9;?<>=$]*[a-zA-Z~]", " ", seen.decode(errors="replace"))
+        assert re.search(r"blue\s+cube\s+on\s+\d", screen), screen[-2000:]  # the map's legend
         drain(1.0)
         os.write(main, b"q")
         drain(60, lambda: process.poll() is not None)  # ends early once the terminal closes

@@ -78,6 +78,7 @@ class TabletalkApp(App):
         self.log_file = log_file
         self.alive: dict[str, set[str]] = {}
         self.gone: set[str] = set()  # roles seen going away, not back yet
+        self.outbox: list[str] = []  # said while no assistant was alive
         self.model_version = ""
         self.latency = ""
         self.plan = PlanView()
@@ -136,7 +137,18 @@ class TabletalkApp(App):
             self.command(text)
             return
         self.say_user(text)
-        self.send(text)
+        self.deliver(text)
+
+    def deliver(self, text: str) -> None:
+        """Send now, or hold until the assistant is alive (a message published while it is
+        away would be lost)."""
+        if self.alive.get("assistant"):
+            self.send(text)
+            return
+        self.outbox.append(text)
+        self.note(
+            "*The assistant isn't running yet; your message goes as soon as it is.*", "status"
+        )
 
     @work(thread=True, group="send")
     def send(self, text: str) -> None:
@@ -160,10 +172,10 @@ class TabletalkApp(App):
             self.reset_scene(int(arg) if arg.isdigit() else int(time.time()) % 10_000)
         elif name == "forget":
             self.say_user("forget me")
-            self.send("forget me")
+            self.deliver("forget me")
         elif name == "export":
             self.say_user("export my profile")
-            self.send("export my profile")
+            self.deliver("export my profile")
         elif name in ("quit", "q", "exit"):
             self.exit()
         else:
@@ -188,6 +200,10 @@ class TabletalkApp(App):
             self.note(f"The **{role}** service is back.")
         if role == "model" and now:
             self.fetch_model_version()
+        if role == "assistant" and now:
+            for text in self.outbox:
+                self.send(text)
+            self.outbox.clear()
         self._status()
 
     def on_scene_update(self, message: SceneUpdate) -> None:
