@@ -51,6 +51,7 @@ class Pending:
     candidates: list[ObjectState] = field(default_factory=list)
     chosen: dict[str, int] = field(default_factory=dict)
     composition: Composition | None = None
+    profile: Profile | None = None  # the policies the job was composed under
 
 
 @dataclass
@@ -160,7 +161,12 @@ class Conversation:
                 self._forget(turn)
             elif pending.composition is not None and pending.request is not None:
                 self._execute(
-                    turn, message, pending.request, pending.composition, chosen=pending.chosen
+                    turn,
+                    message,
+                    pending.request,
+                    pending.composition,
+                    pending.profile,
+                    pending.chosen,
                 )
             return
         self.pending = None
@@ -381,7 +387,9 @@ class Conversation:
         turn.summary.preferences_used = [citation(p) for p in result.used]
         turn.summary.instruction = "; ".join(t.instruction for t in result.subtasks)
         if profile.confirmation() == "always":
-            self.pending = Pending("confirmation", request, composition=result, chosen=dict(chosen))
+            self.pending = Pending(
+                "confirmation", request, composition=result, chosen=dict(chosen), profile=profile
+            )
             turn.summary.awaiting = "confirmation"
             turn.emit("explanation", text=explain.intent_text(result))
             turn.say(f"{explain.intent_text(result)} Shall I go ahead? (yes / no)")

@@ -153,6 +153,21 @@ def test_a_correction_updates_the_profile_and_the_redo_satisfies_it(session, sta
     assert placements == [{"region": "bottom_right"}]
 
 
+def test_confirmation_policy_and_brevity_are_honoured(session):
+    obs = reset(session, ONE_RED)
+    red, blue = by_color(obs, "red"), by_color(obs, "blue")
+    with ChatClient(session, "lee") as chat:
+        chat.ask("always ask before you move anything", TURN_S)
+        chat.ask("keep it brief", TURN_S)
+        asked = chat.ask("put the red block on the blue one", TURN_S)
+        assert asked.awaiting == "confirmation" and asked.executed == []
+        assert "Shall I go ahead?" in asked.reply
+        assert not stacked(BusSimClient(session, "sim").state(), red, blue)
+        done = chat.ask("yes", TURN_S)
+    assert done.reply == "Done." and done.success is True
+    assert stacked(BusSimClient(session, "sim").state(), red, blue)
+
+
 def test_two_users_never_see_each_others_preferences(session):
     reset(session, ONE_RED)
     with ChatClient(session, "dee") as dee, ChatClient(session, "eve") as eve:
