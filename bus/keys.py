@@ -32,6 +32,18 @@ def _key(*parts: str) -> str:
     return "/".join((namespace(), *parts))
 
 
+def _parse_area_key(
+    area: str, key: str, leaves: frozenset[str], what: str = "user"
+) -> tuple[str, str]:
+    """``tt/<area>/<name>/<leaf>`` → (name, leaf); ValueError for any other key."""
+    prefix = _key(area) + "/"
+    rest = key[len(prefix) :] if key.startswith(prefix) else ""
+    name, _, leaf = rest.partition("/")
+    if not name or leaf not in leaves:
+        raise ValueError(f"not {'an' if area[0] in 'aeiou' else 'a'} {area} key: {key!r}")
+    return _chunk(name, what), leaf
+
+
 # liveliness and health
 def alive(role: str, service_id: str) -> str:
     return _key("alive", _chunk(role, "role"), _chunk(service_id, "service id"))
@@ -83,12 +95,7 @@ def sim_camera_all() -> str:
 
 def parse_sim(key: str) -> tuple[str, str]:
     """``tt/sim/<robot>/<leaf>`` → (robot, leaf); ValueError for any other key."""
-    prefix = _key("sim") + "/"
-    rest = key[len(prefix) :] if key.startswith(prefix) else ""
-    robot, _, leaf = rest.partition("/")
-    if not robot or leaf not in SIM_LEAVES:
-        raise ValueError(f"not a sim key: {key!r}")
-    return _chunk(robot, "robot id"), leaf
+    return _parse_area_key("sim", key, SIM_LEAVES, "robot id")
 
 
 def parse_sim_camera(key: str) -> tuple[str, str]:
@@ -127,19 +134,9 @@ def profiles_all(operation: str) -> str:
     return _key("profiles", "*", operation)
 
 
-def _parse_user_key(area: str, key: str, leaves: frozenset[str]) -> tuple[str, str]:
-    """``tt/<area>/<user>/<leaf>`` → (user, leaf); ValueError for any other key."""
-    prefix = _key(area) + "/"
-    rest = key[len(prefix) :] if key.startswith(prefix) else ""
-    user, _, leaf = rest.partition("/")
-    if not user or leaf not in leaves:
-        raise ValueError(f"not {'an' if area[0] in 'aeiou' else 'a'} {area} key: {key!r}")
-    return _chunk(user, "user"), leaf
-
-
 def parse_profiles(key: str) -> tuple[str, str]:
     """``tt/profiles/<user>/<operation>`` → (user, operation); ValueError for any other key."""
-    return _parse_user_key("profiles", key, PROFILE_OPERATIONS)
+    return _parse_area_key("profiles", key, PROFILE_OPERATIONS)
 
 
 def profiles_changed(user: str) -> str:
@@ -165,7 +162,7 @@ def assistant_all(leaf: str) -> str:
 
 def parse_assistant(key: str) -> tuple[str, str]:
     """``tt/assistant/<user>/<leaf>`` → (user, leaf); ValueError for any other key."""
-    return _parse_user_key("assistant", key, ASSISTANT_LEAVES)
+    return _parse_area_key("assistant", key, ASSISTANT_LEAVES)
 
 
 # benchmarks
