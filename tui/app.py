@@ -21,7 +21,15 @@ from textual.widgets import Footer, Input, Markdown, Static
 from bus.assistant_messages import DEFAULT_ROBOT
 from bus.rpc import RequestFailed
 from bus.session import BusConfig
-from tui.bridge import Bridge, ChatEvent, Connected, ProfileChange, SceneUpdate, ServiceChange
+from tui.bridge import (
+    Bridge,
+    CameraFrame,
+    ChatEvent,
+    Connected,
+    ProfileChange,
+    SceneUpdate,
+    ServiceChange,
+)
 from tui.widgets import (
     HistoryInput,
     PlanPanel,
@@ -45,6 +53,8 @@ HELP = """**Talk to the robot** in plain words: *put the red block on the blue o
 | `/export` | everything stored about you, as JSON |
 | `/help` · `/quit` | this · leave (also `q` on an empty line, or ctrl+q) |
 
+`f2` switches the scene panel between the map and the camera.
+
 In the profile panel, `d` deletes the highlighted preference."""
 DEFAULT_USER = "guest"
 RESET_OBJECTS = 4
@@ -60,6 +70,7 @@ class TabletalkApp(App):
         Binding("f1", "help", "help"),
         Binding("ctrl+r", "reset", "new scene"),
         Binding("ctrl+p", "focus_profile", "profile"),
+        Binding("f2", "camera", "map/camera"),
     ]
 
     def __init__(
@@ -209,6 +220,9 @@ class TabletalkApp(App):
     def on_scene_update(self, message: SceneUpdate) -> None:
         self.query_one("#scene", ScenePanel).show(message.observation)
 
+    def on_camera_frame(self, message: CameraFrame) -> None:
+        self.query_one("#scene", ScenePanel).show_frame(message.rgb)
+
     def on_profile_change(self, message: ProfileChange) -> None:
         if message.user == self.user:
             self.refresh_profile()
@@ -336,6 +350,9 @@ class TabletalkApp(App):
 
     def action_focus_profile(self) -> None:
         self.query_one("#profile", ProfileTable).focus()
+
+    def action_camera(self) -> None:
+        self.query_one("#scene", ScenePanel).toggle()
 
     def action_help(self) -> None:
         self.note(HELP, "help")

@@ -31,7 +31,9 @@ from bus.rpc import RequestFailed, request
 from bus.schema import DecodeFailure, decode
 from bus.session import BusConfig
 from bus.sim_messages import Observation, ResetRequest, StateRequest
+from tui.camera_view import rgb_from_png
 
+CAMERA = "top"
 INFO_TIMEOUT_S = 2.0
 RESET_TIMEOUT_S = 30.0
 CLOSE_TIMEOUT_S = 5.0
@@ -56,6 +58,12 @@ class SceneUpdate(UIMessage):
         self.observation = observation
 
 
+class CameraFrame(UIMessage):
+    def __init__(self, rgb) -> None:
+        super().__init__()
+        self.rgb = rgb  # (H, W, 3) uint8, the sim's top camera
+
+
 class ServiceChange(UIMessage):
     def __init__(self, service: LiveService, alive: bool) -> None:
         super().__init__()
@@ -74,6 +82,7 @@ class Subscriptions:
     chat: ChatClient
     observations: zenoh.Subscriber
     profile: zenoh.Subscriber
+    camera: zenoh.Subscriber
 
 
 class Bridge:
@@ -128,11 +137,15 @@ class Bridge:
             prof = session.declare_subscriber(
                 keys.profiles_changed(self.user), zenoh.handlers.FifoChannel(64)
             )
-            self._subs = Subscriptions(chat, obs, prof)
+            cam = session.declare_subscriber(
+                keys.sim_camera(self.robot, CAMERA), zenoh.handlers.RingChannel(2)
+            )
+            self._subs = Subscriptions(chat, obs, prof, cam)
         self._pumps = [
             threading.Thread(target=self._pump_chat, args=(chat,), daemon=True),
             threading.Thread(target=self._pump_obs, args=(obs,), daemon=True),
             threading.Thread(target=self._pump_profile, args=(prof, self.user), daemon=True),
+            threading.Thread(target=self._pump_camera, args=(cam,), daemon=True),
         ]
         for thread in self._pumps:
             thread.start()
@@ -143,6 +156,7 @@ class Bridge:
         if subs is not None:
             subs.observations.undeclare()
             subs.profile.undeclare()
+            subs.camera.undeclare()
             subs.chat.close()
 
     def _pump_chat(self, chat: ChatClient) -> None:
@@ -160,6 +174,14 @@ class Bridge:
             except DecodeFailure:
                 continue
             self.app.post_message(SceneUpdate(obs))
+
+    def _pump_camera(self, subscriber: zenoh.Subscriber) -> None:
+        for sample in subscriber:
+            try:
+                rgb = rgb_from_png(sample.payload.to_bytes())
+            except (OSError, ValueError):
+                continue  # not a PNG: nothing to draw
+            self.app.post_message(CameraFrame(rgb))
 
     def _pump_profile(self, subscriber: zenoh.Subscriber, user: str) -> None:
         for _sample in subscriber:

@@ -17,11 +17,18 @@ GLYPHS = {"cube": "■", "cylinder": "●", "triangle": "▲", "bar": "▬"}
 RECEPTACLE_GLYPH = "▭"
 GRIPPER_GLYPH = "✚"
 STYLES = {  # the sim's palette (sim_host/catalog.py COLORS), as terminal colours
-    "red": "bold #d91f1f", "green": "bold #26a633", "blue": "bold #4d6bff",
-    "yellow": "bold #f2d91a", "white": "bold #f2f2f2", "black": "bold #6b6b6b",
-    "purple": "bold #8c33b3", "orange": "bold #fa8014", "pink": "bold #f28cb3",
-    "brown": "bold #804d26", "gray": "bold #8c8c94",
-}  # fmt: skip
+    "red": "bold #d91f1f",
+    "green": "bold #26a633",
+    "blue": "bold #4d6bff",
+    "yellow": "bold #f2d91a",
+    "white": "bold #f2f2f2",
+    "black": "bold #6b6b6b",
+    "purple": "bold #8c33b3",
+    "orange": "bold #fa8014",
+    "pink": "bold #f28cb3",
+    "brown": "bold #804d26",
+    "gray": "bold #8c8c94",
+}
 EMPTY = "·"
 
 

@@ -13,6 +13,7 @@ from textual.widgets import DataTable, Input, Static
 
 from bus.profile_messages import Preference
 from bus.sim_messages import Observation
+from tui.camera_view import render_frame
 from tui.scene_map import legend, render_map
 
 MAP_WIDTH = 36
@@ -63,11 +64,34 @@ class HistoryInput(Input):
 
 
 class ScenePanel(Static):
-    """The live top-down map and what is on the table."""
+    """The live top-down map and what is on the table, or (f2) the latest camera frame."""
+
+    def on_mount(self) -> None:
+        self.camera = False
+        self.obs: Observation | None = None
+        self.frame = None
+
+    def toggle(self) -> None:
+        self.camera = not self.camera
+        self.border_title = "camera" if self.camera else "scene"
+        self.show(self.obs)
+
+    def show_frame(self, rgb) -> None:
+        self.frame = rgb
+        if self.camera:
+            self.show(self.obs)
 
     def show(self, obs: Observation | None) -> None:
+        self.obs = obs
         if obs is not None:
             self.border_subtitle = f"{obs.robot} · step {obs.step}"
+        if self.camera:
+            self.update(
+                render_frame(self.frame, MAP_WIDTH, MAP_HEIGHT)
+                if self.frame is not None
+                else Text("no camera frame yet", "dim")
+            )
+            return
         text = render_map(obs, MAP_WIDTH, MAP_HEIGHT)
         text.append("\n")
         text.append_text(legend(obs))

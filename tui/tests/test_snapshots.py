@@ -17,7 +17,7 @@ from bus.session import BusConfig
 from bus.sim_messages import ResetRequest, Scene, SceneObject
 from sim_host.env import TabletopEnv
 from tui.app import TabletalkApp
-from tui.bridge import ChatEvent, SceneUpdate, ServiceChange
+from tui.bridge import CameraFrame, ChatEvent, SceneUpdate, ServiceChange
 
 SAID_AT = 1797100000.0  # a fixed moment, so the profile's dates do not change
 
@@ -51,7 +51,9 @@ def scene():
                 kind="block", color="green", shape="cylinder", size="large", position=[0.15, 0.1]
             ),
         ]
-        return env.reset_request(ResetRequest(scene=Scene(objects=blocks)))
+        obs = env.reset_request(ResetRequest(scene=Scene(objects=blocks)))
+        rgb, _ = env.render(64, 64, "top", segmentation=False)
+        return obs, rgb
     finally:
         env.close()
 
@@ -60,7 +62,9 @@ def event(kind: str, seq: int, **fields) -> AssistantEvent:
     return AssistantEvent(user="sam", message_id="m1", seq=seq, kind=kind, at=SAID_AT, **fields)
 
 
-def fill(app: TabletalkApp, scene) -> None:
+def fill(app: TabletalkApp, scene_and_frame) -> None:
+    scene, rgb = scene_and_frame
+    app.post_message(CameraFrame(rgb))
     for role in ("router", "sim", "model", "profiles", "assistant"):
         app.post_message(ServiceChange(LiveService(role, "x"), True))
     app.model_version = "60a653f678e6"
@@ -133,3 +137,13 @@ def test_help_screen(snap_compare, scene):
         await pilot.pause(0.3)
 
     assert snap_compare(make_app(), terminal_size=(100, 30), run_before=run_before)
+
+
+def test_camera_view(snap_compare, scene):
+    async def run_before(pilot) -> None:
+        fill(pilot.app, scene)
+        await pilot.pause(0.1)
+        await pilot.press("f2")
+        await pilot.pause(0.3)
+
+    assert snap_compare(make_app(), terminal_size=(80, 24), run_before=run_before)
