@@ -92,6 +92,28 @@ async def _switching_user(stack) -> None:  # noqa: F811
         assert app.query_one("#profile").border_title == "profile · quinn"
 
 
+def test_a_preference_deleted_in_the_panel_is_gone_from_the_profile(stack):  # noqa: F811
+    asyncio.run(_delete_preference(stack))
+
+
+async def _delete_preference(stack) -> None:  # noqa: F811
+    config = BusConfig(router=stack.endpoint)
+    with open_session(config) as session, ChatClient(session, "tam") as chat:
+        chat.ask("I like red things in the top left corner", 60)
+        chat.ask("never stack more than two high", 60)
+    app = TabletalkApp(config, "tam", "sim")
+    async with app.run_test(size=(100, 30)) as pilot:
+        table = app.query_one("#profile", ProfileTable)
+        await until(pilot, lambda: len(table.preferences) == 2)
+        await pilot.press("f3")
+        first = table.preferences[0].words
+        await pilot.press("d")
+        await until(pilot, lambda: len(table.preferences) == 1)
+        assert first not in [p.words for p in table.preferences]
+    shown = stack.procs.run("profile", "show", "--user", "tam", "--json")
+    assert first not in shown.stdout and "never stack more than two high" in shown.stdout
+
+
 def test_a_service_going_down_shows_in_the_status_bar_and_chat(stack):  # noqa: F811
     asyncio.run(_service_down(stack))
 

@@ -55,7 +55,7 @@ HELP = """**Talk to the robot** in plain words: *put the red block on the blue o
 
 `f2` switches the scene panel between the map and the camera.
 
-In the profile panel, `d` deletes the highlighted preference."""
+In the profile panel (`f3`), `d` deletes the highlighted preference."""
 DEFAULT_USER = "guest"
 RESET_OBJECTS = 4
 
@@ -69,7 +69,7 @@ class TabletalkApp(App):
         Binding("escape", "focus_chat", "leave input", show=False),
         Binding("f1", "help", "help"),
         Binding("ctrl+r", "reset", "new scene"),
-        Binding("ctrl+p", "focus_profile", "profile"),
+        Binding("f3", "focus_profile", "profile"),
         Binding("f2", "camera", "map/camera"),
     ]
 
