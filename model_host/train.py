@@ -77,9 +77,9 @@ CONFIGS = {
     "small": TrainConfig("small", episodes_per_task=100, steps=4000, qa_episodes=200,
                          color_episodes=40, disturb_episodes=25, data_workers=1),
 }  # fmt: skip
-# the shipped model's last phase (docs/MODEL.md): the default data, families balanced but
-# l1 drawn 4x as often, and " top"/" bottom" pushed apart: in the earlier phases their
-# embeddings had collapsed into one (cosine 0.98), so "top" corners were never planned
+# a fine-tuning phase for the l1 top corners (docs/MODEL.md; tried, not shipped): the
+# default data, families balanced but l1 drawn 4x as often, and " top"/" bottom" pushed
+# apart: their embeddings had collapsed into one (cosine 0.98), so "top" was never planned
 CONFIGS["default-l1x4"] = replace(CONFIGS["default"], name="default-l1x4", sampling="tasks",
                                   task_weights=(("l1", 4.0),),
                                   separate=(("top", "bottom"),))  # fmt: skip
