@@ -77,7 +77,7 @@ CONFIGS = {
     "small": TrainConfig("small", episodes_per_task=100, steps=4000, qa_episodes=200,
                          color_episodes=40, disturb_episodes=25, data_workers=1),
 }  # fmt: skip
-# a fine-tuning phase for the l1 top corners (docs/MODEL.md; tried, not shipped): the
+# the shipped model's last fine-tuning phase, for the l1 top corners (docs/MODEL.md): the
 # default data, families balanced but l1 drawn 4x as often, and " top"/" bottom" pushed
 # apart: their embeddings had collapsed into one (cosine 0.98), so "top" was never planned
 CONFIGS["default-l1x4"] = replace(CONFIGS["default"], name="default-l1x4", sampling="tasks",

@@ -318,7 +318,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=cmd_eval)
 
     p = sub.add_parser("train", help="generate oracle data and train the EmbodiedLM")
-    p.add_argument("--config", default="default", help="tiny (under a minute), small or default")
+    p.add_argument(
+        "--config", default="default",
+        help="tiny (under a minute), small, default, or default-l1x4 (the shipped model's "
+        "last phase: l1 drawn 4x as often, the top/bottom embeddings parted once)",
+    )  # fmt: skip
     p.add_argument("--encoder", choices=["state", "vit", "both"], default="state")
     p.add_argument("--resume", action="store_true", help="continue from the last checkpoint")
     p.add_argument(

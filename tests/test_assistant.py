@@ -126,14 +126,14 @@ def test_a_preference_from_one_turn_is_used_and_cited_in_a_later_one(session):
     obs = reset(session, ONE_RED)
     red = by_color(obs, "red")
     with ChatClient(session, "bo") as chat:
-        said = chat.ask("I like red things in the bottom left corner", TURN_S)
+        said = chat.ask("I like red things in the top left corner", TURN_S)
         assert said.intent == "preference" and said.preferences_used
         summary = chat.ask("put the red block where I like it", TURN_S)
     assert [c.text for c in summary.preferences_used] == [
-        "I like red things in the bottom left corner"
+        "I like red things in the top left corner"
     ]
-    assert "you said" in summary.explanation and "bottom left" in summary.explanation
-    assert at_place(BusSimClient(session, "sim").state(), red, "bottom_left"), summary.reply
+    assert "you said" in summary.explanation and "top left" in summary.explanation
+    assert at_place(BusSimClient(session, "sim").state(), red, "top_left"), summary.reply
     assert summary.success is True
 
 
@@ -166,6 +166,20 @@ def test_confirmation_policy_and_brevity_are_honoured(session):
         done = chat.ask("yes", TURN_S)
     assert done.reply == "Done." and done.success is True
     assert stacked(BusSimClient(session, "sim").state(), red, blue)
+
+
+def test_forget_me_asks_first_then_erases_the_profile(session, stack):
+    with ChatClient(session, "max") as chat:
+        chat.ask("I like red things in the top left corner", TURN_S)
+        asked = chat.ask("forget me", TURN_S)
+        assert asked.awaiting == "confirmation"
+        assert "max" in stack.procs.run("profile", "export", "--user", "max", "--json").stdout
+        done = chat.ask("yes", TURN_S)
+        assert "forgotten everything" in done.reply
+        known = chat.ask("what do you know about me?", TURN_S)
+    assert known.preferences_used == []
+    exported = json.loads(stack.procs.run("profile", "export", "--user", "max", "--json").stdout)
+    assert exported["preferences"] == [] and exported["messages"] == []
 
 
 def test_two_users_never_see_each_others_preferences(session):
