@@ -146,21 +146,22 @@ class Executor:
         initial = self._call("sim", self.sim.state)
         rec = EpisodeRecord(subtasks, initial, initial)
         try:
-            for task in subtasks:
-                rec.achieved.append(self._run_one(task, rec))
+            for i, task in enumerate(subtasks):
+                pending = [later.summary for later in subtasks[i + 1 :]]
+                rec.achieved.append(self._run_one(task, rec, pending))
                 if rec.stopped:
                     break
         except Stopped as stop:
             rec.stopped = str(stop)
         return rec
 
-    def _run_one(self, task: SubTask, rec: EpisodeRecord) -> bool:
+    def _run_one(self, task: SubTask, rec: EpisodeRecord, pending: list[str]) -> bool:
         start = rec.final
         record: list[StepRecord] = []
         steps: list[str] = []  # what the model reads as "steps so far"
         failures = replans = used = 0
         seen_disturbances = start.disturbances
-        self.emit("instruction", text=task.instruction)
+        self.emit("instruction", text=task.instruction, pending=pending)
         while True:
             if self.cancel.is_set():
                 rec.stopped = "cancelled"

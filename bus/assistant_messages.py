@@ -19,8 +19,8 @@ EventKind = Literal[
     "received",  # the assistant has the message (text: what it will do first)
     "reply",  # text for the person (markdown)
     "intent",  # text: the intent recognised
-    "instruction",  # text: the personalised instruction the model plans
-    "plan",  # plan: the steps chosen so far and the ones previewed
+    "instruction",  # text: the instruction the model plans now; pending: the turn's later ones
+    "plan",  # plan: the steps chosen so far (the last one runs next)
     "step_started",  # step
     "step_finished",  # step, ok, reason
     "scene",  # observation: the scene after a step or a disturbance
@@ -96,5 +96,6 @@ class AssistantEvent(Message):
     ok: bool | None = None
     reason: str = ""
     plan: list[str] = []
+    pending: list[str] = []  # the parts of the turn not started yet, as the person reads them
     observation: Observation | None = None
     summary: TurnSummary | None = None

@@ -137,6 +137,29 @@ def test_a_preference_from_one_turn_is_used_and_cited_in_a_later_one(session):
     assert summary.success is True
 
 
+def test_tidy_up_runs_one_instruction_per_rule_and_shows_the_rest_pending(session):
+    obs = reset(session, ONE_RED)
+    red, blue = by_color(obs, "red"), by_color(obs, "blue")
+    events: list[AssistantEvent] = []
+    with ChatClient(session, "di") as chat:
+        chat.ask("I like red things in the top left corner", TURN_S)
+        chat.ask("blue things go in the bottom right corner", TURN_S)
+        summary = chat.ask("tidy up", TURN_S, on_event=events.append)
+    instructions = [e for e in events if e.kind == "instruction"]
+    assert [e.text for e in instructions] == [
+        f"Put <obj_{red}> in the top left corner.",
+        f"Put <obj_{blue}> in the bottom right corner.",
+    ], summary.reply
+    # the person sees the second instruction pending while the first one runs
+    assert len(instructions[0].pending) == 1 and "bottom right" in instructions[0].pending[0]
+    assert instructions[1].pending == []
+    assert {c.text for c in summary.preferences_used} == {
+        "I like red things in the top left corner",
+        "blue things go in the bottom right corner",
+    }
+    assert "green" in summary.reply  # no rule says where the green cylinder goes
+
+
 def test_a_correction_updates_the_profile_and_the_redo_satisfies_it(session, stack):
     obs = reset(session, ONE_RED)
     red = by_color(obs, "red")

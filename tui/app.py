@@ -236,7 +236,7 @@ class TabletalkApp(App):
         if kind == "reply":
             self.note(e.text, "reply")
         elif kind == "instruction":
-            self.plan.instruction = e.text
+            self.plan.instruction, self.plan.pending = e.text, list(e.pending)
         elif kind == "step_started":
             self.first_step.setdefault(e.message_id, time.monotonic())
             self.plan.steps.append(PlanStep(e.step))
@@ -255,6 +255,7 @@ class TabletalkApp(App):
         elif kind == "error":
             self.note(f"**Error:** {e.text}", "error")
         elif kind == "done" and e.summary is not None:
+            self.plan.pending = []  # a turn that stopped early will not run the rest
             self._latencies(e.message_id, e.summary.elapsed_s)
         self.query_one("#plan", PlanPanel).show(self.plan)
 

@@ -109,16 +109,18 @@ class PlanStep:
 class PlanView:
     instruction: str = ""
     steps: list[PlanStep] = field(default_factory=list)
+    pending: list[str] = field(default_factory=list)  # the turn's later instructions
     explanation: str = ""
     status: str = ""
 
 
 ICONS = {"running": ("▶", "bold yellow"), "done": ("✓", "green"), "failed": ("✗", "bold red")}
+PENDING_ICON = "○"
 
 
 class PlanPanel(VerticalScroll):
-    """The instruction the model plans, its steps (running / done / failed) and why; it
-    keeps the latest line in view."""
+    """The instruction the model plans, its steps (done / failed / running) and why, then
+    the turn's instructions still pending; it keeps the latest line in view."""
 
     def compose(self):
         yield Static(id="plan-text")
@@ -139,6 +141,8 @@ class PlanPanel(VerticalScroll):
             if s.reason:
                 text.append(f" — {s.reason}", "red" if s.state == "failed" else "dim")
             text.append("\n")
+        for step in plan.pending:
+            text.append(f"{PENDING_ICON} {step}\n", "dim")
         if plan.status:
             text.append(plan.status, "italic yellow")
         text.rstrip()

@@ -62,12 +62,14 @@ def event(kind: str, seq: int, **fields) -> AssistantEvent:
     return AssistantEvent(user="sam", message_id="m1", seq=seq, kind=kind, at=SAID_AT, **fields)
 
 
-def fill(app: TabletalkApp, scene_and_frame) -> None:
+def fill(app: TabletalkApp, scene_and_frame, events: int | None = None) -> None:
+    """The app after a real turn's first ``events`` events (all of them by default)."""
     scene, rgb = scene_and_frame
+    app.query_one("#say").cursor_blink = False  # a blinking cursor makes the picture random
     app.post_message(CameraFrame(rgb))
     for role in ("router", "sim", "model", "profiles", "assistant"):
         app.post_message(ServiceChange(LiveService(role, "x"), True))
-    app.model_version = "60a653f678e6"
+    app.model_version = "0343650f5601"
     app.post_message(SceneUpdate(scene))
     pref = Preference(
         id=1,
@@ -85,23 +87,25 @@ def fill(app: TabletalkApp, scene_and_frame) -> None:
     because = 'because on 12 Dec you said: "I like red things in the top left corner"'
     for e in [
         event("instruction", 1, text="Put <obj_1> in the top left corner."),
-        event("step_started", 2, step="pick <obj_1>"),
-        event("step_finished", 3, step="pick <obj_1>", ok=True),
-        event("step_started", 4, step="place <obj_1> at top_left"),
-        event("step_finished", 5, step="place <obj_1> at top_left", ok=True),
+        event("plan", 2, plan=["pick <obj_1>"]),
+        event("step_started", 3, step="pick <obj_1>"),
+        event("step_finished", 4, step="pick <obj_1>", ok=True),
+        event("plan", 5, plan=["pick <obj_1>", "place <obj_1> at top_left"]),
+        event("step_started", 6, step="place <obj_1> at top_left"),
+        event("step_finished", 7, step="place <obj_1> at top_left", ok=True),
         event(
             "explanation",
-            6,
+            8,
             text=f"Done: put the big red cube (<obj_1>) in the top left corner, {because}.",
         ),
         event(
             "reply",
-            7,
+            9,
             text=f"Done: put the big red cube (<obj_1>) in the top left corner, {because}.",
         ),
         event(
             "done",
-            8,
+            10,
             summary=TurnSummary(
                 user="sam",
                 message_id="m1",
@@ -113,7 +117,7 @@ def fill(app: TabletalkApp, scene_and_frame) -> None:
                 elapsed_s=0.41,
             ),
         ),
-    ]:
+    ][:events]:
         app.post_message(ChatEvent(e))
 
 
@@ -124,6 +128,27 @@ def make_app() -> TabletalkApp:
 def test_main_screen(snap_compare, scene):
     async def run_before(pilot) -> None:
         fill(pilot.app, scene)
+        await pilot.pause(0.3)
+
+    assert snap_compare(make_app(), terminal_size=(80, 24), run_before=run_before)
+
+
+def test_plan_in_progress(snap_compare, scene):
+    """A "tidy up" with two rules: the first instruction's first step running, the second
+    instruction pending."""
+
+    async def run_before(pilot) -> None:
+        app = pilot.app
+        fill(app, scene, events=0)
+        app.say_user("tidy up")
+        blue = "the big blue cube (<obj_2>)"
+        for e in [
+            event("instruction", 1, text="Put <obj_1> in the top left corner.",
+                  pending=[f"put {blue} in the bottom right corner"]),
+            event("plan", 2, plan=["pick <obj_1>"]),
+            event("step_started", 3, step="pick <obj_1>"),
+        ]:  # fmt: skip
+            app.post_message(ChatEvent(e))
         await pilot.pause(0.3)
 
     assert snap_compare(make_app(), terminal_size=(80, 24), run_before=run_before)
