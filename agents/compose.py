@@ -16,7 +16,8 @@ from bus.profile_messages import Preference, Scenario
 from bus.sim_messages import ObjectState, Observation
 from tasks import thresholds as T
 from tasks import world_view as W
-from tasks.langtable import SortGoal
+from tasks.langtable import CORNERS, best_assignment
+from tasks.oracle import SQUAT_RADIUS
 from tasks.planning import PLACES, CenterClear, GraspGoal, MaxHeight, NoTouch, PlaceGoal, StackGoal
 from tasks.prompts import CONSTRAINT_CLAUSES, TEMPLATES
 from tasks.tidy import PLURAL, TidyGoal
@@ -174,20 +175,11 @@ def compose(
     if action == "tidy":
         return _tidy(obs, profile, infer)
     if action == "sort":
-        colors = sorted({o.color for o in W.blocks(obs)})
-        if not colors or len(colors) > 4:
-            return Cannot("Sorting into corners needs one to four block colours on the table.")
-        budget = T.SORT_STEP_BUDGET_PER_BLOCK * len(W.blocks(obs))
-        return Composition(
-            [
-                SubTask(
-                    TEMPLATES["t2"]["train"][1],
-                    SortGoal(colors),
-                    "sort the blocks by colour into corners",
-                    budget,
-                )
-            ]
-        )
+        sort = _sort(obs, profile)
+        if isinstance(sort, Cannot):
+            return sort
+        tasks, used = sort
+        return _finish(tasks, used, request, obs, profile, {o.id for o in W.blocks(obs)})
     subject = resolve(request.subject, obs, profile, "subject", last, chosen)
     if not isinstance(subject, tuple):
         return subject
@@ -267,6 +259,60 @@ def _place(obj: ObjectState, region: str) -> SubTask:
     return SubTask(
         text, PlaceGoal(obj.id, region), f"put {describe(obj)} in the {place}", T.PLACE_STEP_BUDGET
     )
+
+
+def _sort(obs: Observation, profile: Profile) -> tuple[list[SubTask], list[Preference]] | Cannot:
+    """Sorting by colour into corners as one instruction per block: the first block of a
+    colour is placed in its corner, the others stacked on it (a corner holds one block:
+    the sim finds no room for a second within reach of the point). The model places in a
+    named corner and stacks far more reliably than it sorts from the one sentence (l1, p2
+    against t2 in docs/MODEL.md). A colour the person has put in a corner keeps it; the
+    rest take the free corners nearest their blocks. Blocks sitting in another colour's
+    corner go first, so every corner has room for its own."""
+    blocks = W.blocks(obs)
+    colors = sorted({o.color for o in blocks})
+    if not colors or len(colors) > len(CORNERS):
+        return Cannot("Sorting into corners needs one to four block colours on the table.")
+    corners: dict[str, str] = {}
+    because: dict[str, Preference] = {}
+    for color in colors:
+        rules = [r for o in W.with_color(obs, color) if (r := profile.placement_for(o))]
+        region = rules[0].value.get("target", {}).get("region") if rules else None
+        if region in CORNERS and region not in corners.values():
+            corners[color], because[color] = str(region), rules[0]
+    free = tuple(c for c in CORNERS if c not in corners.values())
+    corners |= best_assignment(obs, [c for c in colors if c not in corners], free)
+
+    def off(o: ObjectState) -> float:
+        return W.distance_xy(o.position, obs.regions[corners[o.color]])
+
+    def squatting(o: ObjectState) -> bool:
+        return any(
+            W.distance_xy(o.position, obs.regions[c]) < SQUAT_RADIUS
+            for k, c in corners.items()
+            if k != o.color
+        )
+
+    if all(off(o) <= T.SORT_TOLERANCE for o in blocks):
+        return Cannot("The blocks are already sorted by colour into corners.")
+    piles: dict[str, ObjectState] = {  # the block already in its corner, per colour
+        o.color: o for o in sorted(blocks, key=off, reverse=True) if off(o) <= T.SORT_TOLERANCE
+    }
+    tasks = []
+    for o in sorted(blocks, key=lambda o: (not squatting(o), off(o))):
+        if off(o) <= T.SORT_TOLERANCE:
+            continue
+        corner = corners[o.color]
+        if (base := piles.get(o.color)) is None:
+            task = _place(o, corner)
+        else:
+            text = TEMPLATES["p2"]["train"][1].format(a=o.entity, b=base.entity)
+            summary = f"stack {describe(o)} on {describe(base)} in the {REGION_WORDS[corner]}"
+            task = SubTask(text, StackGoal(o.id, base.id), summary, T.STACK_STEP_BUDGET)
+        task.because = [because[o.color]] if o.color in because else []
+        piles[o.color] = o
+        tasks.append(task)
+    return tasks, _unique(list(because.values()))
 
 
 def _into(obj: ObjectState, bin_: ObjectState) -> SubTask:

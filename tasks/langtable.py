@@ -85,12 +85,15 @@ class BlockToBlock(Task):
         return not a.in_gripper and W.distance_xy(a.position, b.position) < T.BLOCK_TO_BLOCK
 
 
-def best_assignment(obs: Observation, colors: list[str]) -> dict[str, str]:
-    """Colour → corner keeping the most blocks already sorted, then the least total distance.
+def best_assignment(
+    obs: Observation, colors: list[str], among: tuple[str, ...] = CORNERS
+) -> dict[str, str]:
+    """Colour → corner (of ``among``) keeping the most blocks already sorted, then the least
+    total distance.
 
     Preferring what is already done keeps the assignment stable while the oracle works."""
     best, best_cost = {}, (0, float("inf"))
-    for corners in itertools.permutations(CORNERS, len(colors)):
+    for corners in itertools.permutations(among, len(colors)):
         distances = [
             W.distance_xy(o.position, obs.regions[corner])
             for color, corner in zip(colors, corners, strict=True)

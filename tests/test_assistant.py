@@ -21,6 +21,7 @@ from bus.session import ROUTER_ENV, BusConfig, open_session
 from bus.sim_messages import Disturbance, Observation, ResetRequest, Scene, SceneObject
 from tabletalk.local_graph import free_endpoint
 from tasks import world_view as W
+from tasks.langtable import sorted_into_corners
 from tasks.planning import at_place, stacked
 from tasks.sim_client import BusSimClient
 from tests.conftest import Processes, wait_listening, wait_until
@@ -158,6 +159,17 @@ def test_tidy_up_runs_one_instruction_per_rule_and_shows_the_rest_pending(sessio
         "blue things go in the bottom right corner",
     }
     assert "green" in summary.reply  # no rule says where the green cylinder goes
+
+
+def test_sorting_by_colour_ends_sorted_in_the_physics(session):
+    reset(session, FOUR)
+    with ChatClient(session, "el") as chat:
+        summary = chat.ask("sort the blocks by colour into corners", TURN_S)
+    assert summary.intent == "instruction"
+    assert summary.instruction.count("Stack") == 2, summary.instruction  # two per colour
+    final = BusSimClient(session, "sim").state()
+    assert sorted_into_corners(final, ["blue", "red"]), summary.reply
+    assert summary.success is True
 
 
 def test_a_correction_updates_the_profile_and_the_redo_satisfies_it(session, stack):

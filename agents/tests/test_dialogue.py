@@ -144,3 +144,38 @@ def test_missing_knowledge_and_ambiguity_are_said_not_guessed(env):
     green = pref(3, "favourite", {"attribute": "color", "value": "blue"}, "blue is my favourite")
     picked = compose(parse("pick up my favourite block"), obs, Profile([green]), no_inference)
     assert picked.subtasks[0].instruction == "Grasp <obj_3>." and picked.used == [green]
+
+
+def test_sorting_is_one_corner_per_colour_the_rest_stacked_and_keeps_a_liked_corner(env):
+    obs = observe(
+        env,
+        block("red", -0.15, 0.05),
+        block("blue", 0.15, 0.05),
+        block("red", 0.05, -0.1),
+        block("blue", -0.05, -0.1),
+    )
+    reds = pref(
+        1,
+        "placement",
+        {"subject": {"color": "red"}, "target": {"region": "top_right"}},
+        "red things go in the top right corner",
+    )
+    result = compose(
+        parse("sort the blocks by colour into corners"), obs, Profile([reds]), no_inference
+    )
+    assert isinstance(result, Composition)
+    goals = [t.goal for t in result.subtasks]
+    red_corner = [g for g in goals if isinstance(g, PlaceGoal) and g.target in (1, 3)]
+    assert [g.region for g in red_corner] == ["top_right"]  # the person's corner for reds
+    (blue_place,) = [g for g in goals if isinstance(g, PlaceGoal) and g.target in (2, 4)]
+    assert blue_place.region != "top_right"
+    # a corner holds one block: the other block of each colour is stacked on the first
+    red_base, blue_base = red_corner[0].target, blue_place.target
+    stacks = {(g.top, g.bottom) for g in goals if isinstance(g, StackGoal)}
+    assert stacks == {(4 - red_base, red_base), (6 - blue_base, blue_base)}
+    assert result.used == [reds]
+    done = observe(env, block("red", -0.32, -0.22), block("blue", 0.32, 0.22))
+    already = compose(
+        parse("sort the blocks by colour into corners"), done, Profile(), no_inference
+    )
+    assert isinstance(already, Cannot) and "already sorted" in already.reason
