@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import logging
 import threading
+import time
 import traceback
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -21,6 +22,7 @@ from bus.messages import ErrorReply
 from bus.schema import DecodeFailure, M, Message, decode, encode
 
 DEFAULT_TIMEOUT_S = 5.0
+NOBODY_ANSWERS_FRACTION = 0.5  # a get that ends this early found no queryable to ask
 QUERY_CHANNEL_DEPTH = 256
 log = logging.getLogger(__name__)
 
@@ -69,6 +71,7 @@ def request(
     if timeout_s <= 0:
         raise ValueError(f"bad timeout {timeout_s!r}: must be > 0 seconds")
     name = service or key
+    sent = time.monotonic()
     replies = session.get(
         key,
         payload=encode(message),
@@ -94,6 +97,8 @@ def request(
             if "timeout" in text.lower():
                 break
             raise RequestFailed(name, f"{name} failed: {text}") from None
+    if time.monotonic() - sent < NOBODY_ANSWERS_FRACTION * timeout_s:  # no queryable at all
+        raise ServiceUnavailable(name, f"{name} is not running: nothing answers on {key}")
     raise ServiceUnavailable(
         name, f"{name} did not answer on {key} within {timeout_s:g} s (is it running?)"
     )

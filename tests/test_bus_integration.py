@@ -61,7 +61,7 @@ def test_request_reply_across_processes(procs, session):
 def test_request_with_no_queryable_names_the_service(session):
     with pytest.raises(ServiceUnavailable) as caught:
         request(session, keys.model("step"), Ping(seq=1), Ping, service="model", timeout_s=1.0)
-    assert "model did not answer on tt/model/step" in str(caught.value)
+    assert "model is not running: nothing answers on tt/model/step" in str(caught.value)
     assert caught.value.service == "model"
 
 

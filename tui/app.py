@@ -58,6 +58,8 @@ HELP = """**Talk to the robot** in plain words: *put the red block on the blue o
 In the profile panel (`f3`), `d` deletes the highlighted preference."""
 DEFAULT_USER = "guest"
 RESET_OBJECTS = 4
+NEEDED = ("sim", "model", "profiles", "assistant")  # what a turn uses
+STARTUP_GRACE_S = 60.0  # a message said while the stack starts waits this long for all of it
 
 
 class TabletalkApp(App):
@@ -89,7 +91,8 @@ class TabletalkApp(App):
         self.log_file = log_file
         self.alive: dict[str, set[str]] = {}
         self.gone: set[str] = set()  # roles seen going away, not back yet
-        self.outbox: list[str] = []  # said while no assistant was alive
+        self.outbox: list[str] = []  # said before the services it needs were up
+        self.started = time.monotonic()
         self.model_version = ""
         self.latency = ""
         self.plan = PlanView()
@@ -120,6 +123,7 @@ class TabletalkApp(App):
         self.note(f"Connecting to the bus at {self.config.router} as **{self.user}**{where} …")
         if self.connect:
             self.bridge.start()
+        self.set_timer(STARTUP_GRACE_S, self.flush_outbox)
         self.query_one("#say", HistoryInput).focus()
 
     def on_unmount(self) -> None:
@@ -150,16 +154,30 @@ class TabletalkApp(App):
         self.say_user(text)
         self.deliver(text)
 
+    def missing(self) -> list[str]:
+        """The services a message still waits for: the assistant always (a message published
+        while it is away would be lost); while the stack starts, everything a turn uses
+        (else the first turn would go without preferences, or wait on a loading model)."""
+        starting = time.monotonic() - self.started < STARTUP_GRACE_S
+        return [r for r in NEEDED if not self.alive.get(r) and (starting or r == "assistant")]
+
     def deliver(self, text: str) -> None:
-        """Send now, or hold until the assistant is alive (a message published while it is
-        away would be lost)."""
-        if self.alive.get("assistant"):
+        """Send now, or hold until the services it needs are up."""
+        if not (missing := self.missing()):
             self.send(text)
             return
         self.outbox.append(text)
         self.note(
-            "*The assistant isn't running yet; your message goes as soon as it is.*", "status"
+            f"*Waiting for {', '.join(missing)} to start; your message goes as soon as "
+            f"{'it is' if len(missing) == 1 else 'they are'} up.*",
+            "status",
         )
+
+    def flush_outbox(self) -> None:
+        if self.outbox and not self.missing():
+            for text in self.outbox:
+                self.send(text)
+            self.outbox.clear()
 
     @work(thread=True, group="send")
     def send(self, text: str) -> None:
@@ -195,8 +213,10 @@ class TabletalkApp(App):
     # bus messages (all on the UI thread) --------------------------------------------------
     def on_connected(self, message: Connected) -> None:
         self.note(f"Connected to {message.router}. Say **help** or `/help` to start.")
-        self.refresh_profile()
-        self.refresh_scene()
+        if self.alive.get("profiles"):  # else when it comes up (a stack that is starting)
+            self.refresh_profile()
+        if self.alive.get("sim"):
+            self.refresh_scene()
 
     def on_service_change(self, message: ServiceChange) -> None:
         role, was = message.service.role, bool(self.alive.get(message.service.role))
@@ -211,10 +231,13 @@ class TabletalkApp(App):
             self.note(f"The **{role}** service is back.")
         if role == "model" and now:
             self.fetch_model_version()
-        if role == "assistant" and now:
-            for text in self.outbox:
-                self.send(text)
-            self.outbox.clear()
+        if now and not was and self.bridge.ready.is_set():
+            if role == "profiles":
+                self.refresh_profile()
+            elif role == "sim":
+                self.refresh_scene()
+        if now:
+            self.flush_outbox()
         self._status()
 
     def on_scene_update(self, message: SceneUpdate) -> None:
