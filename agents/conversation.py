@@ -15,7 +15,7 @@ import msgspec
 from agents import explain
 from agents.clients import ModelClient, ProfilesClient
 from agents.compose import Cannot, Clarify, Composition, compose
-from agents.executor import EpisodeRecord, Executor, WaitFor, call_waiting
+from agents.executor import PARTS, EpisodeRecord, Executor, WaitFor, call_waiting
 from agents.grounding import ground
 from agents.intents import classify
 from agents.preferences import Profile
@@ -105,11 +105,13 @@ class Conversation:
         session,
         publish: Callable[[AssistantEvent], None],
         wait_for: WaitFor,
+        starting: Callable[[], tuple[list[str], float]] = lambda: ([], 0.0),
     ) -> None:
         self.user = user
         self.session = session
         self.publish = publish
         self.wait_for = wait_for
+        self.starting = starting  # roles not up yet while the stack starts, time left
         self.model = ModelClient(session)
         self.profiles = ProfilesClient(session, user)
         self.cancel = threading.Event()
@@ -124,6 +126,7 @@ class Conversation:
         self.interrupted = self.cancel.is_set()  # this message's "stop" already ended a job
         self.cancel.clear()
         turn.emit("received", text=message.text)
+        self._await_startup(turn)
         try:
             self._dispatch(turn, message)
         except ServiceUnavailable as error:
@@ -143,6 +146,18 @@ class Conversation:
                 "I'm still here."
             )
         return turn.finish()
+
+    def _await_startup(self, turn: Turn) -> None:
+        """A message that arrives while the stack is still starting waits for the services
+        it uses, rather than going without preferences or failing on a model still loading."""
+        missing, left = self.starting()
+        if not missing:
+            return
+        parts = ", ".join(PARTS[r] for r in missing)
+        turn.emit("status", text=f"Waiting for the {parts} to start …")
+        deadline = time.monotonic() + left
+        for role in missing:
+            self.wait_for(role, max(0.0, deadline - time.monotonic()))
 
     def _dispatch(self, turn: Turn, message: ChatMessage) -> None:
         text = message.text

@@ -48,7 +48,7 @@ class ModelPort(Protocol):
 
 Emit = Callable[..., None]  # emit(kind, **event fields)
 WaitFor = Callable[[str, float], bool]  # wait_for(role, timeout_s) -> alive again?
-PARTS = {"model": "model host", "sim": "simulator"}
+PARTS = {"model": "model host", "sim": "simulator", "profiles": "profiles service"}
 
 
 class Stopped(Exception):

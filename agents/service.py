@@ -32,6 +32,8 @@ log = logging.getLogger(__name__)
 ROLE = "assistant"
 INBOX_DEPTH = 1024
 MAX_MESSAGE_CHARS = 4000  # longer messages are refused with a clear error
+STARTUP_WAIT_S = 60.0  # a turn waits this long (from our start) for services not up yet
+STARTUP_ROLES = ("sim", "model", "profiles")  # what a turn uses
 
 
 @dataclass(frozen=True)
@@ -46,13 +48,26 @@ class Presence:
 
     def __init__(self) -> None:
         self._alive: dict[str, set[str]] = {}
+        self._seen: set[str] = set()  # roles alive at some point since we started
         self._changed = threading.Condition()
+        self.started = time.monotonic()
 
     def update(self, service: LiveService, alive: bool) -> None:
         with self._changed:
             ids = self._alive.setdefault(service.role, set())
             (ids.add if alive else ids.discard)(service.id)
+            if alive:
+                self._seen.add(service.role)
             self._changed.notify_all()
+
+    def starting(self) -> tuple[list[str], float]:
+        """The roles a turn uses that have not come up yet while the stack is starting
+        (within STARTUP_WAIT_S of our start), and how long is left to wait for them. A
+        service that went away later is not "starting": the turn says so instead."""
+        left = STARTUP_WAIT_S - (time.monotonic() - self.started)
+        with self._changed:
+            missing = [r for r in STARTUP_ROLES if r not in self._seen]
+        return (missing, left) if left > 0 else ([], 0.0)
 
     def alive(self, role: str) -> bool:
         with self._changed:
@@ -143,7 +158,7 @@ def main(bus: BusConfig, config: AssistantConfig) -> None:
             worker = workers.get(user)
             if worker is None:
                 worker = workers[user] = UserWorker(
-                    Conversation(user, session, publish, presence.wait_for)
+                    Conversation(user, session, publish, presence.wait_for, presence.starting)
                 )
             if worker.busy.is_set() and classify(message.text) == "cancel":
                 worker.conversation.cancel.set()

@@ -66,10 +66,7 @@ class Stack:
         self.model = self.procs.tabletalk("model", "--threads", "1", "--id", "e2e")
 
 
-@pytest.fixture(scope="module")
-def stack(tmp_path_factory) -> Iterator[Stack]:
-    endpoint = free_endpoint()
-    db = tmp_path_factory.mktemp("assistant") / "profiles.db"
+def stack_env(endpoint: str, db) -> dict[str, str]:
     env = {
         **os.environ,
         ROUTER_ENV: endpoint,
@@ -79,7 +76,14 @@ def stack(tmp_path_factory) -> Iterator[Stack]:
         "HF_HUB_OFFLINE": "1",
     }
     env.pop("TABLETALK_PARENT_PID", None)
-    procs = Processes(env)
+    return env
+
+
+@pytest.fixture(scope="module")
+def stack(tmp_path_factory) -> Iterator[Stack]:
+    endpoint = free_endpoint()
+    db = tmp_path_factory.mktemp("assistant") / "profiles.db"
+    procs = Processes(stack_env(endpoint, db))
     try:
         procs.tabletalk("router", stdout=None, stderr=None)
         wait_listening(int(endpoint.rsplit(":", 1)[1]))
@@ -351,3 +355,40 @@ def test_bench_e2e_json_has_its_figures(stack):
     assert set(bench["episode_s"]) == {"stack", "sort"}
     assert 0.0 <= bench["success_rate"] <= 1.0 and 0.0 <= bench["direct_success_rate"] <= 1.0
     assert set(bench["success_by_kind"]) == {"stack", "place", "preference", "sort"}
+
+
+def test_a_message_said_while_the_stack_starts_waits_for_the_profiles_service(tmp_path):
+    """The first thing said to a stack that is still starting is not answered without the
+    person's preferences: the turn waits for the profiles service and then stores it."""
+    endpoint = free_endpoint()
+    procs = Processes(stack_env(endpoint, tmp_path / "profiles.db"))
+    try:
+        procs.tabletalk("router", stdout=None, stderr=None)
+        wait_listening(int(endpoint.rsplit(":", 1)[1]))
+        for argv in (("sim", "--publish-hz", "0", "--camera-hz", "0"), ("model",), ("assistant",)):
+            procs.tabletalk(*argv)
+        with open_session(BusConfig(router=endpoint)) as session:
+            up = {"router", "sim", "model", "assistant"}
+            wait_until(lambda: {x.role for x in list_alive(session)} >= up, READY_S, 0.5)
+            events: list[AssistantEvent] = []
+            summaries = []
+            with ChatClient(session, "fay") as chat:
+                text = "I like red things in the top left corner"
+                said = threading.Thread(
+                    target=lambda: summaries.append(chat.ask(text, TURN_S, events.append))
+                )
+                said.start()
+                wait_until(lambda: any(e.kind == "status" for e in events), READY_S, 0.1)
+                procs.tabletalk("profiles")  # only now: the turn is already waiting for it
+                said.join(TURN_S)
+            (summary,) = summaries
+        statuses = [e.text for e in events if e.kind == "status"]
+        assert statuses[0].startswith("Waiting for the profiles service"), statuses
+        assert summary.intent == "preference", summary.reply
+        assert [c.text for c in summary.preferences_used] == [
+            "I like red things in the top left corner"
+        ]
+        shown = procs.run("profile", "show", "--user", "fay", "--json")
+        assert "I like red things in the top left corner" in shown.stdout
+    finally:
+        procs.close()

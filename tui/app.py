@@ -58,8 +58,6 @@ HELP = """**Talk to the robot** in plain words: *put the red block on the blue o
 In the profile panel (`f3`), `d` deletes the highlighted preference."""
 DEFAULT_USER = "guest"
 RESET_OBJECTS = 4
-NEEDED = ("sim", "model", "profiles", "assistant")  # what a turn uses
-STARTUP_GRACE_S = 60.0  # a message said while the stack starts waits this long for all of it
 
 
 class TabletalkApp(App):
@@ -91,8 +89,7 @@ class TabletalkApp(App):
         self.log_file = log_file
         self.alive: dict[str, set[str]] = {}
         self.gone: set[str] = set()  # roles seen going away, not back yet
-        self.outbox: list[str] = []  # said before the services it needs were up
-        self.started = time.monotonic()
+        self.outbox: list[str] = []  # said while no assistant was alive
         self.model_version = ""
         self.latency = ""
         self.plan = PlanView()
@@ -123,7 +120,6 @@ class TabletalkApp(App):
         self.note(f"Connecting to the bus at {self.config.router} as **{self.user}**{where} …")
         if self.connect:
             self.bridge.start()
-        self.set_timer(STARTUP_GRACE_S, self.flush_outbox)
         self.query_one("#say", HistoryInput).focus()
 
     def on_unmount(self) -> None:
@@ -154,27 +150,20 @@ class TabletalkApp(App):
         self.say_user(text)
         self.deliver(text)
 
-    def missing(self) -> list[str]:
-        """The services a message still waits for: the assistant always (a message published
-        while it is away would be lost); while the stack starts, everything a turn uses
-        (else the first turn would go without preferences, or wait on a loading model)."""
-        starting = time.monotonic() - self.started < STARTUP_GRACE_S
-        return [r for r in NEEDED if not self.alive.get(r) and (starting or r == "assistant")]
-
     def deliver(self, text: str) -> None:
-        """Send now, or hold until the services it needs are up."""
-        if not (missing := self.missing()):
+        """Send now, or hold until the assistant is alive (a message published while it is
+        away would be lost). The assistant itself waits for the services a turn uses while
+        the stack starts."""
+        if self.alive.get("assistant"):
             self.send(text)
             return
         self.outbox.append(text)
         self.note(
-            f"*Waiting for {', '.join(missing)} to start; your message goes as soon as "
-            f"{'it is' if len(missing) == 1 else 'they are'} up.*",
-            "status",
+            "*The assistant isn't running yet; your message goes as soon as it is.*", "status"
         )
 
     def flush_outbox(self) -> None:
-        if self.outbox and not self.missing():
+        if self.outbox and self.alive.get("assistant"):
             for text in self.outbox:
                 self.send(text)
             self.outbox.clear()
