@@ -252,6 +252,7 @@ class TabletalkApp(App):
         elif kind == "step_started":
             self.first_step.setdefault(e.message_id, time.monotonic())
             self.plan.steps.append(PlanStep(e.step))
+            self.plan.status = ""  # a status (waiting, re-planning) holds until work goes on
         elif kind == "step_finished":
             for s in reversed(self.plan.steps):
                 if s.step == e.step and s.state == "running":
