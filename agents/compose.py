@@ -203,13 +203,7 @@ def compose(
         if bottom.id == obj.id:
             return Cannot("I can't stack something on itself.")
         used += [fav2] if fav2 else []
-        text = TEMPLATES["p2"]["train"][1].format(a=obj.entity, b=bottom.entity)
-        task = SubTask(
-            text,
-            StackGoal(obj.id, bottom.id),
-            f"stack {describe(obj)} on {describe(bottom)}",
-            T.STACK_STEP_BUDGET,
-        )
+        task = _stack(obj, bottom)
         return _finish([task], used, request, obs, profile, {obj.id, bottom.id})
     if action == "place":
         return _finish([_place(obj, request.region)], used, request, obs, profile, {obj.id})
@@ -261,6 +255,12 @@ def _place(obj: ObjectState, region: str) -> SubTask:
     )
 
 
+def _stack(obj: ObjectState, bottom: ObjectState, where: str = "") -> SubTask:
+    text = TEMPLATES["p2"]["train"][1].format(a=obj.entity, b=bottom.entity)
+    summary = f"stack {describe(obj)} on {describe(bottom)}" + (f" in the {where}" if where else "")
+    return SubTask(text, StackGoal(obj.id, bottom.id), summary, T.STACK_STEP_BUDGET)
+
+
 def _sort(obs: Observation, profile: Profile) -> tuple[list[SubTask], list[Preference]] | Cannot:
     """Sorting by colour into corners as one instruction per block: the first block of a
     colour is placed in its corner, the others stacked on it (a corner holds one block:
@@ -286,6 +286,9 @@ def _sort(obs: Observation, profile: Profile) -> tuple[list[SubTask], list[Prefe
     def off(o: ObjectState) -> float:
         return W.distance_xy(o.position, obs.regions[corners[o.color]])
 
+    def settled(o: ObjectState) -> bool:
+        return off(o) <= T.SORT_TOLERANCE
+
     def squatting(o: ObjectState) -> bool:
         return any(
             W.distance_xy(o.position, obs.regions[c]) < SQUAT_RADIUS
@@ -293,22 +296,20 @@ def _sort(obs: Observation, profile: Profile) -> tuple[list[SubTask], list[Prefe
             if k != o.color
         )
 
-    if all(off(o) <= T.SORT_TOLERANCE for o in blocks):
+    if all(settled(o) for o in blocks):
         return Cannot("The blocks are already sorted by colour into corners.")
     piles: dict[str, ObjectState] = {  # the block already in its corner, per colour
-        o.color: o for o in sorted(blocks, key=off, reverse=True) if off(o) <= T.SORT_TOLERANCE
+        o.color: o for o in sorted(blocks, key=off, reverse=True) if settled(o)
     }
     tasks = []
     for o in sorted(blocks, key=lambda o: (not squatting(o), off(o))):
-        if off(o) <= T.SORT_TOLERANCE:
+        if settled(o):
             continue
         corner = corners[o.color]
         if (base := piles.get(o.color)) is None:
             task = _place(o, corner)
         else:
-            text = TEMPLATES["p2"]["train"][1].format(a=o.entity, b=base.entity)
-            summary = f"stack {describe(o)} on {describe(base)} in the {REGION_WORDS[corner]}"
-            task = SubTask(text, StackGoal(o.id, base.id), summary, T.STACK_STEP_BUDGET)
+            task = _stack(o, base, REGION_WORDS[corner])
         task.because = [because[o.color]] if o.color in because else []
         piles[o.color] = o
         tasks.append(task)

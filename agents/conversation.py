@@ -105,7 +105,7 @@ class Conversation:
         session,
         publish: Callable[[AssistantEvent], None],
         wait_for: WaitFor,
-        starting: Callable[[], tuple[list[str], float]] = lambda: ([], 0.0),
+        starting: Callable[[], tuple[list[str], float]],
     ) -> None:
         self.user = user
         self.session = session

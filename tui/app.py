@@ -90,6 +90,7 @@ class TabletalkApp(App):
         self.alive: dict[str, set[str]] = {}
         self.gone: set[str] = set()  # roles seen going away, not back yet
         self.outbox: list[str] = []  # said while no assistant was alive
+        self.connected = False  # Connected handled: later services load their panels
         self.model_version = ""
         self.latency = ""
         self.plan = PlanView()
@@ -202,6 +203,7 @@ class TabletalkApp(App):
     # bus messages (all on the UI thread) --------------------------------------------------
     def on_connected(self, message: Connected) -> None:
         self.note(f"Connected to {message.router}. Say **help** or `/help` to start.")
+        self.connected = True
         if self.alive.get("profiles"):  # else when it comes up (a stack that is starting)
             self.refresh_profile()
         if self.alive.get("sim"):
@@ -220,7 +222,7 @@ class TabletalkApp(App):
             self.note(f"The **{role}** service is back.")
         if role == "model" and now:
             self.fetch_model_version()
-        if now and not was and self.bridge.ready.is_set():
+        if now and not was and self.connected:  # before that, on_connected loads them
             if role == "profiles":
                 self.refresh_profile()
             elif role == "sim":
