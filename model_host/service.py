@@ -52,7 +52,7 @@ from model_host.features import MAX_OBJECTS, state_matrix
 from model_host.planner import LoadedModel
 from model_host.serving import Completion, answer_body, complete_batch, step_body
 from model_host.train import CHECKPOINT
-from tasks.oracle import DONE
+from tasks.prompts import DONE
 
 log = logging.getLogger(__name__)
 DEFAULT_MAX_BATCH = 16  # requests decoded together; 1 turns micro-batching off

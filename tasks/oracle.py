@@ -22,10 +22,10 @@ from tasks.planning import (
     at_place,
     stacked,
 )
+from tasks.prompts import DONE
 from tasks.thresholds import SORT_TOLERANCE
 from tasks.tidy import TidyGoal
 
-DONE = "done"
 BLOCKED_RE = re.compile(r"blocked: <obj_(\d+)>")
 SORT_SETTLED = SORT_TOLERANCE - 0.005  # a block this close to its corner is left alone
 REGION_CLEAR = 0.11  # objects this close to a target point are moved away if it is full

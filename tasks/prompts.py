@@ -11,6 +11,8 @@ import random
 from bus.sim_messages import Observation
 from tasks.base import Split
 
+DONE = "done"  # the step that ends a plan
+
 # {slots} are filled by the family: e for an entity or colour reference, c for a colour, ...
 TEMPLATES: dict[str, dict[str, tuple[str, ...]]] = {
     "q1": {

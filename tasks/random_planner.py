@@ -8,7 +8,7 @@ from bus.sim_messages import Observation
 from tasks import qa
 from tasks import world_view as W
 from tasks.base import Episode, StepRecord, Task
-from tasks.oracle import DONE
+from tasks.prompts import DONE
 
 REGIONS = ("top_left", "top_right", "bottom_left", "bottom_right", "center", "top", "bottom")
 DONE_PROBABILITY = 0.1

@@ -17,7 +17,7 @@ import numpy as np
 
 from bus.sim_messages import Disturbance, Observation, ResetRequest, SkillResult
 from tasks.base import Episode, Rejected, Split, StepRecord, Task
-from tasks.oracle import DONE
+from tasks.prompts import DONE
 
 MAX_RESAMPLES = 60
 SPLIT_SEED_OFFSET = {"train": 1_000_000, "test": 0, "color": 2_000_000, "paraphrase": 3_000_000,

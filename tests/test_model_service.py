@@ -31,7 +31,7 @@ from model_host.service import check_observation
 from model_host.serving import answer_body, step_body
 from sim_host.env import TabletopEnv
 from tabletalk.eval_command import DEFAULT_CHECKPOINT
-from tasks.oracle import DONE
+from tasks.prompts import DONE
 from tasks.runner import LocalSimClient, start_episode
 from tasks.suites import all_tasks
 from tests.conftest import wait_until
