@@ -95,7 +95,7 @@ def cmd_ask(args: argparse.Namespace, bus_config: ConfigFn) -> int:
 
 
 def cmd_bench(args: argparse.Namespace, bus_config: ConfigFn) -> int:
-    from tabletalk import bench_e2e
+    from bench import e2e as bench_e2e
 
     progress = (lambda line: print(line, file=sys.stderr, flush=True)) if args.json else print
     result = bench_e2e.run(max(1, args.conversations), args.threads, progress)

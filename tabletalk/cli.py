@@ -74,7 +74,7 @@ def cmd_doctor(args: argparse.Namespace) -> int:
 def cmd_bench_bus(args: argparse.Namespace) -> int:
     import msgspec
 
-    from bus import bench
+    from bench import bus as bench
 
     if args.peer:
         bench.peer_main(_bus_config(args))
@@ -127,7 +127,7 @@ def cmd_eval(args: argparse.Namespace) -> int:
 def cmd_bench_sim(args: argparse.Namespace) -> int:
     import msgspec
 
-    from tabletalk import bench_sim
+    from bench import sim as bench_sim
 
     progress = (lambda line: print(line, file=sys.stderr)) if args.json else print
     result = bench_sim.run(args.episodes, progress)
@@ -164,7 +164,7 @@ def cmd_model(args: argparse.Namespace) -> int:
 def cmd_bench_model(args: argparse.Namespace) -> int:
     import msgspec
 
-    from tabletalk import bench_model
+    from bench import model as bench_model
 
     def progress(line: str) -> None:
         print(line, file=sys.stderr, flush=True)

@@ -236,7 +236,7 @@ def cmd_infer(args: argparse.Namespace) -> int:
 
 
 def cmd_bench(args: argparse.Namespace) -> int:
-    from tabletalk import bench_profiles
+    from bench import profiles as bench_profiles
 
     try:
         sizes = [int(s) for s in args.sizes.split(",") if s.strip()]

@@ -10,7 +10,7 @@ import pytest
 import zenoh
 
 from bus import keys
-from bus.bench import BenchCount, BenchStart
+from bench.bus import BenchCount, BenchStart
 from bus.liveliness import LiveService, list_alive, watch_alive
 from bus.messages import ErrorReply, Ping, ServiceInfo
 from bus.rpc import ServiceError, ServiceUnavailable, request

@@ -6,9 +6,9 @@ from __future__ import annotations
 import pytest
 
 from bus.profile_messages import Scenario
-from profiles.evaluation import score_inference
+from bench.profile_scoring import score_inference
 from profiles.inference import TidyInference, attributes
-from profiles.scenarios import SPLITS, TAXONOMY, scenarios, split_items
+from bench.tidy_scenarios import SPLITS, TAXONOMY, scenarios, split_items
 
 
 @pytest.fixture(scope="module")

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import pytest
 
-from profiles.evaluation import labelled_messages, score_extraction
+from bench.profile_scoring import labelled_messages, score_extraction
 from profiles.understanding import Understanding
 
 MIN_PRECISION = 0.9  # on the shipped labelled set; the bench prints the exact figures

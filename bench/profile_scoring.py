@@ -11,7 +11,7 @@ from importlib import resources
 
 from bus.profile_messages import Operation
 from profiles.inference import TidyInference, nearest_example
-from profiles.scenarios import LabelledScenario
+from bench.tidy_scenarios import LabelledScenario
 from profiles.understanding import Understanding, signature
 
 LABELLED_FILE = "extraction.jsonl"

@@ -21,9 +21,9 @@ import numpy as np
 
 from bus import vocab
 from bus.profile_messages import Operation, SceneItem
-from profiles import scenarios as synthetic
+from bench import tidy_scenarios as synthetic
 from profiles.engine import ProfileEngine
-from profiles.evaluation import labelled_messages, score_extraction, score_inference
+from bench.profile_scoring import labelled_messages, score_extraction, score_inference
 from profiles.retrieval import KIND_PRIOR, TERM_WEIGHT, query_terms, retrieve
 from profiles.store import ProfileStore
 from profiles.textmodel import TextModel

@@ -1,11 +1,11 @@
 """A short reliability run: feasible pick / place / stack / push sequences checked physically.
 
-The full measurement is ``python -m sim_host.reliability --episodes 200``.
+The full measurement is ``tabletalk bench reliability --episodes 200``.
 """
 
 from __future__ import annotations
 
-from sim_host.reliability import run
+from bench.reliability import run
 
 
 def test_short_reliability_run() -> None:
