@@ -12,19 +12,16 @@ from __future__ import annotations
 import math
 import os
 from collections.abc import Callable
-from typing import TYPE_CHECKING
 
 import numpy as np
 
 from sim_host import constants as C
 from sim_host.geometry import Footprint
 from sim_host.hand import TICK, half_turn
+from sim_host.motion import Motion
 from sim_host.outcome import OK, Outcome, fail
 from sim_host.parse import Skill, entity
 from sim_host.regions import on_table, region_point
-
-if TYPE_CHECKING:
-    from sim_host.skills import Skills
 
 _DEBUG = bool(os.environ.get("SIM_DEBUG"))
 PUSHER_HALF = 2 * C.FINGER_HALF_THICKNESS  # closed fingers: half thickness along the push
@@ -35,12 +32,12 @@ Aim = Callable[[], tuple[np.ndarray, float] | None]
 
 
 class Pusher:
-    """Runs one push of one object for a :class:`Skills`."""
+    """Runs one push of one object with the moves pick and place use too (:class:`Motion`)."""
 
-    def __init__(self, skills: Skills, obj: int) -> None:
-        self.skills = skills
-        self.sim = skills.sim
-        self.hand = skills.hand
+    def __init__(self, motion: Motion, obj: int) -> None:
+        self.motion = motion
+        self.sim = motion.sim
+        self.hand = motion.hand
         self.obj = obj
         self.pushing = False
         self.approaches = 0
@@ -65,7 +62,7 @@ class Pusher:
                 return None  # the target started to move: they touch
             if target in self.sim.touching(self.obj):
                 return None  # in contact: done, whatever the bounding boxes say
-            fp, tf = self.skills.footprint(self.obj), self.skills.footprint(target)
+            fp, tf = self.motion.footprint(self.obj), self.motion.footprint(target)
             to = np.array([tf.x - fp.x, tf.y - fp.y])
             d = to / max(float(np.linalg.norm(to)), 1e-9)
             # bounding boxes overestimate round or turned shapes: creep on until contact
@@ -78,8 +75,8 @@ class Pusher:
 
     def waypoint(self, goal: np.ndarray, exclude: set[int]) -> np.ndarray | None:
         """A point beside the first object in the straight corridor to ``goal``, if any."""
-        sim, skills = self.sim, self.skills
-        me = skills.footprint(self.obj)
+        sim, motion = self.sim, self.motion
+        me = motion.footprint(self.obj)
         p = np.array([me.x, me.y])
         seg = goal - p
         length = float(np.linalg.norm(seg))
@@ -88,10 +85,10 @@ class Pusher:
         u = seg / length
         n = np.array([-u[1], u[0]])
         blockers: list[tuple[float, Footprint]] = []
-        for k in skills.others(self.obj):
+        for k in motion.others(self.obj):
             if k in exclude or sim.spec(k).kind == "receptacle":
                 continue
-            f = skills.footprint(k)
+            f = motion.footprint(k)
             rel = np.array([f.x, f.y]) - p
             t = float(rel @ u)
             if (
@@ -104,7 +101,7 @@ class Pusher:
         t, f = min(blockers, key=lambda item: item[0])
         centre = np.array([f.x, f.y])
         side = -1.0 if float((centre - p) @ n) > 0 else 1.0
-        others = [skills.footprint(k) for k in skills.others(self.obj)]
+        others = [motion.footprint(k) for k in motion.others(self.obj)]
         for sign in (side, -side):
             w = centre + sign * n * (f.radius + me.radius + C.PUSH_DETOUR_GAP)
             w -= u * min(t, f.radius + me.radius)  # pass it before its centre line
@@ -117,7 +114,7 @@ class Pusher:
 
     def run(self, aim: Aim) -> str | None:
         """Push until ``aim`` says arrived; None on arrival or a failure reason."""
-        sim, skills = self.sim, self.skills
+        sim, motion = self.sim, self.motion
         while self.ticks * TICK < C.PUSH_TIME_MAX:
             if sim.position(self.obj)[2] < C.OFF_TABLE_Z:
                 return f"fell: {entity(self.obj)} went off the table"
@@ -125,7 +122,7 @@ class Pusher:
             if arrived is None:
                 return None
             d, dist = arrived
-            fp = skills.footprint(self.obj)
+            fp = motion.footprint(self.obj)
             p = np.array([fp.x, fp.y])
             r = fp.support(d)
             contact = p - d * (r + PUSHER_HALF)
@@ -151,13 +148,13 @@ class Pusher:
         if self.approaches > C.PUSH_MAX_APPROACHES:
             return "timeout"
         pre = p - d * (r + PUSHER_HALF + C.PUSH_APPROACH_GAP)
-        if not self.skills._reachable(pre):
+        if not self.motion.reachable(pre):
             return "unreachable"
         yaw = half_turn(math.atan2(d[1], d[0]), float(self.hand.target[3]))
-        self.skills._travel(pre, yaw, None)
-        motion = self.hand.move([pre[0], pre[1], PUSH_Z], speed=C.DESCEND_SPEED)
-        if motion.stalled:
-            return self.skills._blocked(self.obj, motion.touched)
+        self.motion.travel(pre, yaw, None)
+        lowered = self.hand.move([pre[0], pre[1], PUSH_Z], speed=C.DESCEND_SPEED)
+        if lowered.stalled:
+            return self.motion.blocked(self.obj, lowered.touched)
         self.pushing = True
         return None
 
@@ -187,13 +184,13 @@ class Pusher:
         back = e[:2] + away / max(float(np.linalg.norm(away)), 1e-9) * C.PUSH_BACK_OFF
         hand.target[:3] = e[:3]
         hand.move([back[0], back[1], e[2]], speed=C.DESCEND_SPEED, stall_guard=False)
-        self.skills._lift()
+        self.motion.lift()
         hand.settle()
 
 
-def push(skills: Skills, obj: int, skill: Skill) -> Outcome:
+def push(motion: Motion, obj: int, skill: Skill) -> Outcome:
     """push(obj, to=object | region | point), judged from where the object ends up."""
-    sim = skills.sim
+    sim = motion.sim
     held = sim.held()
     if held is not None:
         return fail(f"holding {entity(held)}: place it first")
@@ -207,7 +204,7 @@ def push(skills: Skills, obj: int, skill: Skill) -> Outcome:
     if target == obj:
         return fail(f"cannot push {entity(obj)} to itself")
     if target is not None:
-        tf = skills.footprint(target)
+        tf = motion.footprint(target)
         goal = np.array([tf.x, tf.y])
         label = entity(target)
     else:
@@ -217,8 +214,8 @@ def push(skills: Skills, obj: int, skill: Skill) -> Outcome:
         label = skill.region or "the point"
         if not on_table(goal):
             return fail("unreachable: the point is off the table")
-    pusher = Pusher(skills, obj)
-    skills.hand.set_fingers(0.0)
+    pusher = Pusher(motion, obj)
+    motion.hand.set_fingers(0.0)
     exclude = {target} if target is not None else set()
     reason = None
     waypoint = pusher.waypoint(goal, exclude)
@@ -236,7 +233,7 @@ def push(skills: Skills, obj: int, skill: Skill) -> Outcome:
         return fail(f"fell: {entity(obj)} went off the table")
     if reason is not None and reason not in ("timeout",):
         return fail(reason)
-    fp = skills.footprint(obj)
+    fp = motion.footprint(obj)
     p = np.array([fp.x, fp.y])
     if target is not None:
         gap = sim.gap(obj, target)

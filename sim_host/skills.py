@@ -14,80 +14,22 @@ import numpy as np
 from sim_host import constants as C
 from sim_host.catalog import MAX_GRASP_WIDTH, GraspAxis
 from sim_host.geometry import Footprint, first_free, point_distance, separation, spiral
-from sim_host.hand import TICK, Hand, half_turn, wrap
+from sim_host.hand import TICK, half_turn, wrap
+from sim_host.motion import ON_TOP_SLACK, Motion
 from sim_host.outcome import OK, Outcome, fail
 from sim_host.parse import Skill, entity
 from sim_host.push import push as push_skill
 from sim_host.regions import on_table, region_point
-from sim_host.sim import HAND_OWNER, TABLE_OWNER, Sim
+from sim_host.sim import HAND_OWNER, TABLE_OWNER
 
 CLEAR_ENOUGH = 0.03  # finger clearance beyond which grasp candidates count as equal
 TILTED = 0.3  # rad: objects tilted more than this are grasped by their rotated bounding box
 GRASP_SHIFT_MAX = C.GRASP_CLEARANCE - 0.004  # TCP offset toward the freer finger, at most
-ON_TOP_SLACK = 0.01  # an object whose bottom is this close to another's top may rest on it
 PLACE_TURNS = (0.0, math.pi / 2, -math.pi / 2, math.pi / 4, -math.pi / 4)  # hand turns tried
 
 
-class Skills:
+class Skills(Motion):
     """The skill controllers of one scene."""
-
-    def __init__(self, sim: Sim, hand: Hand) -> None:
-        self.sim = sim
-        self.hand = hand
-
-    # --- shared geometry ------------------------------------------------------------------
-
-    def footprint(self, obj: int) -> Footprint:
-        p, h = self.sim.position(obj), self.sim.half[obj - 1]
-        return Footprint(float(p[0]), float(p[1]), self.sim.yaw(obj), float(h[0]), float(h[1]))
-
-    def others(self, *exclude: int) -> list[int]:
-        return [k for k in self.sim.objects() if k not in exclude]
-
-    def transit_z(self, held: int | None = None) -> float:
-        """A height at which the hand (and what it holds) clears every object."""
-        tops = [self.sim.top(k) for k in self.others(*(h for h in [held] if h))]
-        below = C.FINGER_TIP_DEPTH
-        if held is not None:
-            below = max(below, self.sim.hand()[2] - self.sim.bottom(held))
-        return max([0.0, *tops]) + below + C.TRANSIT_CLEARANCE
-
-    def above_of(self, obj: int) -> list[int]:
-        """Objects resting on ``obj`` (from contacts)."""
-        return [k for k in self.others(obj) if self.sim.resting_on(k) == obj]
-
-    def _blocked(self, obj: int, touched: set[int]) -> str:
-        others = sorted(touched - {obj})
-        top = self.sim.top(obj)
-        fp = self.footprint(obj)
-        for k in others:
-            if self.sim.bottom(k) >= top - ON_TOP_SLACK and fp.contains(self.sim.position(k), 0.01):
-                return f"blocked: {entity(k)} is on top"
-        if others:
-            return f"blocked: {entity(others[0])} is in the way"
-        return f"blocked: the hand could not reach {entity(obj)}"
-
-    def _lift(self, height: float | None = None, held: int | None = None) -> None:
-        z = self.sim.hand()[2]
-        goal = max(z + C.RETREAT_HEIGHT, self.transit_z(held)) if height is None else height
-        here = self.hand.target[:3].copy()
-        here[2] = max(goal, z)
-        self.hand.move(here, speed=C.DESCEND_SPEED, stall_guard=False)
-
-    def _reachable(self, xy: np.ndarray) -> bool:
-        return (
-            C.HAND_RANGE_X[0] + 0.02 <= xy[0] <= C.HAND_RANGE_X[1] - 0.02
-            and C.HAND_RANGE_Y[0] + 0.02 <= xy[1] <= C.HAND_RANGE_Y[1] - 0.02
-        )
-
-    def _travel(self, xy: np.ndarray, yaw: float, held: int | None) -> None:
-        """Up to a safe height, across, keeping that height."""
-        z = max(self.transit_z(held), self.sim.hand()[2])
-        here = self.hand.target[:3].copy()
-        if here[2] < z - 1e-4:
-            here[2] = z
-            self.hand.move(here, stall_guard=False)
-        self.hand.move([xy[0], xy[1], z], yaw=yaw, stall_guard=False)
 
     # --- pick -----------------------------------------------------------------------------
 
@@ -163,12 +105,12 @@ class Skills:
                 f"the gripper opens {2 * C.MAX_FINGER_OPENING:.2f} m"
             )
         p = sim.position(obj)
-        if p[2] < C.OFF_TABLE_Z or not self._reachable(p[:2]):
+        if p[2] < C.OFF_TABLE_Z or not self.reachable(p[:2]):
             return fail("unreachable")
         yaw, centre, width = self._grasp_choice(obj)
         zg = self.grasp_height(obj)
         hand.set_fingers(width + 2 * C.GRASP_CLEARANCE)
-        self._travel(centre, yaw, None)
+        self.travel(centre, yaw, None)
         hand.open(width + 2 * C.GRASP_CLEARANCE)
 
         def bumped() -> bool:  # the hand touched something other than the target
@@ -176,8 +118,8 @@ class Skills:
 
         motion = hand.move([centre[0], centre[1], zg], speed=C.DESCEND_SPEED, guard=bumped)
         if motion.stalled or motion.guarded:
-            reason = self._blocked(obj, motion.touched)
-            self._lift()
+            reason = self.blocked(obj, motion.touched)
+            self.lift()
             return fail(reason)
         start_bottom = sim.bottom(obj)
         hand.close()
@@ -186,12 +128,12 @@ class Skills:
             both = sorted((left & right) - {obj})
             reason = f"blocked: {entity(both[0])} is in the way" if both else "missed"
             hand.open(width + 2 * C.GRASP_CLEARANCE)
-            self._lift()
+            self.lift()
             return fail(reason)
         lift = max(self.transit_z(obj), zg + C.LIFT_HEIGHT)
         motion = hand.move([centre[0], centre[1], lift], speed=C.DESCEND_SPEED)
         if motion.stalled:
-            return fail(self._blocked(obj, motion.touched))
+            return fail(self.blocked(obj, motion.touched))
         hand.wait(2 * TICK)
         if sim.held() != obj or sim.bottom(obj) - start_bottom < C.LIFT_CHECK:
             return fail("slipped")
@@ -255,14 +197,14 @@ class Skills:
         c, s = math.cos(turn), math.sin(turn)
         offset = np.array([c * offset[0] - s * offset[1], s * offset[0] + c * offset[1]])
         goal = np.asarray(xy, dtype=float) - offset
-        if not self._reachable(goal):
+        if not self.reachable(goal):
             return fail("unreachable")
         yaw = float(hand.target[3]) + turn
         if not C.HAND_RANGE_YAW[0] + 0.1 < yaw < C.HAND_RANGE_YAW[1] - 0.1:
             yaw -= math.copysign(
                 math.pi, yaw
             )  # same footprint: boxes are symmetric under a half turn
-        self._travel(goal, yaw, obj)
+        self.travel(goal, yaw, obj)
         # closed loop: correct for how the object actually sits in the fingers now
         offset = point(obj)[:2] - sim.hand()[:2]
         goal = np.asarray(xy, dtype=float) - offset
@@ -283,12 +225,12 @@ class Skills:
             motion = hand.move([goal[0], goal[1], release_z], speed=C.PLACE_SPEED, guard=touched)
         hit = sorted(k for k in sim.touching(obj) | motion.touched if k not in allowed and k != obj)
         if motion.stalled or hit:
-            self._lift(held=obj)
+            self.lift(held=obj)
             if hit and hit[0] >= 1:
                 return fail(f"blocked: {entity(hit[0])} is in the way")
             return fail("blocked")
         hand.open(sim.finger_gap() + 2 * C.RELEASE_OPENING)
-        self._lift()
+        self.lift()
         hand.settle()
         if sim.held() == obj:
             return fail(f"stuck: {entity(obj)} stayed in the gripper")
