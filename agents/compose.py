@@ -16,11 +16,24 @@ from bus.profile_messages import Preference, Scenario
 from bus.sim_messages import ObjectState, Observation
 from tasks import thresholds as T
 from tasks import world_view as W
-from tasks.langtable import CORNERS, best_assignment
-from tasks.oracle import SQUAT_RADIUS
-from tasks.planning import PLACES, CenterClear, GraspGoal, MaxHeight, NoTouch, PlaceGoal, StackGoal
+from tasks.goals import (
+    CORNERS,
+    CenterClear,
+    Constraint,
+    Goal,
+    GraspGoal,
+    MaxHeight,
+    NoTouch,
+    PlaceGoal,
+    StackGoal,
+    TidyGoal,
+    in_corner,
+    squatting,
+)
+from tasks.langtable import best_assignment
+from tasks.planning import PLACES
 from tasks.prompts import CONSTRAINT_CLAUSES, TEMPLATES
-from tasks.tidy import PLURAL, TidyGoal
+from tasks.tidy import PLURAL
 
 REGION_WORDS = {
     **PLACES,
@@ -30,6 +43,7 @@ REGION_WORDS = {
     "right": "right side of the table",
 }
 DEFAULT_BUDGET = 10
+STACK_FAMILY = StackGoal.family
 FAVOURITE_RE = re.compile(r"\bmy (favourite|favorite|fave)( one| block| thing| object)?\b")
 
 # Infer(scenario) → receptacle name per unseen object (the profiles inference API)
@@ -41,10 +55,10 @@ class SubTask:
     """One instruction for the model, closed loop, and what must hold when it is done."""
 
     instruction: str
-    goal: object  # tasks' goal dataclasses: GraspGoal, StackGoal, PlaceGoal, TidyGoal, SortGoal
+    goal: Goal  # what the physics must show at the end (tasks.goals)
     summary: str  # for the person: "put the red cube (<obj_1>) in the top left corner"
     budget: int = DEFAULT_BUDGET
-    constraints: list[object] = field(default_factory=list)  # NoTouch, MaxHeight, CenterClear
+    constraints: list[Constraint] = field(default_factory=list)  # checked throughout
     because: list[Preference] = field(default_factory=list)
 
 
@@ -67,10 +81,6 @@ class Clarify:
 @dataclass
 class Cannot:
     reason: str
-
-
-def _entity(o: ObjectState) -> str:
-    return o.entity
 
 
 def _clarify(g: Grounding, role: str) -> Clarify:
@@ -240,7 +250,7 @@ def _finish(
     predicates, words, from_profile, notes = _constraints(request.clauses, obs, profile, involved)
     for task in tasks:
         task.constraints = predicates
-        if isinstance(task.goal, StackGoal):
+        if task.goal.family == STACK_FAMILY:  # the family whose wording takes a clause
             task.instruction = _with_clauses(task.instruction, words)
             task.budget += 2 if words else 0
         task.because = _unique([*task.because, *used, *from_profile])
@@ -287,14 +297,7 @@ def _sort(obs: Observation, profile: Profile) -> tuple[list[SubTask], list[Prefe
         return W.distance_xy(o.position, obs.regions[corners[o.color]])
 
     def settled(o: ObjectState) -> bool:
-        return off(o) <= T.SORT_TOLERANCE
-
-    def squatting(o: ObjectState) -> bool:
-        return any(
-            W.distance_xy(o.position, obs.regions[c]) < SQUAT_RADIUS
-            for k, c in corners.items()
-            if k != o.color
-        )
+        return in_corner(obs, o, corners[o.color])
 
     if all(settled(o) for o in blocks):
         return Cannot("The blocks are already sorted by colour into corners.")
@@ -302,7 +305,7 @@ def _sort(obs: Observation, profile: Profile) -> tuple[list[SubTask], list[Prefe
         o.color: o for o in sorted(blocks, key=off, reverse=True) if settled(o)
     }
     tasks = []
-    for o in sorted(blocks, key=lambda o: (not squatting(o), off(o))):
+    for o in sorted(blocks, key=lambda o: (not squatting(obs, o, corners), off(o))):
         if settled(o):
             continue
         corner = corners[o.color]

@@ -1,12 +1,10 @@
-"""Closed-loop execution, PaLM-E's planning loop: the model picks the next step from the
-current observation and the steps so far, the sim runs it, the physics says how it went.
-
-A failed step stays in the history the model reads, so the next step is a re-plan from
-the new state; a ``done`` that the physics does not confirm, or a run of failures, starts
-the instruction again from the current scene. A sim or model host that stops answering
-pauses the episode until its liveliness token is back. The person's cancel, the step
-budget and ``done`` end it. Every step is judged by the sim's result, cross-checked with
-the model's failure detection.
+"""The assistant's side of the episode loop (tasks.episode, the one `tabletalk eval` runs):
+the model host plans each step from the live observation, the sim runs it, under the
+``default`` policy: a ``done`` the physics does not confirm, or a run of failures, starts the
+instruction again from the current scene, and every pick is cross-checked with the model's
+failure detection. Here the loop is wired to the bus: a sim or model host that stops
+answering pauses the episode until its liveliness token is back, the person's cancel ends
+it, and each step becomes an event for the chat.
 """
 
 from __future__ import annotations
@@ -20,19 +18,14 @@ from agents.compose import SubTask
 from bus.assistant_messages import ExecutedStep
 from bus.model_messages import StepReply
 from bus.rpc import ServiceUnavailable
+from bus.sim_client import SkillRefused
 from bus.sim_messages import Observation, SkillResult
-from tasks import world_view as W
 from tasks.base import StepRecord
-from tasks.langtable import SortGoal, sorted_into_corners
-from tasks.planning import GraspGoal, PlaceGoal, StackGoal, at_place, constraint_holds, stacked
-from tasks.runner import SkillRefused
-from tasks.tidy import TidyGoal, tidied
+from tasks.episode import DEFAULT, UNCONFIRMED_DONE, Policy, Watcher, run_instruction
+from tasks.prompts import DONE, failure_question
 
-MAX_REPLANS = 2  # fresh starts of one instruction after an unconfirmed done or failures
-MAX_FAILURES_IN_A_ROW = 3
 RESUME_WAIT_S = 120.0  # how long a paused episode waits for a service to come back
 WAIT_POLL_S = 1.0
-PICK_PREFIX = "pick "
 T = TypeVar("T")
 
 
@@ -71,28 +64,6 @@ class EpisodeRecord:
     @property
     def success(self) -> bool:
         return len(self.achieved) == len(self.subtasks) and all(self.achieved)
-
-
-def achieved(
-    task: SubTask, initial: Observation, record: list[StepRecord], now: Observation | None = None
-) -> bool:
-    """The sub-task's goal on the physical state ``now`` (default: after its last step), and
-    its constraints throughout."""
-    obs = now or (record[-1].observation if record else initial)
-    goal = task.goal
-    if isinstance(goal, GraspGoal):
-        ok = W.held(obs) == goal.target
-    elif isinstance(goal, StackGoal):
-        ok = stacked(obs, goal.top, goal.bottom)
-    elif isinstance(goal, PlaceGoal):
-        ok = at_place(obs, goal.target, goal.region)
-    elif isinstance(goal, TidyGoal):
-        ok = tidied(obs, goal.placement)
-    elif isinstance(goal, SortGoal):
-        ok = sorted_into_corners(obs, goal.colors)
-    else:
-        raise TypeError(f"unknown goal {goal!r}")
-    return ok and all(constraint_holds(c, initial, record) for c in task.constraints)
 
 
 def call_waiting(
@@ -134,16 +105,18 @@ class Executor:
         emit: Emit,
         cancel: threading.Event,
         wait_for: WaitFor,
+        policy: Policy = DEFAULT,
     ) -> None:
         self.sim, self.model, self.emit = sim, model, emit
         self.cancel = cancel
         self.wait_for = wait_for
+        self.policy = policy
 
-    def _call(self, role: str, job: Callable[[], T]) -> T:
+    def call(self, role: str, job: Callable[[], T]) -> T:
         return call_waiting(role, job, self.emit, self.cancel, self.wait_for)
 
     def run(self, subtasks: list[SubTask]) -> EpisodeRecord:
-        initial = self._call("sim", self.sim.state)
+        initial = self.call("sim", self.sim.state)
         rec = EpisodeRecord(subtasks, initial, initial)
         try:
             for i, task in enumerate(subtasks):
@@ -156,90 +129,76 @@ class Executor:
         return rec
 
     def _run_one(self, task: SubTask, rec: EpisodeRecord, pending: list[str]) -> bool:
-        start = rec.final
-        record: list[StepRecord] = []
-        steps: list[str] = []  # what the model reads as "steps so far"
-        failures = replans = used = 0
-        seen_disturbances = start.disturbances
         self.emit("instruction", text=task.instruction, pending=pending)
-        while True:
-            if self.cancel.is_set():
-                rec.stopped = "cancelled"
-                return False
-            if used >= task.budget:
-                rec.stopped = "budget"
-                return achieved(task, start, record, rec.final)
-            # the live state, not the last skill's result: the world may have moved since
-            obs = rec.final = self._call("sim", self.sim.state)
-            if obs.disturbances > seen_disturbances:
-                seen_disturbances = obs.disturbances
-                self.emit("scene", observation=obs)
-                self.emit(
-                    "status", text="Something moved on the table; re-planning from what I see now."
-                )
-            reply = self._call(
-                "model", lambda o=obs, s=list(steps): self.model.step(task.instruction, o, s)
+        outcome = run_instruction(
+            task.goal, task.constraints, task.budget, _Sim(self), _Planner(self, task.instruction),
+            self.policy, rec.final, verify=self._verify, watcher=_Events(self, task, rec),
+            cancelled=self.cancel.is_set, refused=(SkillRefused,),
+        )  # fmt: skip
+        rec.final = outcome.final
+        rec.replans += outcome.replans
+        rec.stopped = outcome.stopped
+        return outcome.achieved and outcome.stopped != "cancelled"
+
+    def _verify(self, step: str, obs: Observation) -> str:
+        return self.call("model", lambda: self.model.answer(failure_question(step), obs))
+
+
+class _Sim:
+    """The sim as the episode loop's world, waiting out a sim that is down."""
+
+    def __init__(self, executor: Executor) -> None:
+        self.executor = executor
+
+    def state(self) -> Observation:
+        return self.executor.call("sim", self.executor.sim.state)
+
+    def skill(self, text: str) -> SkillResult:
+        return self.executor.call("sim", lambda: self.executor.sim.skill(text))
+
+
+class _Planner:
+    """The model host as the episode loop's planner for one instruction."""
+
+    def __init__(self, executor: Executor, instruction: str) -> None:
+        self.executor, self.instruction = executor, instruction
+
+    def next_step(self, obs: Observation, history: list[StepRecord]) -> str:
+        steps = [r.step for r in history]
+        reply = self.executor.call(
+            "model", lambda: self.executor.model.step(self.instruction, obs, steps)
+        )
+        return DONE if reply.done else reply.step
+
+
+class _Events(Watcher):
+    """The loop's progress as the assistant's events."""
+
+    def __init__(self, executor: Executor, task: SubTask, rec: EpisodeRecord) -> None:
+        self.emit, self.task, self.rec = executor.emit, task, rec
+
+    def planned(self, step: str) -> None:
+        self.rec.plan.append(step)
+        self.emit("plan", plan=list(self.rec.plan))
+        self.emit("step_started", step=step)
+
+    def finished(self, record: StepRecord) -> None:
+        self.rec.final = record.observation
+        self.rec.executed.append(ExecutedStep(step=record.step, ok=record.ok, reason=record.reason))
+        self.emit("step_finished", step=record.step, ok=record.ok, reason=record.reason)
+        self.emit("scene", observation=record.observation)
+
+    def moved(self, obs: Observation) -> None:
+        self.rec.final = obs
+        self.emit("scene", observation=obs)
+        self.emit("status", text="Something moved on the table; re-planning from what I see now.")
+
+    def replanning(self, why: str) -> None:
+        if why == UNCONFIRMED_DONE:
+            text = (
+                f'The model said done, but the table does not show "{self.task.summary}" yet; '
+                "re-planning."
             )
-            if reply.done:
-                if achieved(task, start, record, obs):
-                    return True
-                if replans >= MAX_REPLANS:
-                    return False
-                replans += 1
-                rec.replans += 1
-                steps = []
-                self.emit(
-                    "status",
-                    text=f"The model said done, but the table does not show "
-                    f'"{task.summary}" yet; re-planning.',
-                )
-                continue
-            rec.plan.append(reply.step)
-            self.emit("plan", plan=list(rec.plan))
-            self.emit("step_started", step=reply.step)
-            result = self._execute(reply.step, obs)
-            record.append(StepRecord(reply.step, result.ok, result.reason, result.observation))
-            rec.final = result.observation
-            rec.executed.append(result.summary())
-            self.emit("step_finished", step=reply.step, ok=result.ok, reason=result.reason)
-            self.emit("scene", observation=rec.final)
-            steps.append(reply.step)
-            used += 1
-            failures = 0 if result.ok else failures + 1
-            if failures >= MAX_FAILURES_IN_A_ROW and replans < MAX_REPLANS:
-                replans += 1
-                rec.replans += 1
-                failures = 0
-                steps = []
-                self.emit(
-                    "status",
-                    text="Several steps failed in a row; re-planning from the current scene.",
-                )
-
-    def _execute(self, step: str, before: Observation) -> _Result:
-        try:
-            result = self._call("sim", lambda: self.sim.skill(step))
-        except SkillRefused as refused:
-            return _Result(step, False, f"refused: {refused}", before)
-        reason = result.reason
-        if step.startswith(PICK_PREFIX):
-            verdict = self._call(
-                "model",
-                lambda: self.model.answer(f"Was {step} successful?", result.observation),
-            )
-            said_ok = verdict.strip().lower().startswith("yes")
-            if said_ok != result.ok:
-                note = f'the model\'s failure detection said "{verdict}"'
-                reason = f"{reason}; {note}" if reason else note
-        return _Result(step, result.ok, reason, result.observation)
-
-
-@dataclass
-class _Result:
-    step: str
-    ok: bool
-    reason: str
-    observation: Observation
-
-    def summary(self) -> ExecutedStep:
-        return ExecutedStep(step=self.step, ok=self.ok, reason=self.reason)
+        else:
+            text = "Several steps failed in a row; re-planning from the current scene."
+        self.emit("status", text=text)

@@ -3,6 +3,7 @@ next step by greedy decoding from the current observation."""
 
 from __future__ import annotations
 
+import hashlib
 import json
 from collections.abc import Callable
 from pathlib import Path
@@ -18,9 +19,18 @@ from model_host.datagen import qa_prompt
 from model_host.model import EmbodiedLM
 from model_host.train import CHECKPOINT
 from tasks.base import Episode, StepRecord, Task
-from tasks.prompts import planning_prompt
+from tasks.prompts import failure_question, planning_prompt
 
 MAX_ANSWER_TOKENS = 40
+
+
+def weights_sha256(folder: str | Path) -> str:
+    """The sha256 of a checkpoint folder's weights, hex: which model a number belongs to."""
+    digest = hashlib.sha256()
+    with (Path(folder) / CHECKPOINT).open("rb") as weights:
+        for chunk in iter(lambda: weights.read(1 << 20), b""):
+            digest.update(chunk)
+    return digest.hexdigest()
 
 
 class LoadedModel:
@@ -92,6 +102,10 @@ class ModelPlanner:
         self, task: Task, episode: Episode, obs: Observation, history: list[StepRecord]
     ) -> str:
         return self._complete(planning_prompt(episode.question, [r.step for r in history]), obs)
+
+    def verify(self, step: str, obs: Observation) -> str:
+        """Failure detection, as the fd family asks it: "Was pick <obj_j> successful?"."""
+        return self._complete(qa_prompt(failure_question(step)), obs)
 
     def _complete(self, body: str, obs: Observation) -> str:
         """An unreadable prompt (the model's own earlier step named an object the scene does

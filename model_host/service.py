@@ -17,7 +17,6 @@ and value; the service keeps serving.
 
 from __future__ import annotations
 
-import hashlib
 import json
 import logging
 import queue
@@ -49,7 +48,7 @@ from bus.schema import Message
 from bus.session import BusConfig
 from bus.sim_messages import Observation
 from model_host.features import MAX_OBJECTS, state_matrix
-from model_host.planner import LoadedModel
+from model_host.planner import LoadedModel, weights_sha256
 from model_host.serving import Completion, answer_body, complete_batch, step_body
 from model_host.train import CHECKPOINT
 from tasks.prompts import DONE
@@ -84,11 +83,7 @@ class ModelServiceConfig:
 
 def checkpoint_hash(folder: Path) -> str:
     """The first HASH_CHARS hex digits of the weights' sha256: which model answered."""
-    digest = hashlib.sha256()
-    with (folder / CHECKPOINT).open("rb") as weights:
-        for chunk in iter(lambda: weights.read(1 << 20), b""):
-            digest.update(chunk)
-    return digest.hexdigest()[:HASH_CHARS]
+    return weights_sha256(folder)[:HASH_CHARS]
 
 
 def checkpoint_facts(folder: Path, loaded: LoadedModel) -> dict[str, str]:

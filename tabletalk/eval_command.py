@@ -6,6 +6,7 @@ is reproducible and leaves any running stack alone; with --robot it uses that ru
 
 from __future__ import annotations
 
+import subprocess
 import sys
 from pathlib import Path
 
@@ -13,12 +14,13 @@ import msgspec
 
 from bus.liveliness import LiveService
 from bus.session import BusConfig, open_session
+from bus.sim_client import SimClient
 from tabletalk.local_graph import LocalGraph
 from tasks.evaluate import EvalConfig, EvalReport, evaluate, format_table
 from tasks.oracle import OraclePlanner
 from tasks.random_planner import RandomPlanner
-from tasks.sim_client import BusSimClient
 
+GIT_TIMEOUT_S = 10.0
 DEFAULT_CHECKPOINT = Path(__file__).resolve().parent.parent / "model_host/checkpoints/default"
 
 
@@ -62,12 +64,44 @@ def main(
 
     if robot is not None:
         with open_session(bus) as session:
-            report = evaluate(config, [BusSimClient(session, robot)], make_planner, progress)
+            report = evaluate(config, [SimClient(session, robot)], make_planner, progress)
     else:
         robots = [f"eval{i}" for i in range(workers)]
         services = [["sim", "--robot", r, "--publish-hz", "0", "--camera-hz", "0"] for r in robots]
         with LocalGraph(services, [LiveService("sim", r) for r in robots]) as graph:
-            sims = [BusSimClient(graph.session, r) for r in robots]
+            sims = [SimClient(graph.session, r) for r in robots]
             report = evaluate(config, sims, make_planner, progress)
+    report = msgspec.structs.replace(
+        report,
+        checkpoint_sha256=_weights_of(config.planner, checkpoint),
+        commit=code_commit(),
+    )
     _print(report, as_json, show_failures)
     return 0
+
+
+def _weights_of(planner: str, checkpoint: str | None) -> str:
+    if planner != "model":
+        return ""
+    from model_host.planner import weights_sha256
+
+    return weights_sha256(checkpoint or DEFAULT_CHECKPOINT)
+
+
+def code_commit() -> str:
+    """The git commit of the code that ran ("+dirty" when it had uncommitted changes), or
+    "unknown" outside a git checkout (an installed image)."""
+    root = Path(__file__).resolve().parent.parent
+
+    def git(*args: str) -> str:
+        return subprocess.run(
+            ["git", "-C", str(root), *args], capture_output=True, text=True, check=True,
+            timeout=GIT_TIMEOUT_S,
+        ).stdout.strip()  # fmt: skip
+
+    try:
+        commit = git("rev-parse", "HEAD")
+        dirty = git("status", "--porcelain", "--untracked-files=no")
+    except (OSError, subprocess.SubprocessError):
+        return "unknown"
+    return commit + ("+dirty" if dirty else "")

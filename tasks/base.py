@@ -14,6 +14,7 @@ from dataclasses import dataclass, field
 from typing import ClassVar, Literal
 
 from bus.sim_messages import Observation, Scene, SceneObject
+from tasks.goals import Constraint, Verdict, judge
 
 Split = Literal["train", "test", "color", "paraphrase", "disturb"]
 SPLITS: tuple[Split, ...] = ("train", "test", "color", "paraphrase", "disturb")
@@ -35,10 +36,10 @@ class Episode:
     split: Split
     scene: Scene
     question: str  # the instruction or question, with entity tokens or colour references
-    goal: object
+    goal: object  # a tasks.goals.Goal for planning families, the question's data otherwise
     step_budget: int
     answer: str = ""  # expected answer (qa/binary), set by bind()
-    constraints: list[object] = field(default_factory=list)
+    constraints: list[Constraint] = field(default_factory=list)
     disturb_after: int | None = None  # apply a disturbance after this many skills
 
 
@@ -80,16 +81,21 @@ class Task:
         raise NotImplementedError
 
     def success(self, episode: Episode, initial: Observation, record: list[StepRecord]) -> bool:
-        """Planning families: the goal predicate on the physical state (and the history)."""
-        raise NotImplementedError
+        """Planning families: the goal on the final physical state, the constraints on every
+        observation of the episode."""
+        return self.verdict(episode, initial, record).ok
+
+    def verdict(self, episode: Episode, initial: Observation, record: list[StepRecord]) -> Verdict:
+        return judge(episode.goal, episode.constraints, observations(initial, record))
 
     @property
     def metric(self) -> Metric:
         return METRIC_OF_KIND[self.kind]
 
 
-def final(initial: Observation, record: list[StepRecord]) -> Observation:
-    return record[-1].observation if record else initial
+def observations(initial: Observation, record: list[StepRecord]) -> list[Observation]:
+    """Every observation of an episode, first to last."""
+    return [initial, *(r.observation for r in record)]
 
 
 # --- scene composition ------------------------------------------------------------------------

@@ -12,6 +12,7 @@ from dataclasses import dataclass
 import msgspec
 
 from tasks.base import Split
+from tasks.episode import DEFAULT, policy_named
 from tasks.runner import (
     EpisodeResult,
     Planner,
@@ -35,6 +36,9 @@ class EvalReport(msgspec.Struct):
     episodes: int  # per task, object counts taken in turn
     results: dict[str, TaskScore]
     failures: list[EpisodeResult] = []
+    policy: str = "strict"  # the episode loop's policy (tasks.episode); reports before it: strict
+    checkpoint_sha256: str = ""  # the model's weights (planner model), else ""
+    commit: str = ""  # the git commit the code was at ("+dirty" with uncommitted changes)
 
 
 @dataclass(frozen=True)
@@ -45,9 +49,11 @@ class EvalConfig:
     episodes: int
     seed: int = 0
     split: Split = "test"
+    policy: str = DEFAULT.name
 
     def __post_init__(self) -> None:
         suite_tasks(self.suite)  # ValueError names an unknown suite
+        policy_named(self.policy)
         object_counts(self.objects)
         if self.episodes < 1:
             raise ValueError(f"bad episode count {self.episodes}: need at least 1")
@@ -67,6 +73,7 @@ def evaluate(
             jobs.put((task.id, counts[index % len(counts)], index))
     total = jobs.qsize()
     by_id = {t.id: t for t in tasks}
+    policy = policy_named(config.policy)
     results: list[EpisodeResult] = []
     errors: list[BaseException] = []
     lock = threading.Lock()
@@ -80,7 +87,9 @@ def evaluate(
                 return
             seed = episode_seed(task_id, n, index, config.seed, config.split)
             try:
-                result = run_episode(by_id[task_id], planner, sim, n, config.split, seed)
+                result = run_episode(
+                    by_id[task_id], planner, sim, n, config.split, seed, policy=policy
+                )
             except BaseException as error:
                 errors.append(error)
                 return
@@ -109,6 +118,7 @@ def evaluate(
     return EvalReport(
         planner=make_planner(0, sims[0]).name, suite=config.suite, objects=config.objects,
         seed=config.seed, split=config.split, episodes=config.episodes, results=scores,
+        policy=policy.name,
         failures=sorted((r for r in results if not r.score), key=lambda r: (r.task, r.seed)),
     )  # fmt: skip
 
@@ -117,7 +127,8 @@ def format_table(report: EvalReport) -> str:
     tasks = {t.id: t for t in suite_tasks(report.suite)}
     lines = [
         f"planner {report.planner}  suite {report.suite}  objects {report.objects}  "
-        f"split {report.split}  seed {report.seed}  episodes/task {report.episodes}",
+        f"split {report.split}  seed {report.seed}  episodes/task {report.episodes}  "
+        f"policy {report.policy}",
         f"{'task':<5} {'family':<22} {'metric':<9} {'value':>7} {'n':>5}",
     ]
     for task_id, s in report.results.items():

@@ -5,7 +5,6 @@ from __future__ import annotations
 
 import itertools
 import random
-from dataclasses import dataclass, field
 
 from bus.sim_messages import Observation, Scene
 from tasks import thresholds as T
@@ -15,40 +14,18 @@ from tasks.base import (
     Episode,
     Rejected,
     Split,
-    StepRecord,
     Task,
-    final,
     random_blocks,
 )
+from tasks.goals import CORNERS, ClusterGoal, PushPairGoal, SortGoal
 from tasks.prompts import pick_template
 
-CORNERS = ("top_left", "top_right", "bottom_left", "bottom_right")
 LANGTABLE_SHAPES = ("cube", "cylinder")  # small, compact: touching centres sit < 5 cm apart
 LANGTABLE_SIZES = ("small",)
 
 
 def _blocks(rng: random.Random, n: int, colors: list[str]):
     return random_blocks(rng, n, colors, shapes=LANGTABLE_SHAPES, sizes=LANGTABLE_SIZES)
-
-
-@dataclass
-class PushPairGoal:
-    corner: str
-    mover: int = 0  # set by bind(): the block closest to the corner
-    partner: int = 0
-
-
-@dataclass
-class SortGoal:
-    colors: list[str]
-    corners: dict[str, str] = field(default_factory=dict)  # the plan's target, set by bind()
-
-
-@dataclass
-class ClusterGoal:
-    side: str
-    members: list[int]  # set by bind() from the first observation
-    others: list[int]
 
 
 class BlockToBlock(Task):
@@ -78,12 +55,6 @@ class BlockToBlock(Task):
         if W.distance_xy(mover.position, partners[0].position) < T.BLOCK_TO_BLOCK:
             raise Rejected("already together")
 
-    def success(self, episode: Episode, initial: Observation, record: list[StepRecord]) -> bool:
-        end = final(initial, record)
-        g = episode.goal
-        a, b = W.by_id(end, g.mover), W.by_id(end, g.partner)
-        return not a.in_gripper and W.distance_xy(a.position, b.position) < T.BLOCK_TO_BLOCK
-
 
 def best_assignment(
     obs: Observation, colors: list[str], among: tuple[str, ...] = CORNERS
@@ -105,18 +76,6 @@ def best_assignment(
     return best
 
 
-def sorted_into_corners(obs: Observation, colors: list[str]) -> bool:
-    """Some one-colour-per-corner assignment has every block within tolerance of its corner."""
-    for corners in itertools.permutations(CORNERS, len(colors)):
-        if all(
-            not o.in_gripper and W.distance_xy(o.position, obs.regions[corner]) <= T.SORT_TOLERANCE
-            for color, corner in zip(colors, corners, strict=True)
-            for o in W.with_color(obs, color)
-        ):
-            return True
-    return False
-
-
 class SortIntoCorners(Task):
     id, kind, title = "t2", "plan", "sort into corners"
 
@@ -132,23 +91,13 @@ class SortIntoCorners(Task):
         return Episode(self.id, seed, split, scene, question, goal, budget)
 
     def bind(self, episode: Episode, obs: Observation) -> None:
-        if sorted_into_corners(obs, episode.goal.colors):
+        if episode.goal.holds(obs):
             raise Rejected("already sorted")
         episode.goal.corners = best_assignment(obs, episode.goal.colors)
-
-    def success(self, episode: Episode, initial: Observation, record: list[StepRecord]) -> bool:
-        return sorted_into_corners(final(initial, record), episode.goal.colors)
 
 
 def side_sign(side: str) -> int:
     return -1 if side == "left" else 1
-
-
-def clustered(obs: Observation, members: list[int]) -> bool:
-    positions = [W.by_id(obs, m).position for m in members]
-    return all(
-        W.distance_xy(a, b) <= T.CLUSTER_DIAMETER for a, b in itertools.combinations(positions, 2)
-    ) and not any(W.by_id(obs, m).in_gripper for m in members)
 
 
 class OneSideTogether(Task):
@@ -173,13 +122,6 @@ class OneSideTogether(Task):
         g.others = [o.id for o in W.blocks(obs) if o.position[0] * sign < 0]
         if len(g.members) < 2 or not g.others:
             raise Rejected("need two blocks on the asked side and one on the other")
-        if clustered(obs, g.members):
+        if g.together(obs):
             raise Rejected("already together")
-
-    def success(self, episode: Episode, initial: Observation, record: list[StepRecord]) -> bool:
-        end, g = final(initial, record), episode.goal
-        unmoved = all(
-            W.distance_xy(W.by_id(end, o).position, W.by_id(initial, o).position) < T.UNMOVED
-            for o in g.others
-        )
-        return unmoved and clustered(end, g.members)
+        g.others_at = {o: W.by_id(obs, o).position for o in g.others}

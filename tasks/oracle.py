@@ -11,28 +11,28 @@ import re
 from bus.sim_messages import Observation
 from tasks import world_view as W
 from tasks.base import Episode, StepRecord, Task
-from tasks.langtable import ClusterGoal, PushPairGoal, SortGoal, best_assignment, clustered
-from tasks.planning import (
+from tasks.goals import (
     CenterClear,
+    ClusterGoal,
     GraspGoal,
     MaxHeight,
     NoTouch,
     PlaceGoal,
+    PushPairGoal,
+    SortGoal,
     StackGoal,
-    at_place,
-    stacked,
+    TidyGoal,
+    squatting,
 )
+from tasks.langtable import best_assignment
 from tasks.prompts import DONE
-from tasks.thresholds import SORT_TOLERANCE
-from tasks.tidy import TidyGoal
+from tasks.thresholds import SORT_SETTLED
 
 BLOCKED_RE = re.compile(r"blocked: <obj_(\d+)>")
-SORT_SETTLED = SORT_TOLERANCE - 0.005  # a block this close to its corner is left alone
 REGION_CLEAR = 0.11  # objects this close to a target point are moved away if it is full
 REGION_PRECLEAR = 0.05  # ... and this close, before even trying
 ON_POINT = 0.012  # a block this close to its corner point leaves room for a second one
 RECENT_STEPS = 4
-SQUAT_RADIUS = 0.15  # a block this close to another colour's corner is in the way
 CLUSTER_TOUCH = 0.07  # a member this close to the anchor is already with the group
 EDGE_SPOTS = ("center", "top", "bottom", "left", "right")
 PARKING = ("top_left", "top_right", "bottom_left", "bottom_right", "top", "bottom", "left", "right")
@@ -44,6 +44,10 @@ class OraclePlanner:
     def answer(self, task: Task, episode: Episode, obs: Observation) -> str:
         """Questions are answered from the observation by the task's own rules."""
         return task.expected(episode, obs, None)
+
+    def verify(self, step: str, obs: Observation) -> None:
+        """No failure detection of its own: the physics' result is the oracle's truth."""
+        return None
 
     def next_step(
         self, task: Task, episode: Episode, obs: Observation, history: list[StepRecord]
@@ -78,7 +82,7 @@ def _clear_or_pick(obs: Observation, target: int) -> str:
 
 def _grasp(obs: Observation, goal: GraspGoal) -> str:
     held = W.held(obs)
-    if held == goal.target:
+    if goal.holds(obs):
         return DONE
     if held is not None:
         return f"place {_e(held)} on the table"
@@ -120,7 +124,7 @@ def _stack(
     limit = next((c.height for c in constraints if isinstance(c, MaxHeight)), None)
     center = next((c for c in constraints if isinstance(c, CenterClear)), None)
     central = center is not None and _in_center(obs, bottom, center)
-    if stacked(obs, top, bottom) and held is None and not central:
+    if goal.holds(obs) and held is None and not central:
         return DONE
     bottom_too_high = limit is not None and W.stack_height(obs, bottom) + 1 > limit
     bottom_central = central
@@ -144,7 +148,7 @@ def _stack(
         above = W.topmost_above(obs, obj)
         if above is not None and above != top:
             return f"pick {_e(above)}"
-    if stacked(obs, top, bottom):  # on it, but the bottom must move: lift the top off first
+    if goal.holds(obs):  # on it, but the bottom must move: lift the top off first
         return f"pick {_e(top)}"
     if bottom_too_high or bottom_central:
         return f"pick {_e(bottom)}"
@@ -154,7 +158,7 @@ def _stack(
 def _place(obs: Observation, goal: PlaceGoal, history: list[StepRecord]) -> str:
     held = W.held(obs)
     point = obs.regions[goal.region]
-    if at_place(obs, goal.target, goal.region) and held is None:
+    if goal.holds(obs) and held is None:
         return DONE
     crowd = sorted(
         (o for o in obs.objects
@@ -194,7 +198,7 @@ def _push_pair(task: Task, episode: Episode, obs: Observation, history: list[Ste
     if held is not None:  # an obstacle taken out of the way: park it clear of both blocks
         avoid = [W.by_id(obs, g.mover).position, W.by_id(obs, g.partner).position]
         return f"place {_e(held)} at {_parking_spot(obs, held, avoid)}"
-    if task.success(episode, obs, []):
+    if g.holds(obs):
         return DONE
     blocker = _blocker(history)
     if blocker is not None and blocker not in (g.mover, g.partner) and W.is_clear(obs, blocker):
@@ -239,17 +243,13 @@ def _sort(obs: Observation, goal: SortGoal, history: list[StepRecord]) -> str:
             return f"pick {_e(min(blockers, key=lambda o: W.distance_xy(o.position, point)).id)}"
 
     def urgency(o) -> tuple[bool, float]:
-        squatting = any(
-            W.distance_xy(o.position, obs.regions[c]) < SQUAT_RADIUS
-            for c in assignment.values() if c != assignment[o.color]
-        )  # fmt: skip
-        return squatting, distance(o)
+        return squatting(obs, o, assignment), distance(o)
 
     return f"pick {_e(max(pending, key=urgency).id)}"
 
 
 def _cluster(obs: Observation, goal: ClusterGoal) -> str:
-    if clustered(obs, goal.members):
+    if goal.together(obs):
         return DONE
     points = [W.by_id(obs, m).position for m in goal.members]
     cx = sum(p[0] for p in points) / len(points)

@@ -4,12 +4,12 @@ clauses (c1 no-touch, c2 height limit, c3 centre clear) layered on top of them."
 from __future__ import annotations
 
 import random
-from dataclasses import dataclass
 
 from bus.sim_messages import Observation, Scene
 from tasks import thresholds as T
 from tasks import world_view as W
-from tasks.base import Episode, Rejected, Split, StepRecord, Task, final, random_blocks
+from tasks.base import Episode, Rejected, Split, Task, random_blocks
+from tasks.goals import CenterClear, Constraint, GraspGoal, MaxHeight, NoTouch, PlaceGoal, StackGoal
 from tasks.prompts import pick_clause, pick_template, reference
 
 PLACES = {
@@ -19,38 +19,6 @@ PLACES = {
     "bottom_right": "bottom right corner",
     "center": "center of the table",
 }
-
-
-@dataclass
-class GraspGoal:
-    target: int
-
-
-@dataclass
-class StackGoal:
-    top: int
-    bottom: int
-
-
-@dataclass
-class PlaceGoal:
-    target: int
-    region: str
-
-
-@dataclass
-class NoTouch:
-    obj: int
-
-
-@dataclass
-class MaxHeight:
-    height: int = T.MAX_STACK_HEIGHT
-
-
-@dataclass
-class CenterClear:
-    radius: float = T.CENTER_CLEAR_RADIUS
 
 
 def _stack_some(rng: random.Random, objects, exclude_top: set[int] = frozenset(), p: float = 0.6):
@@ -77,14 +45,6 @@ class GraspTask(Task):
         goal = GraspGoal(target + 1)
         return Episode(self.id, seed, split, scene, question, goal, T.GRASP_STEP_BUDGET)
 
-    def success(self, episode: Episode, initial: Observation, record: list[StepRecord]) -> bool:
-        return W.held(final(initial, record)) == episode.goal.target
-
-
-def stacked(obs: Observation, top: int, bottom: int) -> bool:
-    t = W.by_id(obs, top)
-    return t.resting_on == bottom and not t.in_gripper
-
 
 class StackTask(Task):
     id, kind, title = "p2", "plan", "stack"
@@ -104,17 +64,8 @@ class StackTask(Task):
         return Episode(self.id, seed, split, scene, question, goal, T.STACK_STEP_BUDGET)
 
     def bind(self, episode: Episode, obs: Observation) -> None:
-        if stacked(obs, episode.goal.top, episode.goal.bottom):
+        if episode.goal.holds(obs):
             raise Rejected("already stacked")
-
-    def success(self, episode: Episode, initial: Observation, record: list[StepRecord]) -> bool:
-        return stacked(final(initial, record), episode.goal.top, episode.goal.bottom)
-
-
-def at_place(obs: Observation, obj_id: int, region: str) -> bool:
-    tolerance = T.CENTER_PLACE_TOLERANCE if region == "center" else T.PLACE_TOLERANCE
-    obj = W.by_id(obs, obj_id)
-    return not obj.in_gripper and W.distance_xy(obj.position, obs.regions[region]) <= tolerance
 
 
 class PlaceTask(Task):
@@ -132,33 +83,8 @@ class PlaceTask(Task):
         return Episode(self.id, seed, split, scene, question, goal, T.PLACE_STEP_BUDGET)
 
     def bind(self, episode: Episode, obs: Observation) -> None:
-        if at_place(obs, episode.goal.target, episode.goal.region):
+        if episode.goal.holds(obs):
             raise Rejected("already there")
-
-    def success(self, episode: Episode, initial: Observation, record: list[StepRecord]) -> bool:
-        return at_place(final(initial, record), episode.goal.target, episode.goal.region)
-
-
-# --- constraints ---------------------------------------------------------------------------------
-def constraint_holds(constraint: object, initial: Observation, record: list[StepRecord]) -> bool:
-    """A predicate over the whole episode: every observation, not only the last."""
-    observations = [initial, *(r.observation for r in record)]
-    if isinstance(constraint, NoTouch):
-        start = W.by_id(initial, constraint.obj).position
-        return all(
-            not W.by_id(o, constraint.obj).in_gripper
-            and W.distance_xy(W.by_id(o, constraint.obj).position, start) <= T.UNTOUCHED
-            for o in observations
-        )
-    if isinstance(constraint, MaxHeight):
-        return all(W.max_stack_height(o) <= constraint.height for o in observations)
-    if isinstance(constraint, CenterClear):
-        end = observations[-1]
-        return all(
-            W.distance_xy(o.position, end.regions["center"]) > constraint.radius
-            for o in end.objects
-        )
-    raise TypeError(f"unknown constraint {constraint!r}")
 
 
 class ConstrainedStack(StackTask):
@@ -180,7 +106,7 @@ class ConstrainedStack(StackTask):
         others = [i for i in range(n_objects) if i not in (top, bottom)]
         if self.id == "c1":
             avoid = rng.choice(others)
-            constraint: object = NoTouch(avoid + 1)
+            constraint: Constraint = NoTouch(avoid + 1)
             clause = pick_clause("c1", split, rng).format(c=objects[avoid].color)
         elif self.id == "c2":
             under = rng.choice(others)
@@ -208,8 +134,3 @@ class ConstrainedStack(StackTask):
         for c in episode.constraints:
             if isinstance(c, MaxHeight) and W.max_stack_height(obs) > c.height:
                 raise Rejected("the scene already breaks the height limit")
-
-    def success(self, episode: Episode, initial: Observation, record: list[StepRecord]) -> bool:
-        return super().success(episode, initial, record) and all(
-            constraint_holds(c, initial, record) for c in episode.constraints
-        )

@@ -122,6 +122,11 @@ def full_prompt(obs: Observation, question: str) -> str:
     return f"{entity_prefix(obs)} {question}"
 
 
+def failure_question(step: str) -> str:
+    """The failure-detection question about a step just run, in the fd family's wording."""
+    return f"Was {step} successful?"
+
+
 def planning_prompt(instruction: str, steps_so_far: list[str]) -> str:
     """PaLM-E's planning-loop format; the observation goes where ``<observation>`` stands."""
     done = ", ".join(steps_so_far) if steps_so_far else "nothing yet"

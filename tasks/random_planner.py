@@ -39,6 +39,9 @@ class RandomPlanner:
             return qa.relation_answer(a, b, g.relation, self.rng.random() < 0.5)
         raise ValueError(f"no random answers for task {task.id!r}")
 
+    def verify(self, step: str, obs: Observation) -> None:
+        return None  # no failure detection: the physics decides
+
     def next_step(
         self, task: Task, episode: Episode, obs: Observation, history: list[StepRecord]
     ) -> str:

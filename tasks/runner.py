@@ -1,7 +1,9 @@
 """The evaluation runner: episodes closed loop against a simulator, scored on physical state.
 
-The simulator is anything with the :class:`SimClient` methods: over the bus for `tabletalk
-eval` (tasks.sim_client.BusSimClient), or in-process for data generation.
+Planning episodes run the one closed loop (tasks.episode) under a policy: ``strict`` (the
+default here, what the training data is made with) or the assistant's. The simulator is
+anything with the :class:`SimClient` methods: over the bus for `tabletalk
+eval` (bus.sim_client.SimClient), or in-process for data generation.
 """
 
 from __future__ import annotations
@@ -15,9 +17,10 @@ from typing import Protocol
 import msgspec
 import numpy as np
 
+from bus.sim_client import DisturbanceRefused, SceneRefused, SkillRefused
 from bus.sim_messages import Disturbance, Observation, ResetRequest, SkillResult
 from tasks.base import Episode, Rejected, Split, StepRecord, Task
-from tasks.prompts import DONE
+from tasks.episode import STRICT, Policy, run_instruction
 
 MAX_RESAMPLES = 60
 SPLIT_SEED_OFFSET = {"train": 1_000_000, "test": 0, "color": 2_000_000, "paraphrase": 3_000_000,
@@ -29,6 +32,7 @@ DISTURB_ATTEMPTS = 3  # targets tried before the episode goes on undisturbed
 class SimClient(Protocol):
     def reset(self, request: ResetRequest) -> Observation: ...
     def skill(self, text: str) -> SkillResult: ...
+    def state(self) -> Observation: ...
     def disturb(self, disturbance: Disturbance) -> Observation: ...
     def frame(self, size: int) -> np.ndarray: ...  # (size, size, 3) uint8 RGB, top camera
 
@@ -40,18 +44,9 @@ class Planner(Protocol):
     def next_step(
         self, task: Task, episode: Episode, obs: Observation, history: list[StepRecord]
     ) -> str: ...
-
-
-class SceneRefused(Exception):
-    """The sim could not build a sampled scene (e.g. no room): the draw is resampled."""
-
-
-class DisturbanceRefused(Exception):
-    """The sim could not apply a disturbance (e.g. no free room at the target)."""
-
-
-class SkillRefused(Exception):
-    """The sim refused a step (malformed, unknown object): the step fails, the episode goes on."""
+    def verify(self, step: str, obs: Observation) -> str | None:
+        """Failure detection ("yes"/"no") for a step just run; None: this planner has none."""
+        ...
 
 
 class EpisodeResult(msgspec.Struct):
@@ -65,6 +60,7 @@ class EpisodeResult(msgspec.Struct):
     expected: str = ""
     steps: list[str] = []
     reasons: list[str] = []
+    replans: int = 0  # fresh starts the episode loop's policy made
 
 
 class LocalSimClient:
@@ -86,6 +82,9 @@ class LocalSimClient:
             return self.env.do(text)
         except ValueError as error:
             raise SkillRefused(str(error)) from None
+
+    def state(self) -> Observation:
+        return self.env.observe()
 
     def disturb(self, disturbance: Disturbance) -> Observation:
         try:
@@ -135,15 +134,11 @@ def start_episode(
     raise RuntimeError(f"{task.id}: no usable scene in {MAX_RESAMPLES} draws (last: {last})")
 
 
-def _execute(sim: SimClient, text: str) -> StepRecord:
-    result = sim.skill(text)
-    return StepRecord(text, result.ok, result.reason, result.observation)
-
-
 def _run_skills(sim: SimClient, skills: list[str], stop_on_failure: bool) -> list[StepRecord]:
     records = []
     for text in skills:
-        records.append(_execute(sim, text))
+        result = sim.skill(text)
+        records.append(StepRecord(text, result.ok, result.reason, result.observation))
         if stop_on_failure and not records[-1].ok:
             break
     return records
@@ -179,9 +174,19 @@ def _apply_disturbance(
     return obs
 
 
+class _BoundPlanner:
+    """A benchmark planner as the episode loop's planner for one episode."""
+
+    def __init__(self, planner: Planner, task: Task, episode: Episode) -> None:
+        self.planner, self.task, self.episode = planner, task, episode
+
+    def next_step(self, obs: Observation, history: list[StepRecord]) -> str:
+        return self.planner.next_step(self.task, self.episode, obs, history)
+
+
 def run_episode(
     task: Task, planner: Planner, sim: SimClient, n_objects: int, split: Split, seed: int,
-    on_run: Callable[[EpisodeRun], None] | None = None,
+    on_run: Callable[[EpisodeRun], None] | None = None, policy: Policy = STRICT,
 ) -> EpisodeResult:  # fmt: skip
     episode, obs = start_episode(task, sim, n_objects, split, seed)
     run = EpisodeRun(episode, obs)
@@ -201,28 +206,23 @@ def run_episode(
             steps=[r.step for r in run.record], reasons=[r.reason for r in run.record],
         )  # fmt: skip
     rng = random.Random(seed ^ 0x5EED)
-    current = obs
-    while len(run.record) < episode.step_budget:
-        steps_so_far = [r.step for r in run.record]
-        step = planner.next_step(task, episode, current, run.record)
-        run.prompts.append((current, steps_so_far, step))
-        if step == DONE:
-            break
-        try:
-            record = _execute(sim, step)
-        except SkillRefused as refused:
-            record = StepRecord(step, False, f"refused: {refused}", current)
-        run.record.append(record)
-        current = record.observation
-        if episode.disturb_after == len(run.record):
-            current = _apply_disturbance(sim, episode, current, rng)
-            run.record[-1] = StepRecord(record.step, record.ok, record.reason, current)
-    success = task.success(episode, obs, run.record)
+
+    def disturb(record: list[StepRecord]) -> Observation | None:
+        if episode.disturb_after != len(record):
+            return None
+        return _apply_disturbance(sim, episode, record[-1].observation, rng)
+
+    outcome = run_instruction(
+        episode.goal, episode.constraints, episode.step_budget, sim,
+        _BoundPlanner(planner, task, episode), policy, obs,
+        verify=planner.verify, after_step=disturb, refused=(SkillRefused,),
+    )  # fmt: skip
+    run.record, run.prompts = outcome.record, outcome.prompts
     if on_run:
         on_run(run)
     return msgspec.structs.replace(
-        base, score=success, steps=[r.step for r in run.record],
-        reasons=[r.reason for r in run.record],
+        base, score=outcome.achieved, steps=[r.step for r in run.record],
+        reasons=[r.reason for r in run.record], replans=outcome.replans,
     )  # fmt: skip
 
 

@@ -9,6 +9,8 @@ CENTER_PLACE_TOLERANCE = 0.10  # ... or of the centre
 BLOCK_TO_BLOCK = 0.05  # centre distance
 # t2: sort blocks by colour into corners
 SORT_TOLERANCE = 0.08  # every block within this of its colour's corner
+SORT_SETTLED = SORT_TOLERANCE - 0.005  # planners leave a block this close alone (margin for drift)
+SQUAT_RADIUS = 0.15  # a block this close to another colour's corner is in its way
 # t3: push the left blocks together, leave the right ones alone
 CLUSTER_DIAMETER = 0.12  # largest pairwise centre distance among the left blocks
 UNMOVED = 0.05  # a block counts as unmoved when it ends within this of where it began

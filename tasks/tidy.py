@@ -3,12 +3,11 @@
 from __future__ import annotations
 
 import random
-from dataclasses import dataclass
 
 from bus.sim_messages import Observation, Scene, SceneObject
 from tasks import thresholds as T
-from tasks import world_view as W
-from tasks.base import Episode, Rejected, Split, StepRecord, Task, final
+from tasks.base import Episode, Rejected, Split, Task
+from tasks.goals import TidyGoal
 from tasks.prompts import pick_template
 
 HOUSEHOLD: dict[str, tuple[str, ...]] = {
@@ -29,12 +28,6 @@ RECEPTACLE_COLORS = ("blue", "green", "red", "gray", "brown", "white")
 RECEPTACLE_SHAPES = ("bin", "tray")
 N_BINS = 2  # two receptacles fit the table beside eight objects
 TRAY_MAX_OBJECTS = 2  # a tray holds about one or two things: larger scenes get bins
-
-
-@dataclass
-class TidyGoal:
-    placement: dict[int, int]  # object id -> receptacle id
-    rules: dict[str, int]  # category -> receptacle id
 
 
 class Tidy(Task):
@@ -67,12 +60,5 @@ class Tidy(Task):
         return Episode(self.id, seed, split, scene, question, TidyGoal(placement, rules), budget)
 
     def bind(self, episode: Episode, obs: Observation) -> None:
-        if tidied(obs, episode.goal.placement):
+        if episode.goal.holds(obs):
             raise Rejected("already tidy")
-
-    def success(self, episode: Episode, initial: Observation, record: list[StepRecord]) -> bool:
-        return tidied(final(initial, record), episode.goal.placement)
-
-
-def tidied(obs: Observation, placement: dict[int, int]) -> bool:
-    return all(W.in_receptacle(obs, obj, rec) for obj, rec in placement.items())

@@ -1,15 +1,25 @@
-"""Every goal predicate on hand-built true and false states."""
+"""Every goal and constraint on hand-built true and false states, and the reasons they give."""
 
 from __future__ import annotations
 
 from bus.sim_messages import Scene
 from tasks.base import Episode, StepRecord
-from tasks.langtable import ClusterGoal, PushPairGoal, SortGoal, clustered, sorted_into_corners
-from tasks.planning import CenterClear, MaxHeight, NoTouch, constraint_holds, stacked
+from tasks.goals import (
+    CenterClear,
+    ClusterGoal,
+    GraspGoal,
+    MaxHeight,
+    NoTouch,
+    PlaceGoal,
+    PushPairGoal,
+    SortGoal,
+    StackGoal,
+    TidyGoal,
+    judge,
+)
 from tasks.qa import feasible, relation_holds, side_of
 from tasks.suites import all_tasks
 from tasks.tests.factory import obj, observation
-from tasks.tidy import TidyGoal, tidied
 
 TASKS = all_tasks()
 
@@ -26,27 +36,26 @@ def _record(*observations) -> list[StepRecord]:
 
 def test_grasp_needs_the_target_in_the_gripper():
     task = TASKS["p1"]
-    from tasks.planning import GraspGoal
-
     ep = _episode("p1", GraspGoal(2))
     start = observation(obj(1), obj(2, "green", 0.1))
     assert task.success(ep, start, _record(observation(obj(1), obj(2, "green", held=True))))
     assert not task.success(ep, start, _record(observation(obj(1, held=True), obj(2, "green"))))
     assert not task.success(ep, start, [])
+    assert GraspGoal(2).check(start).reason == "<obj_2> is not in the gripper"
 
 
 def test_stack_needs_rest_on_bottom_and_not_held():
     on = observation(obj(1, "white", z=0.06, on=2), obj(2, "red"))
     held = observation(obj(1, "white", z=0.06, on=2, held=True), obj(2, "red"))
     apart = observation(obj(1, "white", x=0.2), obj(2, "red"))
-    assert stacked(on, 1, 2)
-    assert not stacked(held, 1, 2)
-    assert not stacked(apart, 1, 2)
+    goal = StackGoal(1, 2)
+    assert goal.holds(on)
+    assert not goal.holds(held)
+    assert goal.check(held).reason == "<obj_1> is still in the gripper"
+    assert goal.check(apart).reason == "<obj_1> is not on <obj_2>"
 
 
 def test_place_tolerances_corner_and_center():
-    from tasks.planning import PlaceGoal
-
     task = TASKS["l1"]
     start = observation(obj(1))
     near = observation(obj(1, x=-0.32 + 0.079, y=0.22))
@@ -75,19 +84,22 @@ def test_sorted_into_corners_needs_one_corner_per_colour():
         obj(1, "red", -0.32, 0.22), obj(2, "red", 0.32, 0.22), obj(3, "blue", 0.32, -0.22)
     )
     shared_corner = observation(obj(1, "red", -0.32, 0.22), obj(2, "blue", -0.30, 0.20))
-    assert sorted_into_corners(good, ["red", "blue"])
-    assert not sorted_into_corners(split_colour, ["red", "blue"])
-    assert not sorted_into_corners(shared_corner, ["red", "blue"])
+    goal = SortGoal(["red", "blue"])
+    assert goal.holds(good)
+    assert not goal.holds(split_colour)
+    assert not goal.holds(shared_corner)
     assert TASKS["t2"].success(_episode("t2", SortGoal(["red", "blue"])), good, [])
 
 
 def test_one_side_together_clusters_and_leaves_the_other_side():
     task = TASKS["t3"]
     start = observation(obj(1, x=-0.3), obj(2, x=-0.1, y=0.1), obj(3, x=0.2))
-    ep = _episode("t3", ClusterGoal("left", [1, 2], [3]))
+    goal = ClusterGoal("left", [1, 2], [3], others_at={3: [0.2, 0.0, 0.02]})
+    ep = _episode("t3", goal)
     together = observation(obj(1, x=-0.2), obj(2, x=-0.16), obj(3, x=0.2))
     right_moved = observation(obj(1, x=-0.2), obj(2, x=-0.16), obj(3, x=0.26))
-    assert clustered(together, [1, 2])
+    assert goal.together(together)
+    assert goal.together(right_moved) and not goal.holds(right_moved)
     assert task.success(ep, start, _record(together))
     assert not task.success(ep, start, _record(right_moved))
     assert not task.success(ep, start, [])
@@ -98,23 +110,31 @@ def test_tidy_needs_every_object_in_its_receptacle():
     done = observation(obj(1, on=3, kind="object"), obj(2, on=4, kind="object"), bin_, tray)
     wrong = observation(obj(1, on=4, kind="object"), obj(2, on=4, kind="object"), bin_, tray)
     pile = observation(obj(1, on=3, kind="object"), obj(2, on=1, kind="object"), bin_, tray)
-    assert tidied(done, {1: 3, 2: 4})
-    assert not tidied(wrong, {1: 3, 2: 4})
-    assert tidied(pile, {1: 3, 2: 3})
+    assert TidyGoal({1: 3, 2: 4}, {}).holds(done)
+    assert not TidyGoal({1: 3, 2: 4}, {}).holds(wrong)
+    assert TidyGoal({1: 3, 2: 3}, {}).holds(pile)
     assert TASKS["ty"].success(_episode("ty", TidyGoal({1: 3, 2: 4}, {})), done, [])
 
 
 def test_constraints_hold_over_the_whole_episode():
     start = observation(obj(1), obj(2, "black", 0.2), obj(3, "blue", -0.2))
     touched = observation(obj(1), obj(2, "black", 0.25), obj(3, "blue", -0.2))
-    assert constraint_holds(NoTouch(2), start, _record(start))
-    assert not constraint_holds(NoTouch(2), start, _record(touched, start))
+    assert NoTouch(2).check([start, start])
+    assert not NoTouch(2).check([start, touched, start])
     three_high = observation(obj(1, z=0.1, on=2), obj(2, z=0.06, on=3), obj(3))
-    assert not constraint_holds(MaxHeight(2), start, _record(three_high, start))
-    assert constraint_holds(MaxHeight(2), start, _record(observation(obj(1, on=2), obj(2))))
+    assert not MaxHeight(2).check([start, three_high, start])
+    assert MaxHeight(2).check([start, observation(obj(1, on=2), obj(2))])
     clear = observation(obj(1, x=0.15), obj(2, x=-0.2))
-    assert constraint_holds(CenterClear(), start, _record(clear))
-    assert not constraint_holds(CenterClear(), start, _record(start))
+    assert CenterClear().check([start, clear])
+    assert not CenterClear().check([start, start])
+
+
+def test_judge_reports_the_first_thing_that_does_not_hold():
+    start = observation(obj(1), obj(2, "black", 0.2), obj(3, "blue", -0.2, 0.1))
+    stacked_touching = observation(obj(1, z=0.06, on=3), obj(2, "black", 0.25), obj(3, "blue"))
+    verdict = judge(StackGoal(1, 3), [NoTouch(2)], [start, stacked_touching])
+    assert not verdict and verdict.reason == "<obj_2> was touched"
+    assert not judge(StackGoal(1, 3), [NoTouch(2)], [start]).ok
 
 
 def test_question_rules():
