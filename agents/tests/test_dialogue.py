@@ -15,7 +15,7 @@ from agents.requests import parse
 from bus.profile_messages import Preference
 from bus.sim_messages import ResetRequest, Scene, SceneObject
 from sim_host.env import TabletopEnv
-from tasks.planning import PlaceGoal, StackGoal
+from tasks.goals import PlaceGoal, StackGoal
 
 
 @pytest.fixture(scope="module")
@@ -165,13 +165,13 @@ def test_sorting_is_one_corner_per_colour_the_rest_stacked_and_keeps_a_liked_cor
     )
     assert isinstance(result, Composition)
     goals = [t.goal for t in result.subtasks]
-    red_corner = [g for g in goals if isinstance(g, PlaceGoal) and g.target in (1, 3)]
+    red_corner = [g for g in goals if g.family == PlaceGoal.family and g.target in (1, 3)]
     assert [g.region for g in red_corner] == ["top_right"]  # the person's corner for reds
-    (blue_place,) = [g for g in goals if isinstance(g, PlaceGoal) and g.target in (2, 4)]
+    (blue_place,) = [g for g in goals if g.family == PlaceGoal.family and g.target in (2, 4)]
     assert blue_place.region != "top_right"
     # a corner holds one block: the other block of each colour is stacked on the first
     red_base, blue_base = red_corner[0].target, blue_place.target
-    stacks = {(g.top, g.bottom) for g in goals if isinstance(g, StackGoal)}
+    stacks = {(g.top, g.bottom) for g in goals if g.family == StackGoal.family}
     assert stacks == {(4 - red_base, red_base), (6 - blue_base, blue_base)}
     assert result.used == [reds]
     done = observe(env, block("red", -0.32, -0.22), block("blue", 0.32, 0.22))
