@@ -114,7 +114,7 @@ def cmd_eval(args: argparse.Namespace) -> int:
     try:
         config = EvalConfig(
             planner=args.planner, suite=args.suite, objects=args.objects,
-            episodes=args.episodes, seed=args.seed, split=args.split,
+            episodes=args.episodes, seed=args.seed, split=args.split, policy=args.policy,
         )  # fmt: skip
     except ValueError as error:
         raise SystemExit(f"tabletalk eval: {error}") from None
@@ -311,6 +311,12 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument(
         "--split", default="test", choices=["test", "train", "color", "paraphrase", "disturb"]
     )
+    p.add_argument(
+        "--policy", default="default", choices=["default", "strict"],
+        help="the episode loop: default (the assistant's: re-plan after an unconfirmed done or "
+        "3 failures in a row, up to 2 times; picks cross-checked by failure detection; live "
+        "state before each step) or strict (one pass, the planner's done ends it)",
+    )  # fmt: skip
     p.add_argument("--workers", type=_positive_int, default=2, help="private sim processes")
     p.add_argument("--robot", help="use this running sim instead of private ones")
     p.add_argument("--failures", action="store_true", help="also list the failed episodes")
