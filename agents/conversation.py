@@ -13,7 +13,6 @@ from dataclasses import dataclass, field
 import msgspec
 
 from agents import explain
-from agents.clients import ModelClient, ProfilesClient
 from agents.compose import Cannot, Clarify, Composition, compose
 from agents.executor import PARTS, EpisodeRecord, Executor, WaitFor, call_waiting
 from agents.grounding import ground
@@ -22,10 +21,12 @@ from agents.preferences import Profile
 from agents.questions import answer
 from agents.requests import Request, parse
 from bus.assistant_messages import AssistantEvent, ChatMessage, Citation, TurnSummary
+from bus.model_client import ModelClient
 from bus.profile_messages import Preference, SceneItem
+from bus.profiles_client import ProfilesClient
 from bus.rpc import RequestFailed, ServiceUnavailable
+from bus.sim_client import SIM_SERVICE, SimClient
 from bus.sim_messages import ObjectState, Observation
-from tasks.sim_client import BusSimClient
 
 RETRIEVE_LIMIT = 20
 REDO_ACTIONS = frozenset({"place_preferred", "tidy"})  # jobs a changed placement rule redoes
@@ -216,8 +217,8 @@ class Conversation:
         handler()
 
     # --- dialogue pieces --------------------------------------------------------------------
-    def _sim(self, message: ChatMessage) -> BusSimClient:
-        return BusSimClient(self.session, message.robot)
+    def _sim(self, message: ChatMessage) -> SimClient:
+        return SimClient(self.session, message.robot)
 
     def _scene(self, turn: Turn, message: ChatMessage) -> Observation:
         """The current observation for a job: a sim that is down is waited for."""
@@ -443,8 +444,8 @@ class Conversation:
 
 
 def _part(error: RequestFailed) -> str:
-    """ "the simulator (robot sim)" rather than the client's internal service name."""
+    """ "the simulator (robot sim)" rather than the client's service name "simulator sim"."""
     name = error.service
-    if name.startswith("sim "):
-        return f"the simulator (robot {name[4:]})"
+    if name.startswith(f"{SIM_SERVICE} "):
+        return f"the simulator (robot {name.removeprefix(f'{SIM_SERVICE} ')})"
     return f"the {name}"

@@ -25,20 +25,19 @@ from pathlib import Path
 import msgspec
 import numpy as np
 
-from agents.clients import ModelClient
 from agents.compose import SubTask
 from agents.executor import Executor
 from bus.assistant_messages import AssistantEvent
 from bus.chat import ChatClient
 from bus.liveliness import LiveService
+from bus.model_client import ModelClient
+from bus.sim_client import SceneRefused, SimClient
 from bus.sim_messages import Observation, ResetRequest, Scene, SceneObject
 from tabletalk.local_graph import LocalGraph
 from tasks import thresholds as T
 from tasks import world_view as W
 from tasks.langtable import SortGoal, sorted_into_corners
 from tasks.planning import PLACES, PlaceGoal, StackGoal, at_place, stacked
-from tasks.runner import SceneRefused
-from tasks.sim_client import BusSimClient
 
 FIRST_SKILL_AIM_MS = 300.0
 TURN_TIMEOUT_S = 240.0
@@ -107,7 +106,7 @@ def _scene(rng: random.Random, kind: str) -> tuple[Scene, list[str]]:
     return Scene(objects=objects), chosen
 
 
-def _placed_scene(sim: BusSimClient, rng: random.Random, kind: str) -> tuple[Scene, list[str]]:
+def _placed_scene(sim: SimClient, rng: random.Random, kind: str) -> tuple[Scene, list[str]]:
     """A sampled scene the sim accepts (it refuses overlaps: draw again)."""
     for _ in range(MAX_RESAMPLES):
         scene, colors = _scene(rng, kind)
@@ -183,7 +182,7 @@ def run(conversations: int, threads: int, progress: Callable[[str], None] = prin
     with LocalGraph(services, expect) as graph:
         session = graph.session
         _wait_roles(graph, {"model", "profiles", "assistant"})
-        sim = BusSimClient(session, ROBOT)
+        sim = SimClient(session, ROBOT)
         model = ModelClient(session)
         baseline = _baseline(sim, model)
         rng = random.Random(0)
@@ -231,7 +230,7 @@ def _wait_roles(graph: LocalGraph, roles: set[str]) -> None:
         time.sleep(0.2)
 
 
-def _baseline(sim: BusSimClient, model: ModelClient) -> Percentiles:
+def _baseline(sim: SimClient, model: ModelClient) -> Percentiles:
     sim.reset(ResetRequest(seed=0, objects=4))
     times = []
     for _ in range(BASELINE_ROUND_TRIPS):

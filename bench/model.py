@@ -28,12 +28,11 @@ from bus.liveliness import LiveService
 from bus.model_messages import StepReply, StepRequest
 from bus.rpc import request
 from bus.sim_messages import Observation
-from model_host.planner import LoadedModel
+from model_host.planner import DEFAULT_CHECKPOINT, LoadedModel
 from model_host.service import checkpoint_hash
 from model_host.serving import complete_batch, encode, step_body
 from model_host.train import CHECKPOINT
 from sim_host.env import TabletopEnv
-from tabletalk.eval_command import DEFAULT_CHECKPOINT
 from tabletalk.local_graph import LocalGraph
 from tasks.runner import LocalSimClient, start_episode
 from tasks.suites import all_tasks

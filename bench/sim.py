@@ -11,11 +11,11 @@ import msgspec
 import mujoco
 
 from bus.liveliness import LiveService
+from bus.sim_client import SimClient
 from sim_host.env import TabletopEnv
 from tabletalk.local_graph import LocalGraph
 from tasks.oracle import OraclePlanner
 from tasks.runner import LocalSimClient, episode_seed, run_episode
-from tasks.sim_client import BusSimClient
 from tasks.suites import all_tasks
 
 PHYSICS_STEPS = 4000
@@ -129,7 +129,7 @@ def run(episodes: int, progress: Callable[[str], None]) -> SimBench:
     with LocalGraph(
         [["sim", "--robot", "bench", "--camera-hz", "0"]], [LiveService("sim", "bench")]
     ) as g:
-        bus = _episodes_per_min(BusSimClient(g.session, "bench"), episodes)
+        bus = _episodes_per_min(SimClient(g.session, "bench"), episodes)
     return SimBench(
         physics_steps_per_s=Ratio(full, empty, full / empty),
         real_time_factor=rtf,

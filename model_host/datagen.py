@@ -24,8 +24,8 @@ from pathlib import Path
 
 import msgspec
 
+from bus.images import to_png
 from bus.sim_messages import Observation
-from sim_host.images import to_png
 from tasks.base import Split
 from tasks.oracle import OraclePlanner
 from tasks.prompts import planning_prompt

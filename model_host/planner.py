@@ -22,6 +22,7 @@ from tasks.base import Episode, StepRecord, Task
 from tasks.prompts import failure_question, planning_prompt
 
 MAX_ANSWER_TOKENS = 40
+DEFAULT_CHECKPOINT = Path(__file__).resolve().parent / "checkpoints" / "default"  # shipped
 
 
 def weights_sha256(folder: str | Path) -> str:

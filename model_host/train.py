@@ -14,6 +14,7 @@ from typing import Literal
 import torch
 from safetensors.torch import load_file, save_file
 
+from bus.images import rgb_from_png
 from model_host import tokenizer as tok
 from model_host.augment import relabel
 from model_host.batching import Encoded, PromptFormat, collate, encode_example, full_prompt
@@ -21,7 +22,6 @@ from model_host.datagen import DataMix, Example, build
 from model_host.features import STATE_DIM
 from model_host.model import EmbodiedLM, EmbodiedLMConfig
 from model_host.plot import loss_png
-from sim_host.images import rgb_from_png
 from tasks.suites import SUITES
 
 CHECKPOINT = "model.safetensors"

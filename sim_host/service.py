@@ -22,6 +22,7 @@ import numpy as np
 import zenoh
 
 from bus import keys
+from bus.images import to_png
 from bus.node import ServiceNode
 from bus.rpc import RequestRejected, serve
 from bus.schema import DecodeFailure, decode, encode
@@ -39,7 +40,6 @@ from bus.sim_messages import (
 )
 from sim_host import constants as C
 from sim_host.env import TabletopEnv
-from sim_host.images import to_png
 
 log = logging.getLogger(__name__)
 CAMERA = "top"

@@ -144,7 +144,7 @@ def cmd_model(args: argparse.Namespace) -> int:
         return model_commands.main(_bus_config(args), args.robot, args.action, args)
 
     from model_host import service
-    from tabletalk.eval_command import DEFAULT_CHECKPOINT
+    from model_host.planner import DEFAULT_CHECKPOINT
 
     try:
         config = service.ModelServiceConfig(

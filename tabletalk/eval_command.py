@@ -21,7 +21,6 @@ from tasks.oracle import OraclePlanner
 from tasks.random_planner import RandomPlanner
 
 GIT_TIMEOUT_S = 10.0
-DEFAULT_CHECKPOINT = Path(__file__).resolve().parent.parent / "model_host/checkpoints/default"
 
 
 def planner_factory(name: str, checkpoint: str | None):
@@ -30,7 +29,7 @@ def planner_factory(name: str, checkpoint: str | None):
         return lambda seed, sim: OraclePlanner()
     if name == "random":
         return lambda seed, sim: RandomPlanner(seed)
-    from model_host.planner import LoadedModel, ModelPlanner
+    from model_host.planner import DEFAULT_CHECKPOINT, LoadedModel, ModelPlanner
 
     try:
         model = LoadedModel(checkpoint or DEFAULT_CHECKPOINT)
@@ -83,7 +82,7 @@ def main(
 def _weights_of(planner: str, checkpoint: str | None) -> str:
     if planner != "model":
         return ""
-    from model_host.planner import weights_sha256
+    from model_host.planner import DEFAULT_CHECKPOINT, weights_sha256
 
     return weights_sha256(checkpoint or DEFAULT_CHECKPOINT)
 

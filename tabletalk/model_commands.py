@@ -7,45 +7,25 @@ import sys
 
 import msgspec
 
-from bus import keys
-from bus.model_messages import (
-    AnswerReply,
-    AnswerRequest,
-    PlanReply,
-    PlanRequest,
-    StepReply,
-    StepRequest,
-)
-from bus.rpc import RequestFailed, request
+from bus.model_client import ModelClient
+from bus.rpc import RequestFailed
 from bus.session import BusConfig, open_session
-from tasks.sim_client import BusSimClient
-
-MODEL_TIMEOUT_S = 30.0  # a plan is up to 64 decodes
+from bus.sim_client import SimClient
 
 
 def main(config: BusConfig, robot: str, action: str, args) -> int:
     with open_session(config) as session:
+        model = ModelClient(session)
         try:
-            obs = BusSimClient(session, robot).state()
+            obs = SimClient(session, robot).state()
             if action == "step":
-                reply = request(
-                    session, keys.model("step"),
-                    StepRequest(args.text, obs, list(args.steps or [])), StepReply,
-                    service="model", timeout_s=MODEL_TIMEOUT_S,
-                )  # fmt: skip
+                reply = model.step(args.text, obs, list(args.steps or []))
                 text = reply.step
             elif action == "plan":
-                reply = request(
-                    session, keys.model("plan"),
-                    PlanRequest(args.text, obs, list(args.steps or []), args.max_steps),
-                    PlanReply, service="model", timeout_s=MODEL_TIMEOUT_S,
-                )  # fmt: skip
+                reply = model.plan(args.text, obs, list(args.steps or []), args.max_steps)
                 text = "\n".join(reply.steps) + f"\n({reply.end})"
             else:
-                reply = request(
-                    session, keys.model("answer"), AnswerRequest(args.text, obs), AnswerReply,
-                    service="model", timeout_s=MODEL_TIMEOUT_S,
-                )  # fmt: skip
+                reply = model.answer_reply(args.text, obs)
                 text = reply.answer
         except RequestFailed as error:
             print(f"tabletalk model: {error}", file=sys.stderr)

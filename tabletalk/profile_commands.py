@@ -30,12 +30,12 @@ from bus.profile_messages import (
     Scenario,
     SceneItem,
 )
-from bus.rpc import RequestFailed, request
+from bus.profiles_client import ProfilesClient
+from bus.rpc import RequestFailed
 from bus.schema import DecodeFailure, decode
 from bus.session import BusConfig, open_session
 
 ConfigFn = Callable[[argparse.Namespace], BusConfig]
-REQUEST_TIMEOUT_S = 30.0
 
 
 def add_parsers(sub, bench_sub, bus_config: ConfigFn) -> None:
@@ -146,12 +146,9 @@ def _request_for(args: argparse.Namespace):
 
 
 def _remote(args: argparse.Namespace, config: BusConfig):
-    operation, message, reply_type = _request_for(args)
+    _operation, message, reply_type = _request_for(args)
     with open_session(config) as session:
-        return request(
-            session, keys.profiles(args.user, operation), message, reply_type,
-            service="profiles", timeout_s=REQUEST_TIMEOUT_S,
-        )  # fmt: skip
+        return ProfilesClient(session, args.user).send(message, reply_type)
 
 
 def _local(args: argparse.Namespace):

@@ -10,9 +10,8 @@ import msgspec
 from bus.rpc import RequestFailed
 from bus.schema import DecodeFailure, decode
 from bus.session import BusConfig, open_session
+from bus.sim_client import SceneRefused, SimClient, SkillRefused
 from bus.sim_messages import Observation, ResetRequest, Scene
-from tasks.runner import SceneRefused, SkillRefused
-from tasks.sim_client import BusSimClient
 
 
 def _print_observation(obs: Observation) -> None:
@@ -47,7 +46,7 @@ def load_scene(path: str) -> Scene:
 
 def main(config: BusConfig, robot: str, action: str, args) -> int:
     with open_session(config) as session:
-        sim = BusSimClient(session, robot)
+        sim = SimClient(session, robot)
         try:
             if action == "reset":
                 scene = load_scene(args.scene) if args.scene else None

@@ -26,11 +26,10 @@ from bus.model_messages import (
 from bus.rpc import RequestRejected, ServiceError, request
 from bus.schema import Message
 from bus.sim_messages import Observation, SkillRequest
-from model_host.planner import LoadedModel
+from model_host.planner import DEFAULT_CHECKPOINT, LoadedModel
 from model_host.service import check_observation
 from model_host.serving import answer_body, step_body
 from sim_host.env import TabletopEnv
-from tabletalk.eval_command import DEFAULT_CHECKPOINT
 from tasks.prompts import DONE
 from tasks.runner import LocalSimClient, start_episode
 from tasks.suites import all_tasks

@@ -14,9 +14,9 @@ from bus import keys
 from bus.assistant_messages import AssistantEvent, ChatMessage
 from bus.liveliness import list_alive
 from bus.schema import encode
+from bus.sim_client import SimClient
 from bus.sim_messages import ResetRequest
 from tabletalk import services
-from tasks.sim_client import BusSimClient
 from tests.conftest import wait_until
 
 UP_S = 30.0
@@ -72,7 +72,7 @@ def test_recorder_writes_scene_camera_chat_and_plan(router, session, procs, tmp_
     recorder = procs.tabletalk("record", "--rerun", str(path))
     wait_until(lambda: _alive(session, "sim") and _alive(session, "recorder"), UP_S, 0.2)
 
-    sim = BusSimClient(session, "sim")
+    sim = SimClient(session, "sim")
     obs = sim.reset(ResetRequest(seed=3, objects=4))
     first = obs.objects[0].entity
     assert sim.skill(f"pick {first}").ok

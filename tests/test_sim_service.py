@@ -14,6 +14,7 @@ from bus import keys
 from bus.liveliness import LiveService, list_alive
 from bus.rpc import ServiceError, request
 from bus.schema import decode, encode
+from bus.sim_client import SceneRefused, SimClient, SkillRefused
 from bus.sim_messages import (
     CameraMeta,
     Disturbance,
@@ -24,19 +25,17 @@ from bus.sim_messages import (
     Scene,
     SceneObject,
 )
-from tasks.runner import SceneRefused, SkillRefused
-from tasks.sim_client import BusSimClient
 from tests.conftest import wait_until
 
 ROBOT = "t1"
 
 
 @pytest.fixture
-def sim(procs, session) -> BusSimClient:
+def sim(procs, session) -> SimClient:
     procs.tabletalk("sim", "--robot", ROBOT, "--publish-hz", "5", "--camera-hz", "2",
                     "--camera-size", "64")  # fmt: skip
     wait_until(lambda: LiveService("sim", ROBOT) in list_alive(session), 30)
-    return BusSimClient(session, ROBOT)
+    return SimClient(session, ROBOT)
 
 
 def test_reset_pick_and_state(sim):

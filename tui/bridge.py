@@ -16,26 +16,20 @@ from textual.message import Message as UIMessage
 from bus import keys
 from bus.assistant_messages import AssistantEvent
 from bus.chat import ChatClient
+from bus.images import rgb_from_png
 from bus.liveliness import LiveService, list_alive, watch_alive
 from bus.messages import Ping, ServiceInfo
 from bus.node import open_session_retrying
-from bus.profile_messages import (
-    ApplyReply,
-    ApplyRequest,
-    GetRequest,
-    Operation,
-    Preference,
-    ProfileView,
-)
+from bus.profile_messages import ApplyReply, Operation, Preference, ProfileView
+from bus.profiles_client import ProfilesClient
 from bus.rpc import RequestFailed, request
 from bus.schema import DecodeFailure, decode
 from bus.session import BusConfig
-from bus.sim_messages import Observation, ResetRequest, StateRequest
-from tui.camera_view import rgb_from_png
+from bus.sim_client import SceneRefused, SimClient
+from bus.sim_messages import Observation, ResetRequest
+from bus.timeouts import INFO_TIMEOUT_S
 
 CAMERA = "top"
-INFO_TIMEOUT_S = 2.0
-RESET_TIMEOUT_S = 30.0
 CLOSE_TIMEOUT_S = 5.0
 CONNECT_WAIT_S = 30.0
 
@@ -179,7 +173,7 @@ class Bridge:
         for sample in subscriber:
             try:
                 rgb = rgb_from_png(sample.payload.to_bytes())
-            except (OSError, ValueError):
+            except ValueError:
                 continue  # not a PNG: nothing to draw
             self.app.post_message(CameraFrame(rgb))
 
@@ -212,43 +206,24 @@ class Bridge:
         return self._subs.chat.send(text)
 
     def profile(self) -> ProfileView:
-        return request(
-            self._session(),
-            keys.profiles(self.user, "get"),
-            GetRequest(),
-            ProfileView,
-            service="profiles service",
-        )
+        return ProfilesClient(self._session(), self.user).get()
 
     def remove(self, p: Preference) -> ApplyReply:
         op = Operation(op="remove", kind=p.kind, key=p.key, words=p.words)
-        message = ApplyRequest(operations=[op], text=f"(removed in the app) {p.words}")
-        return request(
-            self._session(),
-            keys.profiles(self.user, "apply"),
-            message,
-            ApplyReply,
-            service="profiles service",
+        return ProfilesClient(self._session(), self.user).apply(
+            f"(removed in the app) {p.words}", operations=[op]
         )
 
     def scene(self) -> Observation:
-        return request(
-            self._session(),
-            keys.sim(self.robot, "state"),
-            StateRequest(),
-            Observation,
-            service=f"sim {self.robot}",
-        )
+        return SimClient(self._session(), self.robot).state()
 
     def reset(self, seed: int, objects: int) -> Observation:
-        return request(
-            self._session(),
-            keys.sim(self.robot, "reset"),
-            ResetRequest(seed=seed, objects=objects),
-            Observation,
-            service=f"sim {self.robot}",
-            timeout_s=RESET_TIMEOUT_S,
-        )
+        sim = SimClient(self._session(), self.robot)
+        try:
+            return sim.reset(ResetRequest(seed=seed, objects=objects))
+        except SceneRefused as refused:  # the app reports every failed request alike
+            message = f"{sim.service} refused the scene: {refused}"
+            raise RequestFailed(sim.service, message) from None
 
     def info(self, role: str) -> ServiceInfo | None:
         session = self._session()

@@ -3,17 +3,11 @@ top pixel's colour on the bottom pixel's colour. Works in any colour terminal, o
 
 from __future__ import annotations
 
-import io
-
 import numpy as np
 from PIL import Image
 from rich.text import Text
 
 HALF_BLOCK = "▀"
-
-
-def rgb_from_png(png: bytes) -> np.ndarray:
-    return np.asarray(Image.open(io.BytesIO(png)).convert("RGB"))
 
 
 def render_frame(rgb: np.ndarray, width: int, height: int) -> Text:

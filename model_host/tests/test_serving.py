@@ -5,10 +5,9 @@ from __future__ import annotations
 
 import pytest
 
-from model_host.planner import LoadedModel
+from model_host.planner import DEFAULT_CHECKPOINT, LoadedModel
 from model_host.serving import answer_body, complete_batch, step_body
 from sim_host.env import TabletopEnv
-from tabletalk.eval_command import DEFAULT_CHECKPOINT
 
 
 @pytest.fixture(scope="module")

@@ -1,4 +1,8 @@
-"""Camera frames as PNG bytes: how frames travel on the bus and sit in the training data."""
+"""Camera frames as PNG bytes: how frames travel on the bus and sit in the training data.
+
+In bus/ because both ends use it: the sim encodes, the runner, the model's training and the
+TUI decode.
+"""
 
 from __future__ import annotations
 
@@ -7,10 +11,12 @@ import io
 import numpy as np
 from PIL import Image
 
+PNG_COMPRESS_LEVEL = 1  # fast to encode at the camera rate; frames are small anyway
+
 
 def to_png(pixels: np.ndarray) -> bytes:
     buffer = io.BytesIO()
-    Image.fromarray(pixels).save(buffer, format="PNG", compress_level=1)
+    Image.fromarray(pixels).save(buffer, format="PNG", compress_level=PNG_COMPRESS_LEVEL)
     return buffer.getvalue()
 
 
