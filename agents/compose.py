@@ -12,6 +12,7 @@ from dataclasses import dataclass, field
 from agents.grounding import Grounding, describe, ground
 from agents.preferences import Profile
 from agents.requests import Clause, Request
+from bus import preference_values as pv
 from bus.profile_messages import Preference, Scenario
 from bus.sim_messages import ObjectState, Observation
 from tasks import thresholds as T
@@ -96,11 +97,13 @@ def _favourite_phrase(phrase: str, profile: Profile) -> tuple[str, Preference | 
         return Cannot(
             'You haven\'t told me your favourite yet. Tell me, e.g. "my favourite colour is green".'
         )
-    if "object" in fav.value:
-        return FAVOURITE_RE.sub(f"the {fav.value['object']}", phrase), fav
-    value = str(fav.value.get("value", ""))
-    noun = "block" if fav.value.get("attribute") == "color" else ""
-    return FAVOURITE_RE.sub(f"the {value} {noun}".strip(), phrase), fav
+    match fav.value:
+        case pv.Favourite(object=str(name)):
+            return FAVOURITE_RE.sub(f"the {name}", phrase), fav
+        case pv.Favourite(attribute=attribute, value=str(value)):
+            noun = "block" if attribute == "color" else ""
+            return FAVOURITE_RE.sub(f"the {value} {noun}".strip(), phrase), fav
+    return Cannot(f'I don\'t understand which favourite "{fav.words}" names.')
 
 
 def resolve(
@@ -137,13 +140,13 @@ def _constraints(
     model's clause wording, the preferences they came from, and notes."""
     wanted: list[tuple[Clause, Preference | None]] = [(c, None) for c in clauses]
     for p in profile.constraints():
-        kind = p.value.get("type", "")
-        if kind == "no_touch":
-            wanted.append((Clause("no_touch", str(p.value.get("object", ""))), p))
-        elif kind == "max_height":
-            wanted.append((Clause("max_height"), p))
-        elif kind == "keep_clear" and p.value.get("region") == "center":
-            wanted.append((Clause("keep_clear"), p))
+        match p.value:
+            case pv.Constraint(rule=pv.NoTouch(object=name)):
+                wanted.append((Clause("no_touch", name), p))
+            case pv.Constraint(rule=pv.MaxHeight()):
+                wanted.append((Clause("max_height"), p))
+            case pv.Constraint(rule=pv.KeepClear(region="center")):
+                wanted.append((Clause("keep_clear"), p))
     predicates, words, used, notes = [], [], [], []
     for clause, pref in wanted:
         if clause.kind == "no_touch":
@@ -287,9 +290,9 @@ def _sort(obs: Observation, profile: Profile) -> tuple[list[SubTask], list[Prefe
     because: dict[str, Preference] = {}
     for color in colors:
         rules = [r for o in W.with_color(obs, color) if (r := profile.placement_for(o))]
-        region = rules[0].value.get("target", {}).get("region") if rules else None
+        region = _region_of(rules[0]) if rules else None
         if region in CORNERS and region not in corners.values():
-            corners[color], because[color] = str(region), rules[0]
+            corners[color], because[color] = region, rules[0]
     free = tuple(c for c in CORNERS if c not in corners.values())
     corners |= best_assignment(obs, [c for c in colors if c not in corners], free)
 
@@ -336,16 +339,24 @@ def _receptacle(name: str, obs: Observation) -> ObjectState | None:
     return g.unique if g.unique is not None and g.unique.kind == "receptacle" else None
 
 
+def _region_of(rule: Preference) -> str | None:
+    """The table region a placement rule puts things in (None: a receptacle)."""
+    return rule.value.target.region if isinstance(rule.value, pv.Placement) else None
+
+
+def _receptacle_of(rule: Preference) -> str | None:
+    """The receptacle a placement rule puts things in (None: a region)."""
+    return rule.value.target.receptacle if isinstance(rule.value, pv.Placement) else None
+
+
 def _by_rule(obj: ObjectState, rule: Preference, obs: Observation) -> SubTask | Cannot:
-    target = rule.value.get("target", {})
-    if "region" in target:
-        task = _place(obj, str(target["region"]))
-    elif "receptacle" in target:
-        bin_ = _receptacle(str(target["receptacle"]), obs)
+    if (region := _region_of(rule)) is not None:
+        task = _place(obj, region)
+    elif (name := _receptacle_of(rule)) is not None:
+        bin_ = _receptacle(name, obs)
         if bin_ is None:
             return Cannot(
-                f"You want {describe(obj)} in the {target['receptacle']}, but I can't "
-                "see one on the table."
+                f"You want {describe(obj)} in the {name}, but I can't see one on the table."
             )
         task = _into(obj, bin_)
     else:
@@ -371,11 +382,12 @@ def _tidy(obs: Observation, profile: Profile, infer: Infer) -> Composition | Can
     for o in movable:
         if o.id not in ruled:
             continue
-        target = ruled[o.id].value.get("target", {})
         because[o.id] = [ruled[o.id]]
-        if "region" in target:
-            regions[o.id] = str(target["region"])
-        elif (bin_ := _receptacle(str(target.get("receptacle", "")), obs)) is not None:
+        if (region := _region_of(ruled[o.id])) is not None:
+            regions[o.id] = region
+        elif (name := _receptacle_of(ruled[o.id])) is not None and (
+            bin_ := _receptacle(name, obs)
+        ) is not None:
             placements[o.id] = bin_
     unseen = [o for o in movable if o.id not in ruled and o.kind == "object"]
     if unseen and bins:

@@ -6,6 +6,7 @@ from __future__ import annotations
 from agents.compose import Composition
 from agents.executor import EpisodeRecord
 from agents.preferences import cite, when_said
+from bus.preference_values import Placement, Subject
 from bus.profile_messages import Operation, Preference
 
 STOP_REASONS = {
@@ -76,23 +77,21 @@ def why(c: Composition, record: EpisodeRecord) -> str:
 
 
 def _operation_text(op: Operation) -> str:
-    if op.kind == "placement":
-        subject = op.value.get("subject", {})
-        target = op.value.get("target", {})
-        where = str(target.get("region", target.get("receptacle", "there"))).replace("_", " ")
-        return f"{_subject_text(subject)} go in the {where}"
+    if isinstance(op.value, Placement):
+        where = op.value.target.place().replace("_", " ")
+        return f"{_subject_text(op.value.subject)} go in the {where}"
     return op.words or op.kind
 
 
-def _subject_text(subject: dict) -> str:
-    """{"color": "red"} → "red things"; {"object": "apple"} → "the apple"."""
-    if "object" in subject:
-        return f"the {subject['object']}"
-    if "category" in subject:
-        return str(subject["category"])
-    words = [str(subject[k]) for k in ("color", "shape") if k in subject]
-    noun = "s" if "shape" in subject else " things"
-    return " ".join(words) + noun if words else "those"
+def _subject_text(subject: Subject) -> str:
+    """Subject(color="red") → "red things"; Subject(object="apple") → "the apple"."""
+    if subject.object is not None:
+        return f"the {subject.object}"
+    if subject.category is not None:
+        return subject.category
+    words = [w for w in (subject.color, subject.shape) if w is not None]
+    noun = "s" if subject.shape is not None else " things"
+    return " ".join(words) + noun
 
 
 def noted(ops: list[Operation]) -> str:

@@ -7,6 +7,7 @@ from __future__ import annotations
 import time
 from dataclasses import dataclass, field
 
+from bus.preference_values import Confirmation, Name, Placement, Style, Subject
 from bus.profile_messages import Preference
 from bus.sim_messages import ObjectState
 
@@ -31,7 +32,7 @@ class Profile:
         """The most specific placement rule whose subject fits ``obj`` (newest on a tie)."""
         best: tuple[int, float, Preference] | None = None
         for p in self.of_kind("placement"):
-            score = subject_fit(p.value.get("subject", {}), obj)
+            score = subject_fit(p.value.subject, obj) if isinstance(p.value, Placement) else 0
             if score and (best is None or (score, p.valid_from) > best[:2]):
                 best = (score, p.valid_from, p)
         return best[2] if best else None
@@ -43,38 +44,35 @@ class Profile:
         return self.of_kind("constraint")
 
     def confirmation(self) -> str:
+        """The confirmation policy: "always", "never", or "" when the person has not said."""
         p = self.latest("confirmation")
-        return str(p.value.get("policy", "")) if p else ""
+        return p.value.policy if p is not None and isinstance(p.value, Confirmation) else ""
 
     def verbosity(self) -> str:
-        p = self.latest("style")
-        return str(p.value.get("verbosity", "")) if p else ""
+        """The newest verbosity said ("brief", "detailed"), else ""; a tone is not one."""
+        said = [(p.valid_from, p.value.verbosity) for p in self.of_kind("style")
+                if isinstance(p.value, Style) and p.value.verbosity is not None]  # fmt: skip
+        return max(said)[1] if said else ""
 
     def name(self) -> str:
         p = self.latest("name")
-        return str(p.value.get("name", "")) if p else ""
+        return p.value.name if p is not None and isinstance(p.value, Name) else ""
 
 
-def subject_fit(subject: dict, obj: ObjectState) -> int:
+def subject_fit(subject: Subject, obj: ObjectState) -> int:
     """0 when the subject does not fit the object, else how specific the fit is."""
-    if not subject:
-        return 0
+    name = obj.name.lower()
+    fits = {
+        "object": lambda v: v in name or name in v,
+        "color": lambda v: obj.color == v,
+        "shape": lambda v: obj.shape == v,
+        "category": lambda v: obj.category == v or (v == "block" and obj.kind == "block"),
+    }
     score = 0
-    for key, value in subject.items():
-        value = str(value).lower()
-        if key == "object":
-            ok = value in obj.name.lower() or obj.name.lower() in value
-        elif key == "color":
-            ok = obj.color == value
-        elif key == "shape":
-            ok = obj.shape == value
-        elif key == "category":
-            ok = obj.category == value or (value == "block" and obj.kind == "block")
-        else:
-            ok = False
-        if not ok:
+    for field_name, value in subject.fields().items():
+        if not fits[field_name](value.lower()):
             return 0
-        score += SUBJECT_WEIGHT.get(key, 1)
+        score += SUBJECT_WEIGHT[field_name]
     return score
 
 

@@ -1,40 +1,48 @@
 """Wire messages of the profiles service: preferences, examples, requests and replies.
 
 Every request is sent to ``tt/profiles/<user>/<operation>``; the user comes from the key, so
-no message can name another user's data.
+no message can name another user's data. A preference's value is typed
+(:mod:`bus.preference_values`); the messages that carry one are at version
+:data:`VALUES_VERSION`, the first with typed values.
 """
 
 from __future__ import annotations
 
 from typing import Any, Literal
 
-from bus.schema import Message
+import msgspec
+
+from bus.preference_values import PreferenceValue, check_kind, from_legacy
+from bus.schema import DecodeFailure, Message, decode
 
 PreferenceKind = Literal[
-    "placement",  # where things go: {"subject": {...}, "target": {...}}
-    "favourite",  # {"attribute": "color", "value": "blue"} or {"object": "teddy bear"}
-    "constraint",  # {"type": "no_touch" | "max_height" | "keep_clear" | ..., ...}
-    "handedness",  # {"hand": "left" | "right"}
-    "style",  # {"verbosity": "brief" | "detailed"}
-    "name",  # {"name": "Sam"}
-    "confirmation",  # {"policy": "always" | "never"}
-    "free_text",  # {"text": "..."}
+    "placement",  # where things go: Placement(subject, target)
+    "favourite",  # Favourite(attribute="color", value="blue") or Favourite(object="teddy bear")
+    "constraint",  # Constraint(rule=NoTouch | MaxHeight | KeepClear | NoStackOn | Careful)
+    "handedness",  # Handedness(hand="left" | "right")
+    "style",  # Style(verbosity="brief" | "detailed") or Style(tone="formal" | "casual")
+    "name",  # Name(name="Sam")
+    "confirmation",  # Confirmation(policy="always" | "never")
+    "free_text",  # FreeText(text="...")
 ]
 PREFERENCE_KINDS: tuple[str, ...] = PreferenceKind.__args__  # type: ignore[attr-defined]
 Source = Literal["stated", "correction", "example", "inferred"]
 OperationKind = Literal["add", "supersede", "remove"]
 ExampleSource = Literal["seen", "corrected"]
+VALUES_VERSION = 2  # version 1 of these messages carried untyped value dicts
+EXPORT_FORMAT = 2  # format 1: values without their "kind" (bus.preference_values.from_legacy)
 
 
 class Preference(Message):
     """One preference, active (``valid_to`` is None) or historical (superseded or removed)."""
 
     SCHEMA = "tt.Preference"
+    VERSION = VALUES_VERSION
 
     id: int
     kind: PreferenceKind
     key: str  # identity of the slot: a newer preference with the same key supersedes this one
-    value: dict[str, Any]
+    value: PreferenceValue  # its kind tag is ``kind``
     words: str  # the person's own words
     source: Source
     confidence: float
@@ -43,6 +51,9 @@ class Preference(Message):
     superseded_by: int | None = None
     message_id: str = ""
     said_at: float = 0.0  # when the message was said (unix seconds)
+
+    def __post_init__(self) -> None:
+        check_kind(self.kind, self.value)
 
 
 class Example(Message):
@@ -61,14 +72,20 @@ class Operation(Message):
     """What a message asks of the profile: add, supersede or remove one preference."""
 
     SCHEMA = "tt.Operation"
+    VERSION = VALUES_VERSION
 
     op: OperationKind
     kind: PreferenceKind
     key: str
-    value: dict[str, Any] = {}
+    value: PreferenceValue | None = None  # None: a remove of whatever the key holds
     words: str = ""
     confidence: float = 1.0
     source: Source = "stated"
+
+    def __post_init__(self) -> None:
+        check_kind(self.kind, self.value)
+        if self.value is None and self.op != "remove":
+            raise ValueError(f"bad {self.op} operation for {self.key!r}: it needs a value")
 
 
 class HistoryEntry(Message):
@@ -90,6 +107,7 @@ class ProfileView(Message):
     """What ``get`` answers: the user's preferences and examples."""
 
     SCHEMA = "tt.ProfileView"
+    VERSION = VALUES_VERSION
 
     user: str
     preferences: list[Preference]
@@ -103,6 +121,7 @@ class ApplyRequest(Message):
     """
 
     SCHEMA = "tt.ProfileApply"
+    VERSION = VALUES_VERSION
 
     text: str = ""
     message_id: str = ""
@@ -114,6 +133,7 @@ class ApplyRequest(Message):
 
 class ApplyReply(Message):
     SCHEMA = "tt.ProfileApplied"
+    VERSION = VALUES_VERSION
 
     user: str
     operations: list[Operation]  # what was understood (and, unless dry_run, applied)
@@ -142,6 +162,7 @@ class RetrieveRequest(Message):
 
 class Retrieved(Message):
     SCHEMA = "tt.Retrieved"
+    VERSION = VALUES_VERSION
 
     preference: Preference
     score: float
@@ -150,6 +171,7 @@ class Retrieved(Message):
 
 class RetrieveReply(Message):
     SCHEMA = "tt.ProfileRetrieved"
+    VERSION = VALUES_VERSION
 
     user: str
     items: list[Retrieved]
@@ -194,6 +216,7 @@ class ProfileExport(Message):
     """The whole profile of one user: every preference (history too), examples, messages."""
 
     SCHEMA = "tt.ProfileExport"
+    VERSION = VALUES_VERSION
 
     user: str
     exported_at: float
@@ -201,11 +224,40 @@ class ProfileExport(Message):
     examples: list[Example]
     history: list[HistoryEntry]
     messages: list[str]
-    format: int = 1
+    format: int = EXPORT_FORMAT
+
+
+def decode_export(payload: bytes) -> ProfileExport:
+    """An export file of any format as today's :class:`ProfileExport`: a format-1 file's
+    values are typed on the way in. Raises :class:`DecodeFailure` naming what was wrong."""
+    try:
+        document = msgspec.json.decode(payload)
+    except msgspec.DecodeError:
+        return decode(payload, ProfileExport)  # the schema's own "not valid JSON" failure
+    written_as = document.get("format", 1) if isinstance(document, dict) else EXPORT_FORMAT
+    if isinstance(written_as, int) and written_as < EXPORT_FORMAT:
+        document = _typed_export(document)
+        payload = msgspec.json.encode(document)
+    return decode(payload, ProfileExport)
+
+
+def _typed_export(document: dict[str, Any]) -> dict[str, Any]:
+    preferences = document.get("preferences", [])
+    for i, pref in enumerate(preferences if isinstance(preferences, list) else []):
+        if isinstance(pref, dict) and isinstance(pref.get("value"), dict):
+            try:
+                value = from_legacy(str(pref.get("kind")), pref["value"])
+            except ValueError as error:
+                raise DecodeFailure(
+                    ProfileExport.SCHEMA, f"$.preferences[{i}].value", pref["value"], str(error)
+                ) from None
+            pref["value"] = msgspec.to_builtins(value)
+    return {**document, "format": EXPORT_FORMAT}
 
 
 class ImportRequest(Message):
     SCHEMA = "tt.ProfileImport"
+    VERSION = VALUES_VERSION
 
     profile: ProfileExport
     replace: bool = False  # erase the user's profile first

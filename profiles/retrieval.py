@@ -15,6 +15,17 @@ from collections.abc import Iterable
 import numpy as np
 
 from bus import vocab
+from bus.preference_values import (
+    Careful,
+    Constraint,
+    Favourite,
+    FreeText,
+    KeepClear,
+    NoStackOn,
+    NoTouch,
+    Placement,
+    PreferenceValue,
+)
 from bus.profile_messages import Preference, Retrieved, SceneItem
 from profiles.store import ProfileStore
 from profiles.textmodel import TextModel
@@ -31,7 +42,7 @@ SEMANTIC_TOP = 8  # free-text candidates re-ranked by the text model (one batche
 FAVOURITE_BONUS = 1.0  # the instruction says "favourite"
 
 
-def preference_terms(kind: str, value: dict) -> list[str]:
+def preference_terms(value: PreferenceValue) -> list[str]:
     """What a preference is about, for the index (the store calls this on every write)."""
     terms: list[str] = []
 
@@ -40,25 +51,27 @@ def preference_terms(kind: str, value: dict) -> list[str]:
         terms.extend(f"color:{c}" for c in vocab.find_colors(name))
         terms.extend(f"shape:{s}" for s in vocab.find_shapes(name))
 
-    subject = value.get("subject", {})
-    for field in ("color", "shape", "category"):
-        if field in subject:
-            terms.append(f"{field}:{subject[field]}")
-    if "object" in subject:
-        add_object(subject["object"])
-    target = value.get("target", {})
-    if "region" in target:
-        terms.append(f"region:{target['region']}")
-    if "receptacle" in target:
-        terms.append(f"receptacle:{target['receptacle'].split()[-1]}")
-    if value.get("attribute") in ("color", "shape") and "value" in value:
-        terms.append(f"{value['attribute']}:{value['value']}")
-    if "object" in value:
-        add_object(value["object"])
-    if "region" in value:
-        terms.append(f"region:{value['region']}")
-    if kind == "free_text":
-        terms.extend(f"word:{w}" for w in vocab.content_words(value.get("text", "")))
+    match value:
+        case Placement(subject=subject, target=target):
+            for field, named in subject.fields().items():
+                if field == "object":
+                    add_object(named)
+                else:
+                    terms.append(f"{field}:{named}")
+            if target.region is not None:
+                terms.append(f"region:{target.region}")
+            if target.receptacle is not None:
+                terms.append(f"receptacle:{target.receptacle.split()[-1]}")
+        case Favourite(object=str(name)):
+            add_object(name)
+        case Favourite(attribute=str(attribute), value=str(named)):
+            terms.append(f"{attribute}:{named}")
+        case Constraint(rule=NoTouch(object=name) | Careful(object=name) | NoStackOn(object=name)):
+            add_object(name)
+        case Constraint(rule=KeepClear(region=region)):
+            terms.append(f"region:{region}")
+        case FreeText(text=text):
+            terms.extend(f"word:{w}" for w in vocab.content_words(text))
     return terms
 
 

@@ -7,6 +7,8 @@ newer preference for the same key closes the older one (``valid_to``, ``supersed
 every change lands in ``history``. A partial unique index keeps at most one active preference
 per (user, key) even with several writer processes; writes are ``BEGIN IMMEDIATE``
 transactions, so a writer killed mid-way leaves the database as it was before that write.
+A value is stored as the JSON of its typed class (:mod:`bus.preference_values`); schema 3
+typed the values that schema 2 stored as plain dicts.
 """
 
 from __future__ import annotations
@@ -20,8 +22,10 @@ from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
 
+import msgspec
 import platformdirs
 
+from bus.preference_values import PreferenceValue, from_legacy
 from bus.profile_messages import (
     Example,
     HistoryEntry,
@@ -37,7 +41,20 @@ BUSY_TIMEOUT_MS = 30_000  # a writer waits this long for another writer's transa
 MAX_USER_LEN = 64
 MAX_WORDS_LEN = 2000
 
-MIGRATIONS: tuple[str, ...] = (
+
+def _type_values(db: sqlite3.Connection) -> None:
+    """Schema 3: every stored value (a plain dict until schema 2) as its typed class's JSON."""
+    rows = db.execute("SELECT id, kind, value FROM preferences").fetchall()
+    for pref_id, kind, value in rows:
+        try:
+            typed = from_legacy(kind, json.loads(value))
+        except ValueError as error:
+            raise StoreError(f"preference {pref_id}: {error}") from None
+        db.execute("UPDATE preferences SET value = ? WHERE id = ?", (_value_json(typed), pref_id))
+
+
+Migration = str | Callable[[sqlite3.Connection], None]  # SQL statements, or a Python step
+MIGRATIONS: tuple[Migration, ...] = (
     # 1: users, messages, preferences, examples, history
     """
     CREATE TABLE users (
@@ -99,6 +116,8 @@ MIGRATIONS: tuple[str, ...] = (
     ) WITHOUT ROWID;
     CREATE INDEX preference_terms_pref ON preference_terms(preference_id);
     """,
+    # 3: typed preference values ({"kind": ..., ...}); their terms are unchanged
+    _type_values,
 )
 USER_TABLES = ("preferences", "preference_terms", "examples", "history", "messages")
 
@@ -133,11 +152,11 @@ class ProfileStore:
     """One connection to the database; use one per thread or process (SQLite's rule)."""
 
     def __init__(
-        self, path: str | Path, terms: Callable[[str, dict], Iterable[str]] | None = None
+        self, path: str | Path, terms: Callable[[PreferenceValue], Iterable[str]] | None = None
     ) -> None:
         self.path = Path(path)
         self.path.parent.mkdir(parents=True, exist_ok=True)
-        self._terms = terms  # (kind, value) -> retrieval terms; None: no terms
+        self._terms = terms  # value -> retrieval terms; None: no terms
         self.db = sqlite3.connect(
             self.path, timeout=BUSY_TIMEOUT_MS / 1000, isolation_level=None,
             check_same_thread=False,
@@ -172,9 +191,12 @@ class ProfileStore:
                     f"database {self.path} has schema {version}, newer than this code "
                     f"({len(MIGRATIONS)})"
                 )
-            for number, script in enumerate(MIGRATIONS[version:], start=version + 1):
-                for statement in filter(str.strip, script.split(";")):
-                    self.db.execute(statement)
+            for number, step in enumerate(MIGRATIONS[version:], start=version + 1):
+                if callable(step):
+                    step(self.db)
+                else:
+                    for statement in filter(str.strip, step.split(";")):
+                        self.db.execute(statement)
                 self.db.execute(f"PRAGMA user_version = {number}")
 
     @contextmanager
@@ -222,7 +244,7 @@ class ProfileStore:
         add/supersede: a different value for an active key closes the old preference and
         links it to the new one; the same value again only refreshes nothing (no new row).
         remove: closes the active preference of that key (when ``value`` is given, only if
-        it matches).
+        the active one says the same).
         """
         now = time.time()
         said = said_at or now
@@ -263,13 +285,15 @@ class ProfileStore:
         if op.op == "remove":
             if active is None:
                 return None
-            if op.value and not _value_matches(json.loads(active["value"]), op.value):
+            if op.value is not None and _value(active["value"]) != op.value:
                 return None
             db.execute("UPDATE preferences SET valid_to = ? WHERE id = ?", (now, active["id"]))
             self._history(db, uid, now, "remove", active["id"], op.words)
             return op, [active["id"]]
-        value = json.dumps(op.value, sort_keys=True)
-        if active is not None and active["value"] == value:
+        if op.value is None:  # Operation refuses this; a hand-built struct could still try
+            raise StoreError(f"bad {op.op} operation for {op.key!r}: it needs a value")
+        value = _value_json(op.value)
+        if active is not None and _value(active["value"]) == op.value:
             return None  # said again: nothing new
         if active is not None:
             db.execute("UPDATE preferences SET valid_to = ? WHERE id = ?", (now, active["id"]))
@@ -283,7 +307,7 @@ class ProfileStore:
             db.executemany(
                 "INSERT OR IGNORE INTO preference_terms(preference_id, user_id, term) "
                 "VALUES (?,?,?)",
-                [(new_id, uid, term) for term in set(self._terms(op.kind, op.value))],
+                [(new_id, uid, term) for term in set(self._terms(op.value))],
             )
         if active is None:
             self._history(db, uid, now, "add", new_id, op.words)
@@ -304,30 +328,34 @@ class ProfileStore:
     def forget(self, user: str) -> dict[str, int]:
         """Erase the user and every row that belongs to them; returns rows deleted by table."""
         with self._write() as db:
-            uid = self._user_id(user, create=False)
-            if uid is None:
-                return {table: 0 for table in (*USER_TABLES, "users")}
-            counts = {
-                table: int(
-                    db.execute(
-                        f"SELECT COUNT(*) FROM {table} WHERE user_id = ?", (uid,)
-                    ).fetchone()[0]
-                )
-                for table in USER_TABLES
-            }
-            db.execute("DELETE FROM users WHERE id = ?", (uid,))  # cascades to every table
-            counts["users"] = 1
+            return self._erase(db, user)
+
+    def _erase(self, db: sqlite3.Connection, user: str) -> dict[str, int]:
+        """The erase of :meth:`forget`, inside the caller's transaction."""
+        uid = self._user_id(user, create=False)
+        if uid is None:
+            return {table: 0 for table in (*USER_TABLES, "users")}
+        counts = {
+            table: int(
+                db.execute(f"SELECT COUNT(*) FROM {table} WHERE user_id = ?", (uid,)).fetchone()[0]
+            )
+            for table in USER_TABLES
+        }
+        db.execute("DELETE FROM users WHERE id = ?", (uid,))  # cascades to every table
+        counts["users"] = 1
         return counts
 
     def import_profile(self, user: str, profile: ProfileExport, replace: bool = False) -> int:
         """Load an export (of this or another name) as ``user``; returns preferences written.
 
-        Ids are renumbered; superseded links inside the export are kept.
+        Ids are renumbered; superseded links inside the export are kept. One transaction:
+        with ``replace`` the erase and the import commit together, so an import that fails
+        part-way leaves the profile as it was.
         """
-        if replace:
-            self.forget(user)
         written = 0
         with self._write() as db:
+            if replace:
+                self._erase(db, user)
             uid = self._user_id(user, create=True)
             new_ids: dict[int, int] = {}
             for pref in sorted(profile.preferences, key=lambda p: (p.valid_from, p.id)):
@@ -345,17 +373,14 @@ class ProfileStore:
                     "INSERT INTO preferences(user_id, kind, key, value, words, source, "
                     "confidence, valid_from, valid_to, message_id, said_at) "
                     "VALUES (?,?,?,?,?,?,?,?,?,?,?)",
-                    (uid, pref.kind, pref.key, json.dumps(pref.value, sort_keys=True),
+                    (uid, pref.kind, pref.key, _value_json(pref.value),
                      pref.words, pref.source, pref.confidence, pref.valid_from, pref.valid_to,
                      pref.message_id, pref.said_at),
                 ).lastrowid  # fmt: skip
                 if self._terms is not None:
                     db.executemany(
                         "INSERT OR IGNORE INTO preference_terms VALUES (?,?,?)",
-                        [
-                            (new_ids[pref.id], uid, t)
-                            for t in set(self._terms(pref.kind, pref.value))
-                        ],
+                        [(new_ids[pref.id], uid, t) for t in set(self._terms(pref.value))],
                     )
                 self._history(db, uid, time.time(), "import", new_ids[pref.id], pref.words)
                 written += 1
@@ -510,8 +535,12 @@ def _fields(op: Operation) -> dict:
     return {f: getattr(op, f) for f in op.__struct_fields__}
 
 
-def _value_matches(active: dict, wanted: dict) -> bool:
-    return all(active.get(k) == v for k, v in wanted.items())
+def _value_json(value: PreferenceValue) -> str:
+    return msgspec.json.encode(value).decode()
+
+
+def _value(stored: str) -> PreferenceValue:
+    return msgspec.json.decode(stored, type=PreferenceValue)
 
 
 def _preference(row: sqlite3.Row) -> Preference:
@@ -519,7 +548,7 @@ def _preference(row: sqlite3.Row) -> Preference:
         id=row["id"],
         kind=row["kind"],
         key=row["key"],
-        value=json.loads(row["value"]),
+        value=_value(row["value"]),
         words=row["words"],
         source=row["source"],
         confidence=row["confidence"],

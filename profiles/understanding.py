@@ -6,6 +6,7 @@ states a standing preference at all (nearest prototypes, written apart from the 
 set), and which category an unfamiliar noun names ("crockery" → dishes). A message that
 states no preference ("put the red block in the corner", "what is on the table?") yields
 no operation. Corrections ("actually, from now on …") supersede; "forget that …" removes.
+Every rule builds its typed value (bus.preference_values); the value's class is the kind.
 """
 
 from __future__ import annotations
@@ -16,6 +17,25 @@ from dataclasses import dataclass
 import numpy as np
 
 from bus import vocab
+from bus.preference_values import (
+    Careful,
+    Confirmation,
+    Constraint,
+    Favourite,
+    FreeText,
+    Handedness,
+    KeepClear,
+    MaxHeight,
+    Name,
+    NoStackOn,
+    NoTouch,
+    Placement,
+    PreferenceValue,
+    Style,
+    Subject,
+    Target,
+    kind_of,
+)
 from bus.profile_messages import Operation
 from profiles.textmodel import TextModel
 
@@ -103,6 +123,9 @@ _NAME = re.compile(
     r"refer to me as|address me as|name's|just call me)\s+(?P<name>[A-Za-z][A-Za-z'\-]*)"
 )
 _NAME_NOT = frozenset({"a", "an", "the", "not", "by", "that", "it", "you", "me", "whatever"})
+NUMBER_WORDS = {"one": 1, "two": 2, "three": 3, "four": 4, "five": 5}
+
+Found = tuple[str, PreferenceValue]  # (the slot's key, the value a rule read)
 
 
 @dataclass(frozen=True)
@@ -168,10 +191,10 @@ class Understanding:
         found = (
             _name(clause)
             or _handedness(t)
-            or _confirmation(t, clause.op == "remove")
+            or _confirmation(t)
             or _style(t)
             or _constraint(t)
-            or self._placement(t, clause.op == "remove")
+            or self._placement(t)
             or (None if _IMPERATIVE.match(t) else _favourite(t))
         )
         if found is None:
@@ -179,78 +202,73 @@ class Understanding:
                 return None
             if not (_FIRST_PERSON_PREFERENCE.match(t) or self.states_preference(t)):
                 return None
-            kind, key, value, confidence = (
-                "free_text",
-                _free_key(t),
-                {"text": clause.original},
-                (MODEL_CONFIDENCE),
-            )
+            key, value = _free_key(t), FreeText(text=clause.original)
+            confidence = MODEL_CONFIDENCE
         else:
-            kind, key, value = found
+            key, value = found
             confidence = RULE_CONFIDENCE
             if (
-                kind == "placement"
+                isinstance(value, Placement)
                 and not _STANDING.search(clause.said)
                 and not self.states_preference(t)
             ):
                 return None
         return Operation(
-            op=clause.op, kind=kind, key=key, value=value, words=clause.original,
+            op=clause.op, kind=kind_of(value), key=key, value=value, words=clause.original,
             confidence=confidence, source=clause.source,
         )  # fmt: skip
 
     def _removal(self, clause: Clause) -> Operation | None:
         """What "forget …" points at: the slot's key (and the value, when it names one)."""
         t = clause.text
-        found: tuple[str, str, dict] | None = None
+        found: tuple[str, str, PreferenceValue | None] | None = None  # (kind, key, value)
         if re.search(r"\b(name|calling me|call me)\b", t):
-            found = ("name", "name", {})
+            found = ("name", "name", None)
         elif re.search(r"\b(handed|lefty|righty|hand)\b", t):
-            found = ("handedness", "handedness", {})
+            found = ("handedness", "handedness", None)
         elif re.search(r"\b(ask|asking|confirm|confirmation|permission)\b", t):
-            found = ("confirmation", "confirmation", {})
+            found = ("confirmation", "confirmation", None)
         elif re.search(r"\b(brief|short|detail|detailed|explain|verbose|concise)\b", t):
-            found = ("style", "style:verbosity", {})
+            found = ("style", "style:verbosity", None)
         elif re.search(r"\b(favourite|fave|like|love|preference for)\b", t):
             colors, objects = vocab.find_colors(t), vocab.find_objects(t)
             if colors:
-                found = ("favourite", "favourite:color", {"value": colors[0]})
+                found = ("favourite", "favourite:color",
+                         Favourite(attribute="color", value=colors[0]))  # fmt: skip
             elif objects:
-                found = ("favourite", "favourite:object", {"object": objects[0]})
+                found = ("favourite", "favourite:object", Favourite(object=objects[0]))
             elif re.search(r"\bcolou?r\b", t):
-                found = ("favourite", "favourite:color", {})
+                found = ("favourite", "favourite:color", None)
         if found is None:
-            found = _constraint(t)
-            if found is not None:
-                found = (found[0], found[1], {})
+            constraint = _constraint(t)
+            if constraint is not None:
+                found = ("constraint", constraint[0], None)
         if found is None:
             subject = _subject(t)
             if subject is None:
                 return None
-            found = ("placement", _placement_key(subject), {})
+            found = ("placement", _placement_key(subject), None)
         kind, key, value = found
         return Operation(
             op="remove", kind=kind, key=key, value=value, words=clause.original,
             confidence=RULE_CONFIDENCE, source=clause.source,
         )  # fmt: skip
 
-    def _placement(self, t: str, removing: bool) -> tuple[str, str, dict] | None:
+    def _placement(self, t: str) -> Found | None:
         target, cut = _target(t)
-        if target is None and not removing:
+        if target is None:
             return None
-        subject_text = t[:cut] if target is not None else t
+        subject_text = t[:cut]
         subject = _subject(subject_text)
         if subject is None:
             phrase = _subject_phrase(subject_text)
             category = self.nearest_category(phrase) if phrase else None
             if category is None:
                 return None
-            subject = {"category": category}
-        if target is None:
-            return "placement", _placement_key(subject), {"subject": subject}
-        if not removing and not (_STANDING.search(t) or _GENERIC_SUBJECT.search(subject_text)):
+            subject = Subject(category=category)
+        if not (_STANDING.search(t) or _GENERIC_SUBJECT.search(subject_text)):
             return None
-        return "placement", _placement_key(subject), {"subject": subject, "target": target}
+        return _placement_key(subject), Placement(subject=subject, target=target)
 
 
 def clauses(text: str) -> list[Clause]:
@@ -298,7 +316,7 @@ def _free_key(t: str) -> str:
     return "free_text:" + "-".join(vocab.content_words(t)[:8])[:120]
 
 
-def _name(clause: Clause) -> tuple[str, str, dict] | None:
+def _name(clause: Clause) -> Found | None:
     original = clause.original.replace("\u2019", "'")
     match = _NAME.search(original) or _NAME.search(original.lower())
     if match is None:
@@ -311,12 +329,10 @@ def _name(clause: Clause) -> tuple[str, str, dict] | None:
     name = match.group("name")
     if name.lower() in _NAME_NOT:
         return None
-    if clause.op == "remove":
-        return "name", "name", {}
-    return "name", "name", {"name": name[:1].upper() + name[1:]}
+    return "name", Name(name=name[:1].upper() + name[1:])
 
 
-def _handedness(t: str) -> tuple[str, str, dict] | None:
+def _handedness(t: str) -> Found | None:
     if re.search(r"\b(lefty|leftie|left[- ]hander|southpaw|left[- ]handed)\b", t):
         hand = "left"
     elif re.search(r"\b(righty|rightie|right[- ]hander|right[- ]handed)\b", t):
@@ -331,10 +347,10 @@ def _handedness(t: str) -> tuple[str, str, dict] | None:
         hand = match.group(1)
     if re.search(r"\b(not|n't)\b", t):
         hand = "right" if hand == "left" else "left"
-    return "handedness", "handedness", {"hand": hand}
+    return "handedness", Handedness(hand=hand)
 
 
-def _confirmation(t: str, removing: bool) -> tuple[str, str, dict] | None:
+def _confirmation(t: str) -> Found | None:
     asks = r"(ask|asking|check with me|checking with me|confirm|confirmation|permission|approval)"
     never = re.search(
         rf"\b(don't|do not|never|no need to|stop|you don't have to|no more|without|quit|"
@@ -344,16 +360,14 @@ def _confirmation(t: str, removing: bool) -> tuple[str, str, dict] | None:
         rf"\b{asks}\b.*\b(before|first)\b|\balways {asks}\b|\b(get|wait for) my (ok|okay|"
         rf"permission|approval|go-ahead)\b|\bcheck (with me )?before\b", t,
     )  # fmt: skip
-    if never and not removing:
-        return "confirmation", "confirmation", {"policy": "never"}
+    if never:
+        return "confirmation", Confirmation(policy="never")
     if always:
-        return "confirmation", "confirmation", {"policy": "always"}
-    if removing and re.search(rf"\b{asks}\b", t):
-        return "confirmation", "confirmation", {}
+        return "confirmation", Confirmation(policy="always")
     return None
 
 
-def _style(t: str) -> tuple[str, str, dict] | None:
+def _style(t: str) -> Found | None:
     brief = re.search(
         r"\b(be (more )?(brief|concise|short|terse|succinct)|keep (it|answers|replies|things|your "
         r"answers|explanations) (short|brief)|short(er)? (answers|replies|explanations)|fewer "
@@ -370,13 +384,13 @@ def _style(t: str) -> tuple[str, str, dict] | None:
         t,
     )
     if brief:
-        return "style", "style:verbosity", {"verbosity": "brief"}
+        return "style:verbosity", Style(verbosity="brief")
     if detailed:
-        return "style", "style:verbosity", {"verbosity": "detailed"}
+        return "style:verbosity", Style(verbosity="detailed")
     if re.search(r"\b(be|sound|talk|speak) (more )?(formal|polite|professional)\b", t):
-        return "style", "style:tone", {"tone": "formal"}
+        return "style:tone", Style(tone="formal")
     if re.search(r"\b(be|sound|talk|speak) (more )?(casual|relaxed|friendly|informal)\b", t):
-        return "style", "style:tone", {"tone": "casual"}
+        return "style:tone", Style(tone="casual")
     return None
 
 
@@ -391,7 +405,7 @@ def _object_phrase(text: str) -> str | None:
     return None
 
 
-def _constraint(t: str) -> tuple[str, str, dict] | None:
+def _constraint(t: str) -> Found | None:
     limit = re.search(
         r"\b(?:stack|pile|tower|towers|stacks)\b.*\b(?:more than|higher than|taller than|over|"
         r"above|at most|no more than|max(?:imum)? of|beyond)\s+(one|two|three|four|five|\d+)"
@@ -399,18 +413,15 @@ def _constraint(t: str) -> tuple[str, str, dict] | None:
     )  # fmt: skip
     if limit and re.search(r"\b(never|don't|do not|no|not|at most|only|keep|max)\b", t):
         word = limit.group(1) or limit.group(2)
-        numbers = {"one": 1, "two": 2, "three": 3, "four": 4, "five": 5}
-        levels = numbers.get(word) or int(word)
-        return "constraint", "constraint:max_height", {"type": "max_height", "levels": levels}
+        levels = NUMBER_WORDS.get(word) or int(word)
+        return "constraint:max_height", Constraint(rule=MaxHeight(levels=levels))
     region = vocab.find_region(t)
     if region and re.search(
         r"\b(keep|leave) (the )?[a-z ]*(clear|empty|free)\b|\bnothing (goes |should go )?(in|on|"
         r"at) the\b|\bdon't (put|leave|place) anything (in|on|at)\b|\bnever (put|leave|place) "
         r"anything\b", t,
     ):  # fmt: skip
-        return "constraint", f"constraint:keep_clear:{region}", {
-            "type": "keep_clear", "region": region,
-        }  # fmt: skip
+        return f"constraint:keep_clear:{region}", Constraint(rule=KeepClear(region=region))
     forbid = re.search(
         r"\b(never|don't|do not|please don't|avoid|stay away from|keep away from|hands off|"
         r"leave|no touching|not allowed to)\b.*?\b(touch|touching|move|moving|handle|pick up|grab|"
@@ -418,13 +429,11 @@ def _constraint(t: str) -> tuple[str, str, dict] | None:
     )  # fmt: skip
     phrase = _object_phrase(t)
     if phrase and re.search(r"\b(don't|do not|never) (put|stack|place) anything on\b", t):
-        return "constraint", f"constraint:no_stack_on:{phrase}", {
-            "type": "no_stack_on", "object": phrase,
-        }  # fmt: skip
+        return f"constraint:no_stack_on:{phrase}", Constraint(rule=NoStackOn(object=phrase))
     if phrase and re.search(r"\b(careful|gently|gentle|fragile)\b", t):
-        return "constraint", f"constraint:careful:{phrase}", {"type": "careful", "object": phrase}
+        return f"constraint:careful:{phrase}", Constraint(rule=Careful(object=phrase))
     if phrase and forbid and re.search(_TOUCH_VERBS, t):
-        return "constraint", f"constraint:no_touch:{phrase}", {"type": "no_touch", "object": phrase}
+        return f"constraint:no_touch:{phrase}", Constraint(rule=NoTouch(object=phrase))
     return None
 
 
@@ -434,11 +443,11 @@ _TOUCH_VERBS = (
 )
 
 
-def _target(t: str) -> tuple[dict | None, int]:
+def _target(t: str) -> tuple[Target | None, int]:
     """Where things go, and where in the text the target phrase starts."""
     receptacle = _TARGET_RECEPTACLE.search(t)
     if receptacle:
-        return {"receptacle": receptacle.group("name")}, receptacle.start()
+        return Target(receptacle=receptacle.group("name")), receptacle.start()
     for pattern, name in vocab.REGION_RE:
         match = pattern.search(t)
         if match:
@@ -447,27 +456,24 @@ def _target(t: str) -> tuple[dict | None, int]:
                              t[:start])  # fmt: skip
             verb = re.search(r"\b(go|goes|belong|belongs|live|lives|stay|stays)\s*$", t[:start])
             if prep or verb:
-                return {"region": name}, prep.start() if prep else start
+                return Target(region=name), prep.start() if prep else start
     return None, len(t)
 
 
-def _subject(text: str) -> dict | None:
+def _subject(text: str) -> Subject | None:
     objects = vocab.find_objects(text)
     colors = vocab.find_colors(text)
     categories = vocab.find_categories(text)
     shapes = [s for s in vocab.find_shapes(text) if s != "block"]
-    subject: dict[str, str] = {}
     if "orange" in objects and colors == ["orange"] and not re.search(r"\boranges?\b(?! )", text):
         objects.remove("orange")
     if objects and not colors:
-        return {"object": objects[0]}
-    if colors:
-        subject["color"] = colors[0]
-    if shapes:
-        subject["shape"] = shapes[0]
-    if categories and not subject:
-        subject["category"] = categories[0]
-    return subject or None
+        return Subject(object=objects[0])
+    if colors or shapes:
+        return Subject(color=colors[0] if colors else None, shape=shapes[0] if shapes else None)
+    if categories:
+        return Subject(category=categories[0])
+    return None
 
 
 def _subject_phrase(text: str) -> str:
@@ -506,11 +512,11 @@ _SUBJECT_FILLER = frozenset(
 )
 
 
-def _placement_key(subject: dict) -> str:
-    return "placement:" + ",".join(f"{k}={v}" for k, v in sorted(subject.items()))
+def _placement_key(subject: Subject) -> str:
+    return "placement:" + ",".join(f"{k}={v}" for k, v in sorted(subject.fields().items()))
 
 
-def _favourite(t: str) -> tuple[str, str, dict] | None:
+def _favourite(t: str) -> Found | None:
     fav = re.search(r"\b(favourite|fave|favourites)\b", t)
     like = re.search(
         r"\bi(?: really| just| absolutely| kind of| do)? (?:like|love|adore|prefer|am fond of|"
@@ -527,20 +533,20 @@ def _favourite(t: str) -> tuple[str, str, dict] | None:
     shapes = [s for s in vocab.find_shapes(scope) if s != "block"]
     if colors and (not objects or re.search(r"\b(color|colors)\b", scope)):
         if "orange" in objects and re.search(r"\boranges\b", scope):
-            return "favourite", "favourite:object", {"object": "orange"}
-        return "favourite", "favourite:color", {"attribute": "color", "value": colors[0]}
+            return "favourite:object", Favourite(object="orange")
+        return "favourite:color", Favourite(attribute="color", value=colors[0])
     if objects:
-        return "favourite", "favourite:object", {"object": objects[0]}
+        return "favourite:object", Favourite(object=objects[0])
     if shapes:
-        return "favourite", "favourite:shape", {"attribute": "shape", "value": shapes[0]}
+        return "favourite:shape", Favourite(attribute="shape", value=shapes[0])
     return None
 
 
 def signature(op: Operation) -> tuple:
-    """What a correct extraction must get right (the bench's precision and recall)."""
+    """What a correct extraction must get right (the bench's precision and recall): the kind
+    and key, and for an add or supersede the value (free text: the kind alone)."""
     if op.kind == "free_text":
         return (op.op, op.kind)
-    value = {k: v for k, v in sorted(op.value.items()) if k not in ("text", "scope")}
     if op.op == "remove":
         return (op.op, op.kind, op.key)
-    return (op.op, op.kind, op.key, tuple(sorted((k, str(v)) for k, v in value.items())))
+    return (op.op, op.kind, op.key, op.value)

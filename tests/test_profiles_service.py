@@ -19,6 +19,7 @@ import zenoh
 
 from bus import keys
 from bus.liveliness import list_alive
+from bus.preference_values import Target
 from bus.profile_messages import (
     ApplyReply,
     ApplyRequest,
@@ -111,7 +112,7 @@ def test_apply_get_retrieve_export_forget(stack):
     view = ask(session, "sam", "get", GetRequest(), ProfileView)
     assert sorted(p.kind for p in view.preferences) == ["handedness", "name", "placement"]
     placement = next(p for p in view.preferences if p.kind == "placement")
-    assert placement.value["target"] == {"region": "bottom_right"}
+    assert placement.value.target == Target(region="bottom_right")
     history = ask(session, "sam", "get", GetRequest(history=True), ProfileView)
     assert len(history.preferences) == 4
     found = ask(session, "sam", "retrieve",
@@ -164,6 +165,7 @@ def test_malformed_requests_get_clear_errors_and_the_service_keeps_serving(stack
 WRITER = """
 import sys
 from bus import keys
+from bus.preference_values import Placement, Subject, Target
 from bus.profile_messages import ApplyReply, ApplyRequest, Operation
 from bus.rpc import request
 from bus.session import BusConfig, open_session
@@ -171,7 +173,8 @@ router, who, n = sys.argv[1], sys.argv[2], int(sys.argv[3])
 with open_session(BusConfig(router=router)) as session:
     for i in range(n):
         op = Operation(op="add", kind="placement", key=f"placement:object={who}-{i}",
-                       value={"subject": {"object": f"{who}-{i}"}}, words="w")
+                       value=Placement(subject=Subject(object=f"{who}-{i}"),
+                                       target=Target(region="left")), words="w")
         request(session, keys.profiles("shared", "apply"),
                 ApplyRequest(text=f"{who} {i}", operations=[op]), ApplyReply, timeout_s=30)
         print(i, flush=True)
@@ -250,7 +253,7 @@ def test_profile_show_import_forget_with_db(tmp_path):
 
     assert cli("import", stdin=json.dumps(export)).returncode == 0
     shown = json.loads(cli("show", "--json").stdout)
-    assert shown["preferences"][0]["value"] == {"name": "Jo"}
+    assert shown["preferences"][0]["value"] == {"kind": "name", "name": "Jo"}  # format 1 in
     assert json.loads(cli("export").stdout)["messages"] == ["hi"]
     assert "users 1" in cli("forget").stdout
     assert json.loads(cli("show", "--json").stdout)["preferences"] == []

@@ -12,6 +12,15 @@ from agents.grounding import ground
 from agents.intents import classify
 from agents.preferences import Profile, cite
 from agents.requests import parse
+from bus.preference_values import (
+    Constraint,
+    Favourite,
+    NoTouch,
+    Placement,
+    PreferenceValue,
+    Subject,
+    Target,
+)
 from bus.profile_messages import Preference
 from bus.sim_messages import ResetRequest, Scene, SceneObject
 from sim_host.env import TabletopEnv
@@ -33,7 +42,9 @@ def observe(env, *objects: SceneObject):
     return env.reset_request(ResetRequest(scene=Scene(objects=list(objects))))
 
 
-def pref(pid: int, kind: str, value: dict, words: str, source: str = "stated") -> Preference:
+def pref(
+    pid: int, kind: str, value: PreferenceValue, words: str, source: str = "stated"
+) -> Preference:
     now = time.time()
     return Preference(
         id=pid,
@@ -107,7 +118,7 @@ def test_a_placement_rule_and_a_constraint_become_the_instruction(env):
     rule = pref(
         1,
         "placement",
-        {"subject": {"color": "red"}, "target": {"region": "top_left"}},
+        Placement(subject=Subject(color="red"), target=Target(region="top_left")),
         "I like red things in the top left corner",
     )
     result = compose(parse("put the red block where I like it"), obs, Profile([rule]), no_inference)
@@ -119,7 +130,7 @@ def test_a_placement_rule_and_a_constraint_become_the_instruction(env):
     careful = pref(
         2,
         "constraint",
-        {"type": "no_touch", "object": "black block"},
+        Constraint(rule=NoTouch(object="black block")),
         "never touch the black block",
     )
     stacked = compose(
@@ -141,7 +152,7 @@ def test_missing_knowledge_and_ambiguity_are_said_not_guessed(env):
     assert isinstance(nothing, Cannot) and "haven't told me" in nothing.reason
     fav = compose(parse("pick up my favourite block"), obs, Profile(), no_inference)
     assert isinstance(fav, Cannot) and "favourite" in fav.reason
-    green = pref(3, "favourite", {"attribute": "color", "value": "blue"}, "blue is my favourite")
+    green = pref(3, "favourite", Favourite(attribute="color", value="blue"), "blue is my favourite")
     picked = compose(parse("pick up my favourite block"), obs, Profile([green]), no_inference)
     assert picked.subtasks[0].instruction == "Grasp <obj_3>." and picked.used == [green]
 
@@ -157,7 +168,7 @@ def test_sorting_is_one_corner_per_colour_the_rest_stacked_and_keeps_a_liked_cor
     reds = pref(
         1,
         "placement",
-        {"subject": {"color": "red"}, "target": {"region": "top_right"}},
+        Placement(subject=Subject(color="red"), target=Target(region="top_right")),
         "red things go in the top right corner",
     )
     result = compose(

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from bus.preference_values import Handedness, Placement, Subject, Target
 from bus.profile_messages import Operation, SceneItem
 from profiles.retrieval import preference_terms, retrieve
 from profiles.store import ProfileStore
@@ -15,15 +16,15 @@ def test_ranked_with_reasons_and_provenance(tmp_path, model):
     with ProfileStore(tmp_path / "r.db", terms=preference_terms) as store:
         store.apply("sam", [
             _op("placement", "placement:color=red",
-                {"subject": {"color": "red"}, "target": {"region": "top_left"}},
+                Placement(subject=Subject(color="red"), target=Target(region="top_left")),
                 "red stuff goes top left"),
             _op("placement", "placement:category=fruit",
-                {"subject": {"category": "fruit"}, "target": {"receptacle": "bowl"}},
+                Placement(subject=Subject(category="fruit"), target=Target(receptacle="bowl")),
                 "fruit goes in the bowl"),
-            _op("handedness", "handedness", {"hand": "left"}, "I'm a lefty"),
+            _op("handedness", "handedness", Handedness(hand="left"), "I'm a lefty"),
         ], text="…", message_id="m-1")  # fmt: skip
-        store.apply("kim", [_op("placement", "placement:color=red",
-                                {"subject": {"color": "red"}}, "kim's reds")])  # fmt: skip
+        reds = Placement(subject=Subject(color="red"), target=Target(region="left"))
+        store.apply("kim", [_op("placement", "placement:color=red", reds, "kim's reds")])
         items = retrieve(store, "sam", "tidy up", [SceneItem(name="apple", category="fruit")],
                          model=model)  # fmt: skip
         assert items[0].preference.key == "placement:category=fruit"

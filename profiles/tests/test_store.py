@@ -1,5 +1,6 @@
 """The SQLite store: supersede keeps history, users are isolated, forget erases every row,
-concurrent writer processes lose nothing, and kill -9 mid-write leaves it consistent."""
+import --replace is all or nothing, concurrent writer processes lose nothing, and kill -9
+mid-write leaves it consistent."""
 
 from __future__ import annotations
 
@@ -11,17 +12,25 @@ import sys
 import time
 from pathlib import Path
 
+import msgspec
 import pytest
 
-from bus.profile_messages import Example, Operation
+from bus.preference_values import Favourite, Name, Placement, PreferenceValue, Subject, Target
+from bus.profile_messages import Example, Operation, Preference, ProfileExport
 from profiles.retrieval import preference_terms
 from profiles.store import MIGRATIONS, ProfileStore, StoreError
 
 REPO = Path(__file__).resolve().parents[2]
 
 
-def _op(key: str, value: dict, op: str = "add", kind: str = "placement") -> Operation:
+def _op(
+    key: str, value: PreferenceValue | None, op: str = "add", kind: str = "placement"
+) -> Operation:
     return Operation(op=op, kind=kind, key=key, value=value, words=f"words for {key} {value}")
+
+
+def _goes(region: str, **subject: str) -> Placement:
+    return Placement(subject=Subject(**subject), target=Target(region=region))
 
 
 @pytest.fixture
@@ -39,9 +48,9 @@ def test_schema_is_migrated_wal_and_foreign_keys(store, tmp_path):
 
 
 def test_newer_statement_supersedes_and_history_keeps_the_old(store):
-    red = {"subject": {"color": "red"}, "target": {"region": "top_left"}}
+    red = _goes("top_left", color="red")
     store.apply("sam", [_op("placement:color=red", red)], text="red stuff goes top left")
-    moved = {"subject": {"color": "red"}, "target": {"region": "bottom_right"}}
+    moved = _goes("bottom_right", color="red")
     applied = store.apply("sam", [_op("placement:color=red", moved)], text="actually reds go …")
     assert [o.op for o in applied.operations] == ["supersede"]
     (active,) = store.preferences("sam")
@@ -51,23 +60,24 @@ def test_newer_statement_supersedes_and_history_keeps_the_old(store):
     assert [h.action for h in store.history("sam")] == ["add", "supersede"]
     again = store.apply("sam", [_op("placement:color=red", moved)])  # said again: no new row
     assert again.operations == [] and len(store.preferences("sam", history=True)) == 2
-    removed = store.apply("sam", [_op("placement:color=red", {}, op="remove")])
+    removed = store.apply("sam", [_op("placement:color=red", None, op="remove")])
     assert [o.op for o in removed.operations] == ["remove"] and store.preferences("sam") == []
     assert store.integrity_problems() == []
 
 
 def test_remove_with_a_value_only_removes_a_match(store):
-    blue = {"attribute": "color", "value": "blue"}
+    blue = Favourite(attribute="color", value="blue")
     store.apply("sam", [_op("favourite:color", blue, kind="favourite")])
-    store.apply("sam", [_op("favourite:color", {"value": "red"}, op="remove", kind="favourite")])
+    red = Favourite(attribute="color", value="red")
+    store.apply("sam", [_op("favourite:color", red, op="remove", kind="favourite")])
     assert len(store.preferences("sam")) == 1
-    store.apply("sam", [_op("favourite:color", {"value": "blue"}, op="remove", kind="favourite")])
+    store.apply("sam", [_op("favourite:color", blue, op="remove", kind="favourite")])
     assert store.preferences("sam") == []
 
 
 def test_store_as_a_read_as_b_gives_nothing(store):
     store.apply(
-        "alice", [_op("placement:color=red", {"subject": {"color": "red"}})],
+        "alice", [_op("placement:color=red", _goes("left", color="red"))],
         text="alice secret", examples=[Example(object="apple", place="bowl")],
     )  # fmt: skip
     assert store.preferences("bob") == [] and store.examples("bob") == []
@@ -80,12 +90,12 @@ def test_store_as_a_read_as_b_gives_nothing(store):
 
 def test_forget_leaves_no_row_anywhere(store, tmp_path):
     secret = "zanzibar-quokka"
-    ops = [_op(f"placement:object={secret}{i}", {"subject": {"object": f"{secret}{i}"}})
+    ops = [_op(f"placement:object={secret}{i}", _goes("left", object=f"{secret}{i}"))
            for i in range(5)]  # fmt: skip
     store.apply("alice", ops, text=f"the {secret} goes left",
                 examples=[Example(object=secret, place="bin")])  # fmt: skip
-    store.apply("alice", [_op(f"placement:object={secret}0", {"subject": {"x": 1}})])
-    store.apply("bob", [_op("name", {"name": "Bob"}, kind="name")], text="call me Bob")
+    store.apply("alice", [_op(f"placement:object={secret}0", _goes("right", object=secret))])
+    store.apply("bob", [_op("name", Name(name="Bob"), kind="name")], text="call me Bob")
     counts = store.forget("alice")
     assert counts["users"] == 1 and counts["preferences"] == 6 and counts["messages"] == 1
     store.db.execute("PRAGMA wal_checkpoint(TRUNCATE)")
@@ -100,8 +110,8 @@ def test_forget_leaves_no_row_anywhere(store, tmp_path):
 
 
 def test_export_import_round_trip(store):
-    store.apply("sam", [_op("placement:color=red", {"subject": {"color": "red"}})], text="hi")
-    store.apply("sam", [_op("placement:color=red", {"subject": {"color": "red"}, "t": 2})])
+    store.apply("sam", [_op("placement:color=red", _goes("left", color="red"))], text="hi")
+    store.apply("sam", [_op("placement:color=red", _goes("right", color="red"))])
     exported = store.export("sam")
     assert store.import_profile("kim", exported) == 2
     values = [p.value for p in store.preferences("kim")]
@@ -110,8 +120,35 @@ def test_export_import_round_trip(store):
     assert store.integrity_problems() == []
 
 
+def _profile_of(store: ProfileStore, user: str) -> tuple:
+    return (store.preferences(user, history=True), store.examples(user), store.history(user),
+            store.messages(user))  # fmt: skip
+
+
+def test_import_replace_that_fails_midway_leaves_the_profile_as_it_was(store):
+    store.apply(
+        "sam", [_op("placement:color=red", _goes("top_left", color="red"))],
+        text="red stuff goes top left", examples=[Example(object="cup", place="tray")],
+    )  # fmt: skip
+    before = _profile_of(store, "sam")
+    good = Preference(id=1, kind="name", key="name", value=Name(name="Kim"), words="call me Kim",
+                      source="stated", confidence=1.0, valid_from=1.0)  # fmt: skip
+    bad = Preference(id=2, kind="name", key="name:2", value=Name(name="Jo"), words="w",
+                     source="stated", confidence=1.5, valid_from=2.0)  # fmt: skip
+    export = ProfileExport(user="kim", exported_at=3.0, preferences=[good, bad], examples=[],
+                           history=[], messages=["call me Kim"])  # fmt: skip
+    with pytest.raises(sqlite3.IntegrityError, match="CHECK constraint failed"):
+        store.import_profile("sam", export, replace=True)  # the second row breaks a CHECK
+    assert _profile_of(store, "sam") == before  # the erase was rolled back with the import
+    only_good = msgspec.structs.replace(export, preferences=[good])
+    assert store.import_profile("sam", only_good, replace=True) == 1
+    assert [p.value for p in store.preferences("sam")] == [Name(name="Kim")]
+    assert store.examples("sam") == [] and store.integrity_problems() == []
+
+
 WRITER = """
 import sys
+from bus.preference_values import Placement, Subject, Target
 from bus.profile_messages import Operation
 from profiles.store import ProfileStore
 from profiles.retrieval import preference_terms
@@ -119,7 +156,8 @@ db, who, n = sys.argv[1], sys.argv[2], int(sys.argv[3])
 with ProfileStore(db, terms=preference_terms) as store:
     for i in range(n):
         op = Operation(op="add", kind="placement", key=f"placement:object={who}-{i}",
-                       value={"subject": {"object": f"{who}-{i}"}}, words="w")
+                       value=Placement(subject=Subject(object=f"{who}-{i}"),
+                                       target=Target(region="left")), words="w")
         store.apply(sys.argv[4] if len(sys.argv) > 4 else "shared", [op], text=f"{who} {i}")
 """
 

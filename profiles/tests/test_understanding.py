@@ -1,10 +1,28 @@
-"""Preference understanding with the real all-MiniLM-L6-v2: paraphrases → operations."""
+"""Preference understanding with the real all-MiniLM-L6-v2: paraphrases → operations with
+typed values, one of every kind and constraint rule."""
 
 from __future__ import annotations
 
 import pytest
 
 from bench.profile_scoring import labelled_messages, score_extraction
+from bus.preference_values import (
+    Careful,
+    Confirmation,
+    Constraint,
+    Favourite,
+    FreeText,
+    Handedness,
+    KeepClear,
+    MaxHeight,
+    Name,
+    NoStackOn,
+    NoTouch,
+    Placement,
+    Style,
+    Subject,
+    Target,
+)
 from profiles.understanding import Understanding
 
 MIN_PRECISION = 0.9  # on the shipped labelled set; the bench prints the exact figures
@@ -16,22 +34,44 @@ def understanding(model) -> Understanding:
     return Understanding(model)
 
 
+def _goes(target: Target, **subject: str) -> Placement:
+    return Placement(subject=Subject(**subject), target=target)
+
+
 @pytest.mark.parametrize(
     ("text", "want"),
     [
-        ("I'm a lefty", [("add", "handedness", "handedness", {"hand": "left"})]),
+        ("I'm a lefty", [("add", "handedness", "handedness", Handedness(hand="left"))]),
         ("red stuff goes top left", [("add", "placement", "placement:color=red",
-          {"subject": {"color": "red"}, "target": {"region": "top_left"}})]),
+          _goes(Target(region="top_left"), color="red"))]),
         ("actually, from now on reds go bottom right", [("supersede", "placement",
-          "placement:color=red",
-          {"subject": {"color": "red"}, "target": {"region": "bottom_right"}})]),
-        ("forget that I like blue",
-         [("remove", "favourite", "favourite:color", {"value": "blue"})]),
-        ("call me Sam", [("add", "name", "name", {"name": "Sam"})]),
+          "placement:color=red", _goes(Target(region="bottom_right"), color="red"))]),
+        ("forget that I like blue", [("remove", "favourite", "favourite:color",
+          Favourite(attribute="color", value="blue"))]),
+        ("forget where red stuff goes", [("remove", "placement", "placement:color=red", None)]),
+        ("call me Sam", [("add", "name", "name", Name(name="Sam"))]),
         ("always ask before you move anything",
-         [("add", "confirmation", "confirmation", {"policy": "always"})]),
+         [("add", "confirmation", "confirmation", Confirmation(policy="always"))]),
         ("crockery goes on the tray", [("add", "placement", "placement:category=dishes",
-          {"subject": {"category": "dishes"}, "target": {"receptacle": "tray"}})]),
+          _goes(Target(receptacle="tray"), category="dishes"))]),
+        ("blue cylinders go in the bin", [("add", "placement",
+          "placement:color=blue,shape=cylinder",
+          _goes(Target(receptacle="bin"), color="blue", shape="cylinder"))]),
+        ("I like cylinders", [("add", "favourite", "favourite:shape",
+          Favourite(attribute="shape", value="cylinder"))]),
+        ("don't stack more than three blocks high", [("add", "constraint",
+          "constraint:max_height", Constraint(rule=MaxHeight(levels=3)))]),
+        ("keep the center clear", [("add", "constraint", "constraint:keep_clear:center",
+          Constraint(rule=KeepClear(region="center")))]),
+        ("don't touch the red block", [("add", "constraint", "constraint:no_touch:red block",
+          Constraint(rule=NoTouch(object="red block")))]),
+        ("be careful with the glass bowl", [("add", "constraint", "constraint:careful:bowl",
+          Constraint(rule=Careful(object="bowl")))]),
+        ("don't put anything on the red cube", [("add", "constraint",
+          "constraint:no_stack_on:red cube", Constraint(rule=NoStackOn(object="red cube")))]),
+        ("please be more formal", [("add", "style", "style:tone", Style(tone="formal"))]),
+        ("keep your answers short",
+         [("add", "style", "style:verbosity", Style(verbosity="brief"))]),
     ],
 )  # fmt: skip
 def test_the_issue_paraphrases(understanding, text, want):
@@ -50,7 +90,7 @@ def test_no_preference_no_operation(understanding, text):
 
 def test_free_text_preference_comes_from_the_model(understanding):
     (op,) = understanding.extract("I care about keeping fragile stuff away from the edge")
-    assert op.kind == "free_text" and op.value["text"].startswith("I care")
+    assert isinstance(op.value, FreeText) and op.value.text.startswith("I care")
 
 
 def test_precision_and_recall_on_the_labelled_set(understanding):

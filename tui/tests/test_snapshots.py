@@ -12,6 +12,7 @@ import pytest
 
 from bus.assistant_messages import AssistantEvent, Citation, TurnSummary
 from bus.liveliness import LiveService
+from bus.preference_values import Placement, Subject, Target
 from bus.profile_messages import Preference
 from bus.session import BusConfig
 from bus.sim_messages import ResetRequest, Scene, SceneObject
@@ -75,7 +76,7 @@ def fill(app: TabletalkApp, scene_and_frame, events: int | None = None) -> None:
         id=1,
         kind="placement",
         key="placement:color=red",
-        value={"subject": {"color": "red"}, "target": {"region": "top_left"}},
+        value=Placement(subject=Subject(color="red"), target=Target(region="top_left")),
         words="I like red things in the top left corner",
         source="stated",
         confidence=1.0,
