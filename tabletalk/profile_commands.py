@@ -29,10 +29,11 @@ from bus.profile_messages import (
     RetrieveRequest,
     Scenario,
     SceneItem,
+    decode_export,
 )
 from bus.profiles_client import ProfilesClient
 from bus.rpc import RequestFailed
-from bus.schema import DecodeFailure, decode
+from bus.schema import DecodeFailure
 from bus.session import BusConfig, open_session
 
 ConfigFn = Callable[[argparse.Namespace], BusConfig]
@@ -107,7 +108,7 @@ def _print(message: msgspec.Struct) -> None:
 
 def _read_export(path: str | None) -> ProfileExport:
     raw = Path(path).read_bytes() if path else sys.stdin.buffer.read()
-    return decode(raw, ProfileExport)
+    return decode_export(raw)  # an older format's values are typed on the way in
 
 
 def cmd_profile(args: argparse.Namespace, bus_config: ConfigFn) -> int:
