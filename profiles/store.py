@@ -350,8 +350,14 @@ class ProfileStore:
 
         Ids are renumbered; superseded links inside the export are kept. One transaction:
         with ``replace`` the erase and the import commit together, so an import that fails
-        part-way leaves the profile as it was.
+        part-way leaves the profile as it was (a StoreError says why).
         """
+        try:
+            return self._import(user, profile, replace)
+        except sqlite3.IntegrityError as error:
+            raise StoreError(f"import for {user!r} refused, profile unchanged: {error}") from None
+
+    def _import(self, user: str, profile: ProfileExport, replace: bool) -> int:
         written = 0
         with self._write() as db:
             if replace:

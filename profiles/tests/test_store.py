@@ -137,7 +137,7 @@ def test_import_replace_that_fails_midway_leaves_the_profile_as_it_was(store):
                      source="stated", confidence=1.5, valid_from=2.0)  # fmt: skip
     export = ProfileExport(user="kim", exported_at=3.0, preferences=[good, bad], examples=[],
                            history=[], messages=["call me Kim"])  # fmt: skip
-    with pytest.raises(sqlite3.IntegrityError, match="CHECK constraint failed"):
+    with pytest.raises(StoreError, match="profile unchanged: CHECK constraint failed"):
         store.import_profile("sam", export, replace=True)  # the second row breaks a CHECK
     assert _profile_of(store, "sam") == before  # the erase was rolled back with the import
     only_good = msgspec.structs.replace(export, preferences=[good])
