@@ -102,15 +102,6 @@ def describe(o: ObjectState) -> str:
     return f"the {o.name} ({o.entity})"
 
 
-def short_name(o: ObjectState) -> str:
-    """ "the red block", "the apple", "the blue bin": what an instruction template says."""
-    if o.kind == "block":
-        return f"the {o.color} block"
-    if o.kind == "receptacle":
-        return f"the {o.color} {o.shape}"
-    return f"the {o.name}"
-
-
 def _names(obs: Observation) -> set[str]:
     words: set[str] = set()
     for o in obs.objects:

@@ -104,9 +104,6 @@ def request(
     )
 
 
-Handler = Callable[[M], Message]
-
-
 @dataclass
 class Served:
     """A running queryable; ``close()`` (or leaving the ``with`` block) stops it."""

@@ -17,7 +17,6 @@ from bus.profile_messages import (
     Example,
     InferReply,
     InferRequest,
-    Placements,
     ProfileExport,
     ProfileView,
     RetrieveReply,
@@ -101,9 +100,6 @@ class ProfileEngine:
                 )  # fmt: skip
             answers.append(self.inference.answer(scenario))
         return InferReply(answers=answers)
-
-    def infer_one(self, scenario: Scenario) -> Placements:
-        return self.inference.answer(scenario)
 
     def export(self, user: str) -> ProfileExport:
         check_user(user)

@@ -44,8 +44,6 @@ FUNCTION_LABELS = (
     "for storing things", "for decorating", "for taking medicine", "for measuring",
     "for holding paper together", "for lighting",
 )  # fmt: skip
-MATERIAL_LABELS = ("plastic", "glass", "metal", "paper", "fabric", "wood", "ceramic",
-                   "leather", "rubber")  # fmt: skip
 MATERIAL_WORDS = {
     "plastic": "plastic", "glass": "glass", "metal": "metal", "aluminum": "metal",
     "aluminium": "metal", "tin": "metal", "steel": "metal", "iron": "metal", "copper": "metal",

@@ -70,16 +70,3 @@ class TextModel:
     def similarity(self, a: Sequence[str], b: Sequence[str]) -> np.ndarray:
         """Cosine similarities, shape (len(a), len(b))."""
         return self.encode(a) @ self.encode(b).T
-
-
-_shared: TextModel | None = None
-_shared_lock = threading.Lock()
-
-
-def shared_model() -> TextModel:
-    """The process's one model, loaded on first use."""
-    global _shared
-    with _shared_lock:
-        if _shared is None:
-            _shared = TextModel()
-        return _shared

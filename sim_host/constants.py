@@ -13,7 +13,6 @@ TABLE_HALF_Y = 0.30  # table spans y in [-0.30, 0.30]
 TABLE_THICKNESS = 0.04
 TABLE_EDGE_MARGIN = 0.03  # an object's footprint must stay this far inside the table edge
 REGION_INSET = 0.08  # corner / edge-midpoint region points sit this far inside the edge
-CENTER_BAND = 0.08  # |x| (or |y|) under this is "center" for left/right (top/bottom) queries
 FLOOR_Z = -0.50  # a floor catches whatever falls off the table
 OFF_TABLE_Z = -0.05  # an object whose centre is below this has fallen off the table
 

@@ -1,4 +1,4 @@
-"""Named table regions: points for corners, edge midpoints and centre; halves as predicates.
+"""Named table regions: points for corners, edge midpoints and centre; the usable table area.
 
 Axes as in :mod:`sim_host.constants`: +x right, +y top (away from the viewer), origin at the
 table centre.
@@ -9,13 +9,7 @@ from __future__ import annotations
 import re
 from collections.abc import Sequence
 
-from sim_host.constants import (
-    CENTER_BAND,
-    REGION_INSET,
-    TABLE_EDGE_MARGIN,
-    TABLE_HALF_X,
-    TABLE_HALF_Y,
-)
+from sim_host.constants import REGION_INSET, TABLE_EDGE_MARGIN, TABLE_HALF_X, TABLE_HALF_Y
 
 _X = TABLE_HALF_X - REGION_INSET
 _Y = TABLE_HALF_Y - REGION_INSET
@@ -31,15 +25,9 @@ REGION_POINTS: dict[str, tuple[float, float]] = {
     "right": (_X, 0.0),
     "center": (0.0, 0.0),
 }
-CORNERS = ("top_left", "top_right", "bottom_left", "bottom_right")
-HALVES = ("left", "right", "top", "bottom")
 
 _ALIASES = {"centre": "center", "middle": "center"}
 _FILLER = re.compile(r"\b(the|corner|side|edge|of|table|half|region)\b")
-
-
-def region_names() -> list[str]:
-    return list(REGION_POINTS)
 
 
 def normalize_region(text: str) -> str:
@@ -54,33 +42,6 @@ def normalize_region(text: str) -> str:
 
 def region_point(name: str) -> tuple[float, float]:
     return REGION_POINTS[normalize_region(name)]
-
-
-def in_half(name: str, xy: Sequence[float]) -> bool:
-    """Whether ``xy`` lies in the named half of the table (left: x < 0, top: y > 0, ...)."""
-    x, y = float(xy[0]), float(xy[1])
-    tests = {"left": x < 0.0, "right": x > 0.0, "top": y > 0.0, "bottom": y < 0.0}
-    if name not in tests:
-        raise ValueError(f"unknown half {name!r} (known: {', '.join(HALVES)})")
-    return tests[name]
-
-
-def horizontal_side(x: float) -> str:
-    """'left', 'center' or 'right' with a centre band of width 2 * CENTER_BAND."""
-    if x < -CENTER_BAND:
-        return "left"
-    if x > CENTER_BAND:
-        return "right"
-    return "center"
-
-
-def vertical_side(y: float) -> str:
-    """'bottom', 'center' or 'top' with a centre band of width 2 * CENTER_BAND."""
-    if y < -CENTER_BAND:
-        return "bottom"
-    if y > CENTER_BAND:
-        return "top"
-    return "center"
 
 
 def on_table(xy: Sequence[float], radius: float = 0.0) -> bool:

@@ -11,8 +11,6 @@ from collections.abc import Iterable
 
 from bus.sim_messages import ObjectState, Observation
 
-TABLE = "table"
-
 
 def by_id(obs: Observation, obj_id: int) -> ObjectState:
     for obj in obs.objects:
@@ -23,10 +21,6 @@ def by_id(obs: Observation, obj_id: int) -> ObjectState:
 
 def entity(obj_id: int) -> str:
     return f"<obj_{obj_id}>"
-
-
-def xy(obj: ObjectState) -> tuple[float, float]:
-    return obj.position[0], obj.position[1]
 
 
 def distance_xy(a: Iterable[float], b: Iterable[float]) -> float:
@@ -96,8 +90,3 @@ def in_receptacle(obs: Observation, obj_id: int, receptacle_id: int) -> bool:
 
 def with_color(obs: Observation, color: str, kind: str = "block") -> list[ObjectState]:
     return [o for o in obs.objects if o.color == color and o.kind == kind]
-
-
-def unique_colors(obs: Observation, kind: str = "block") -> list[str]:
-    colors = [o.color for o in obs.objects if o.kind == kind]
-    return [c for c in dict.fromkeys(colors) if colors.count(c) == 1]

@@ -64,7 +64,9 @@ async def _instruction_shows_plan(stack) -> None:  # noqa: F811
             steps = app.plan.steps
             assert app.plan.instruction == f"Stack <obj_{blue}> on <obj_{red}>."
             assert steps and all(s.state == "done" for s in steps), steps
-            assert "because" not in app.plan.explanation or app.plan.explanation
+            # pia has no preferences: the plan does as asked and cites none
+            assert "as you asked" in app.plan.explanation, app.plan.explanation
+            assert "because" not in app.plan.explanation, app.plan.explanation
             scene = str(app.query_one("#scene").render())
             assert "on 1" in scene or f"on {red}" in scene, scene  # the legend shows the stack
         assert stacked(SimClient(session, "sim").state(), blue, red)

@@ -5,13 +5,7 @@ from __future__ import annotations
 import mujoco
 
 from sim_host.catalog import BLOCK_COLORS, BLOCK_SHAPES, BLOCK_SIZES, HOUSEHOLD, make_block
-from sim_host.regions import (
-    REGION_POINTS,
-    horizontal_side,
-    in_half,
-    normalize_region,
-    region_point,
-)
+from sim_host.regions import REGION_POINTS, normalize_region, region_point
 from sim_host.sim import Sim
 
 
@@ -32,9 +26,6 @@ def test_regions_follow_the_axes() -> None:
     assert len(REGION_POINTS) == 9
     assert normalize_region("the top left corner") == "top_left"
     assert normalize_region("Centre") == "center"
-    assert in_half("left", (-0.1, 0.0)) and not in_half("left", (0.1, 0.0))
-    assert in_half("top", (0.0, 0.1))
-    assert horizontal_side(0.0) == "center" and horizontal_side(-0.2) == "left"
 
 
 def test_model_has_no_equality_constraints_and_free_objects() -> None:
