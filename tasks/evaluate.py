@@ -16,7 +16,7 @@ from tasks.episode import DEFAULT, policy_named
 from tasks.runner import (
     EpisodeResult,
     Planner,
-    SimClient,
+    SimPort,
     TaskScore,
     episode_seed,
     run_episode,
@@ -61,8 +61,8 @@ class EvalConfig:
 
 def evaluate(
     config: EvalConfig,
-    sims: list[SimClient],
-    make_planner: Callable[[int, SimClient], Planner],
+    sims: list[SimPort],
+    make_planner: Callable[[int, SimPort], Planner],
     progress: Callable[[str], None] = lambda _: None,
 ) -> EvalReport:
     tasks = suite_tasks(config.suite)
@@ -78,7 +78,7 @@ def evaluate(
     errors: list[BaseException] = []
     lock = threading.Lock()
 
-    def worker(sim: SimClient, worker_index: int) -> None:
+    def worker(sim: SimPort, worker_index: int) -> None:
         planner = make_planner(config.seed * 1000 + worker_index, sim)
         while not errors:
             try:

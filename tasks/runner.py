@@ -2,7 +2,7 @@
 
 Planning episodes run the one closed loop (tasks.episode) under a policy: ``strict`` (the
 default here, what the training data is made with) or the assistant's. The simulator is
-anything with the :class:`SimClient` methods: over the bus for `tabletalk
+anything with the :class:`SimPort` methods: over the bus for `tabletalk
 eval` (bus.sim_client.SimClient), or in-process for data generation.
 """
 
@@ -29,7 +29,7 @@ DISTURB_AFTER_STEPS = 1
 DISTURB_ATTEMPTS = 3  # targets tried before the episode goes on undisturbed
 
 
-class SimClient(Protocol):
+class SimPort(Protocol):
     def reset(self, request: ResetRequest) -> Observation: ...
     def skill(self, text: str) -> SkillResult: ...
     def state(self) -> Observation: ...
@@ -64,7 +64,7 @@ class EpisodeResult(msgspec.Struct):
 
 
 class LocalSimClient:
-    """The SimClient protocol over an in-process world (anything with ``reset_request``,
+    """The SimPort protocol over an in-process world (anything with ``reset_request``,
     ``do`` and ``disturb``, e.g. sim_host.env.TabletopEnv): for data generation and
     baselines, without a bus in between."""
 
@@ -115,7 +115,7 @@ class EpisodeRun:
 
 
 def start_episode(
-    task: Task, sim: SimClient, n_objects: int, split: Split, seed: int
+    task: Task, sim: SimPort, n_objects: int, split: Split, seed: int
 ) -> tuple[Episode, Observation]:
     """Sample and build a usable episode, resampling draws the physics made degenerate."""
     rng = random.Random(seed)
@@ -134,7 +134,7 @@ def start_episode(
     raise RuntimeError(f"{task.id}: no usable scene in {MAX_RESAMPLES} draws (last: {last})")
 
 
-def _run_skills(sim: SimClient, skills: list[str], stop_on_failure: bool) -> list[StepRecord]:
+def _run_skills(sim: SimPort, skills: list[str], stop_on_failure: bool) -> list[StepRecord]:
     records = []
     for text in skills:
         result = sim.skill(text)
@@ -159,7 +159,7 @@ def _disturbance(episode: Episode, obs: Observation, rng: random.Random) -> Dist
 
 
 def _apply_disturbance(
-    sim: SimClient, episode: Episode, obs: Observation, rng: random.Random
+    sim: SimPort, episode: Episode, obs: Observation, rng: random.Random
 ) -> Observation:
     """Move an object, trying other targets when the sim finds no room; the observation
     after it (unchanged when nothing could be moved)."""
@@ -185,7 +185,7 @@ class _BoundPlanner:
 
 
 def run_episode(
-    task: Task, planner: Planner, sim: SimClient, n_objects: int, split: Split, seed: int,
+    task: Task, planner: Planner, sim: SimPort, n_objects: int, split: Split, seed: int,
     on_run: Callable[[EpisodeRun], None] | None = None, policy: Policy = STRICT,
 ) -> EpisodeResult:  # fmt: skip
     episode, obs = start_episode(task, sim, n_objects, split, seed)

@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import pytest
 
+from bus.sim_client import SkillRefused
 from bus.sim_messages import Disturbance, Observation
 from sim_host.env import TabletopEnv
 from tasks.base import StepRecord
@@ -20,7 +21,7 @@ from tasks.episode import (
 )
 from tasks.oracle import OraclePlanner
 from tasks.prompts import DONE
-from tasks.runner import LocalSimClient, SkillRefused, start_episode
+from tasks.runner import LocalSimClient, start_episode
 from tasks.suites import all_tasks
 
 STACK = all_tasks()["p2"]
