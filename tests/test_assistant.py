@@ -22,8 +22,7 @@ from bus.sim_client import SimClient
 from bus.sim_messages import Disturbance, Observation, ResetRequest, Scene, SceneObject
 from tabletalk.local_graph import free_endpoint
 from tasks import world_view as W
-from tasks.langtable import sorted_into_corners
-from tasks.planning import at_place, stacked
+from tasks.goals import PlaceGoal, SortGoal, StackGoal
 from tests.conftest import Processes, wait_listening, wait_until
 
 READY_S = 90
@@ -122,9 +121,9 @@ def test_put_the_red_block_on_the_blue_one_ends_stacked_in_the_physics(session):
     assert summary.intent == "instruction"
     assert summary.instruction == f"Stack <obj_{red}> on <obj_{blue}>."
     final = SimClient(session, "sim").state()
-    assert stacked(final, red, blue), summary.reply
+    assert StackGoal(red, blue).holds(final), summary.reply
     assert summary.success is True and summary.executed and summary.plan
-    assert summary.scene is not None and stacked(summary.scene, red, blue)
+    assert summary.scene is not None and StackGoal(red, blue).holds(summary.scene)
 
 
 def test_a_preference_from_one_turn_is_used_and_cited_in_a_later_one(session):
@@ -138,7 +137,7 @@ def test_a_preference_from_one_turn_is_used_and_cited_in_a_later_one(session):
         "I like red things in the top left corner"
     ]
     assert "you said" in summary.explanation and "top left" in summary.explanation
-    assert at_place(SimClient(session, "sim").state(), red, "top_left"), summary.reply
+    assert PlaceGoal(red, "top_left").holds(SimClient(session, "sim").state()), summary.reply
     assert summary.success is True
 
 
@@ -172,7 +171,7 @@ def test_sorting_by_colour_ends_sorted_in_the_physics(session):
     assert summary.intent == "instruction"
     assert summary.instruction.count("Stack") == 2, summary.instruction  # two per colour
     final = SimClient(session, "sim").state()
-    assert sorted_into_corners(final, ["blue", "red"]), summary.reply
+    assert SortGoal(["blue", "red"]).holds(final), summary.reply
     assert summary.success is True
 
 
@@ -185,7 +184,7 @@ def test_a_correction_updates_the_profile_and_the_redo_satisfies_it(session, sta
         summary = chat.ask("no, reds go bottom right", TURN_S)
     assert summary.intent == "correction"
     assert any(c.source == "correction" for c in summary.preferences_used)
-    assert at_place(SimClient(session, "sim").state(), red, "bottom_right"), summary.reply
+    assert PlaceGoal(red, "bottom_right").holds(SimClient(session, "sim").state()), summary.reply
     shown = stack.procs.run("profile", "show", "--user", "cy", "--json")
     active = json.loads(shown.stdout)["preferences"]
     placements = [p["value"]["target"] for p in active if p["kind"] == "placement"]
@@ -201,10 +200,10 @@ def test_confirmation_policy_and_brevity_are_honoured(session):
         asked = chat.ask("put the red block on the blue one", TURN_S)
         assert asked.awaiting == "confirmation" and asked.executed == []
         assert "Shall I go ahead?" in asked.reply
-        assert not stacked(SimClient(session, "sim").state(), red, blue)
+        assert not StackGoal(red, blue).holds(SimClient(session, "sim").state())
         done = chat.ask("yes", TURN_S)
     assert done.reply == "Done." and done.success is True
-    assert stacked(SimClient(session, "sim").state(), red, blue)
+    assert StackGoal(red, blue).holds(SimClient(session, "sim").state())
 
 
 def test_forget_me_asks_first_then_erases_the_profile(session, stack):
@@ -245,7 +244,7 @@ def test_an_ambiguous_instruction_gets_a_question_then_the_answer_runs(session):
         assert asked.awaiting == "clarification" and asked.executed == []
         assert asked.reply.count("red cube") == 2
         done = chat.ask("the left one", TURN_S)
-    assert stacked(SimClient(session, "sim").state(), left_red.id, blue), done.reply
+    assert StackGoal(left_red.id, blue).holds(SimClient(session, "sim").state()), done.reply
 
 
 def test_a_disturbance_mid_episode_is_seen_and_planned_around(session):
@@ -342,7 +341,7 @@ def test_the_model_host_killed_mid_episode_is_reported_then_work_resumes(session
     assert any("model host is not answering" in s for s in statuses), statuses
     assert any("back" in s for s in statuses), statuses
     assert result and result[0].success is True, result
-    assert stacked(SimClient(session, "sim").state(), red, blue)
+    assert StackGoal(red, blue).holds(SimClient(session, "sim").state())
 
 
 def test_bench_e2e_json_has_its_figures(stack):

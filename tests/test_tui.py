@@ -23,7 +23,7 @@ from bus.chat import ChatClient
 from bus.session import ROUTER_ENV, BusConfig, open_session
 from bus.sim_client import SimClient
 from tabletalk.local_graph import free_endpoint
-from tasks.planning import stacked
+from tasks.goals import StackGoal
 from tests.conftest import REPO
 from tests.test_assistant import ONE_RED, by_color, reset, stack  # noqa: F401  (the fixture)
 from tui.app import TabletalkApp
@@ -69,7 +69,7 @@ async def _instruction_shows_plan(stack) -> None:  # noqa: F811
             assert "because" not in app.plan.explanation, app.plan.explanation
             scene = str(app.query_one("#scene").render())
             assert "on 1" in scene or f"on {red}" in scene, scene  # the legend shows the stack
-        assert stacked(SimClient(session, "sim").state(), blue, red)
+        assert StackGoal(blue, red).holds(SimClient(session, "sim").state())
 
 
 def test_switching_user_shows_that_users_profile(stack):  # noqa: F811
