@@ -17,16 +17,33 @@ from dataclasses import dataclass
 import msgspec
 import zenoh
 
+from bench.harness import Progress, Row, percentiles, ratio
 from bus import keys
+from bus.liveliness import LiveService
 from bus.messages import Ping
 from bus.node import ServiceNode
 from bus.rpc import RequestFailed, request, serve
 from bus.schema import Message
 from bus.session import BusConfig
+from tabletalk.local_graph import LocalGraph
 
 PAYLOAD_SIZES = (64, 64 * 1024)
+LARGE_PAYLOAD = 1024  # payloads above this many bytes are sent a tenth as often
+MIN_LARGE_MESSAGES = 100
+PEER_COMMAND = ["bench", "bus", "--peer"]  # the `tabletalk` arguments that start the peer
 PEER_READY_TIMEOUT_S = 20.0
 RESULT_TIMEOUT_S = 60.0
+
+
+@dataclass(frozen=True)
+class BusBenchConfig:
+    messages: int = 20000  # per payload size
+    requests: int = 2000  # round trips to time
+
+    def __post_init__(self) -> None:
+        for name in ("messages", "requests"):
+            if getattr(self, name) < 1:
+                raise ValueError(f"bad {name} {getattr(self, name)}: must be at least 1")
 
 
 class BenchStart(Message):
@@ -106,11 +123,6 @@ def peer_main(config: BusConfig) -> None:
             node.wait()
 
 
-def _percentile(samples: list[float], q: float) -> float:
-    ordered = sorted(samples)
-    return ordered[min(len(ordered) - 1, int(q * len(ordered)))]
-
-
 def _queue_throughput(payload: bytes, n: int) -> float:
     channel: queue.Queue[bytes] = queue.Queue(maxsize=1024)
 
@@ -168,29 +180,34 @@ def _bus_throughput(session: zenoh.Session, payload: bytes, n: int) -> tuple[flo
     return result.received / elapsed_s, result.received
 
 
-def run(session: zenoh.Session, messages: int, requests_n: int, progress=print) -> BusBench:
+def run(config: BusBenchConfig, progress: Progress) -> BusBench:
+    """In a private graph: its own router on a free loopback port and the peer process."""
+    with LocalGraph([PEER_COMMAND], [LiveService("benchpeer", "bench")]) as graph:
+        return measure(graph.session, config, progress)
+
+
+def measure(session: zenoh.Session, config: BusBenchConfig, progress: Progress) -> BusBench:
     """Measure against the bench peer (`tabletalk bench bus --peer`) reachable on ``session``."""
     _wait_peer(session)
     pubsub = {}
     for size in PAYLOAD_SIZES:
         payload = os.urandom(size)
-        n = messages if size <= 1024 else max(messages // 10, 100)
+        n = config.messages
+        if size > LARGE_PAYLOAD:
+            n = max(n // 10, MIN_LARGE_MESSAGES)
         progress(f"pub/sub {size} B x {n} ...")
         rate, received = _bus_throughput(session, payload, n)
         baseline = _queue_throughput(payload, n)
-        pubsub[str(size)] = Throughput(rate, baseline, rate / baseline, n, received)
-    progress(f"request/reply x {requests_n} ...")
+        pubsub[str(size)] = Throughput(rate, baseline, ratio(rate, baseline), n, received)
+    progress(f"request/reply x {config.requests} ...")
     samples = []
-    for seq in range(requests_n):
+    for seq in range(config.requests):
         start = time.perf_counter()
         request(session, keys.bench("echo"), Ping(seq=seq), Ping, service="benchpeer")
         samples.append((time.perf_counter() - start) * 1000.0)
-    baseline = _queue_round_trips(requests_n)
-    p50, b50 = _percentile(samples, 0.5), _percentile(baseline, 0.5)
-    latency = Latency(
-        p50, _percentile(samples, 0.99), b50, _percentile(baseline, 0.99), p50 / b50, requests_n
-    )
-    return BusBench(pubsub, latency)
+    p50, p99 = percentiles(samples, 0.5, 0.99)
+    b50, b99 = percentiles(_queue_round_trips(config.requests), 0.5, 0.99)
+    return BusBench(pubsub, Latency(p50, p99, b50, b99, ratio(p50, b50), config.requests))
 
 
 def _wait_peer(session: zenoh.Session) -> None:
@@ -205,15 +222,16 @@ def _wait_peer(session: zenoh.Session) -> None:
             time.sleep(0.1)
 
 
-def format_table(result: BusBench) -> str:
-    lines = [f"{'figure':<28} {'bus':>14} {'queue.Queue':>14} {'bus/queue':>10}"]
-    for size, t in result.pubsub.items():
-        lines.append(
-            f"{'pub/sub msgs/s @ ' + size + ' B':<28} {t.messages_per_s:>14,.0f} "
-            f"{t.baseline_messages_per_s:>14,.0f} {t.ratio:>10.4f}"
-        )
+HEADERS = ("bus", "queue.Queue")
+
+
+def rows(result: BusBench) -> list[Row]:
+    out = [
+        Row(f"pub/sub msgs/s @ {size} B", t.messages_per_s, t.baseline_messages_per_s, t.ratio,
+            digits=0)
+        for size, t in result.pubsub.items()
+    ]  # fmt: skip
     r = result.request_reply
-    p50 = f"{r.p50_ms:>14.3f} {r.baseline_p50_ms:>14.4f} {r.ratio_p50:>10.1f}"
-    lines.append(f"{'req/reply p50 ms':<28} {p50}")
-    lines.append(f"{'req/reply p99 ms':<28} {r.p99_ms:>14.3f} {r.baseline_p99_ms:>14.4f}")
-    return "\n".join(lines)
+    out.append(Row("req/reply p50 ms", r.p50_ms, r.baseline_p50_ms, r.ratio_p50, digits=4))
+    out.append(Row("req/reply p99 ms", r.p99_ms, r.baseline_p99_ms, digits=4))
+    return out

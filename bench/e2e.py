@@ -20,13 +20,14 @@ import tempfile
 import threading
 import time
 from collections.abc import Callable
+from dataclasses import dataclass
 from pathlib import Path
 
 import msgspec
-import numpy as np
 
 from agents.compose import SubTask
 from agents.executor import Executor
+from bench.harness import Progress, Row, median, percentiles
 from bus.assistant_messages import AssistantEvent
 from bus.chat import ChatClient
 from bus.liveliness import LiveService
@@ -47,6 +48,19 @@ CORNERS = ("top_left", "top_right", "bottom_left", "bottom_right")
 ROBOT = "bench"
 BASELINE_ROUND_TRIPS = 50
 MAX_RESAMPLES = 60
+ROLES_TIMEOUT_S = 90.0  # model host, profiles service and assistant all up within this
+
+
+@dataclass(frozen=True)
+class E2EBenchConfig:
+    conversations: int = 50  # scripted, the kinds in turn
+    threads: int = 1  # torch threads in the model host
+
+    def __post_init__(self) -> None:
+        if self.conversations < 1:
+            raise ValueError(f"bad conversations {self.conversations}: must be at least 1")
+        if self.threads < 0:
+            raise ValueError(f"bad thread count {self.threads}: must be >= 0 (0: torch's default)")
 
 
 class Percentiles(msgspec.Struct):
@@ -161,15 +175,16 @@ def _budget(goal: object, obs: Observation) -> int:
     return T.SORT_STEP_BUDGET_PER_BLOCK * len(W.blocks(obs))
 
 
-def _percentiles(values: list[float]) -> Percentiles:
+def _summary(values: list[float]) -> Percentiles:
+    """p50/p99 of ``values``; all zero when there are none (no skill was ever started)."""
     if not values:
         return Percentiles(0.0, 0.0, 0)
-    return Percentiles(
-        float(np.percentile(values, 50)), float(np.percentile(values, 99)), len(values)
-    )
+    p50, p99 = percentiles(values, 0.5, 0.99)
+    return Percentiles(p50, p99, len(values))
 
 
-def run(conversations: int, threads: int, progress: Callable[[str], None] = print) -> E2EBench:
+def run(config: E2EBenchConfig, progress: Progress) -> E2EBench:
+    conversations, threads = config.conversations, config.threads
     db = Path(tempfile.mkdtemp(prefix="tabletalk-bench-e2e-")) / "profiles.db"
     services = [
         ["sim", "--robot", ROBOT, "--publish-hz", "0", "--camera-hz", "0"],
@@ -201,13 +216,13 @@ def run(conversations: int, threads: int, progress: Callable[[str], None] = prin
     by_kind = {k: [c for c in details if c.kind == k] for k in KINDS}
     return E2EBench(
         conversations=len(details),
-        first_skill_ms=_percentiles(firsts),
+        first_skill_ms=_summary(firsts),
         first_skill_baseline_ms=baseline,
         first_skill_aim_ms=FIRST_SKILL_AIM_MS,
         episode_s={
             k: EpisodeTime(
-                float(np.median([c.wall_s for c in by_kind[k]])),
-                float(np.median([c.in_skills_s for c in by_kind[k]])),
+                median(c.wall_s for c in by_kind[k]),
+                median(c.in_skills_s for c in by_kind[k]),
                 len(by_kind[k]),
             )
             for k in ("stack", "sort")
@@ -223,7 +238,7 @@ def run(conversations: int, threads: int, progress: Callable[[str], None] = prin
 def _wait_roles(graph: LocalGraph, roles: set[str]) -> None:
     from bus.liveliness import list_alive
 
-    deadline = time.monotonic() + 90
+    deadline = time.monotonic() + ROLES_TIMEOUT_S
     while not roles <= {s.role for s in list_alive(graph.session)}:
         if time.monotonic() > deadline:
             raise RuntimeError(f"services did not come up: {sorted(roles)}")
@@ -238,7 +253,7 @@ def _baseline(sim: SimClient, model: ModelClient) -> Percentiles:
         obs = sim.state()
         model.step("Stack <obj_1> on <obj_2>.", obs, [])
         times.append((time.perf_counter() - start) * 1000)
-    return _percentiles(times)
+    return _summary(times)
 
 
 def _converse(session, sim, model, i, kind, scene, messages, check) -> Conversation:
@@ -279,24 +294,21 @@ def _converse(session, sim, model, i, kind, scene, messages, check) -> Conversat
     return Conversation(kind, messages, success, direct, first, wall, in_skills, summary.reply)
 
 
-def format_table(b: E2EBench) -> str:
+def rows(b: E2EBench) -> list[Row]:
     f, base = b.first_skill_ms, b.first_skill_baseline_ms
-    lines = [
-        f"{'figure':<44} {'value':>10} {'baseline':>10}",
-        f"{'message → first skill p50 ms':<44} {f.p50:>10.1f} {base.p50:>10.1f}  "
-        f"(sim state + 1 model step; aim {b.first_skill_aim_ms:g})",
-        f"{'message → first skill p99 ms':<44} {f.p99:>10.1f} {base.p99:>10.1f}",
-    ]
+    out = [
+        Row("message → first skill p50 ms", f.p50, base.p50,
+            note=f"(sim state + 1 model step; aim {b.first_skill_aim_ms:g})", digits=1),
+        Row("message → first skill p99 ms", f.p99, base.p99, digits=1),
+    ]  # fmt: skip
     for kind, t in b.episode_s.items():
-        lines.append(
-            f"{'episode wall s, ' + kind + ' (median)':<44} {t.wall_s:>10.2f} "
-            f"{t.in_skills_s:>10.2f}  (time inside skills; n={t.n})"
-        )
-    lines.append(
-        f"{'success over ' + str(b.conversations) + ' conversations':<44} "
-        f"{b.success_rate:>10.2f} {b.direct_success_rate:>10.2f}  "
-        "(same instructions, no assistant)"
-    )
-    for kind, rate in b.success_by_kind.items():
-        lines.append(f"{'  success, ' + kind:<44} {rate:>10.2f}")
-    return "\n".join(lines)
+        out.append(
+            Row(f"episode wall s, {kind} (median)", t.wall_s, t.in_skills_s,
+                note=f"(time inside skills; n={t.n})")
+        )  # fmt: skip
+    out.append(
+        Row(f"success over {b.conversations} conversations", b.success_rate,
+            b.direct_success_rate, note="(same instructions, no assistant)")
+    )  # fmt: skip
+    out += [Row(f"  success, {kind}", rate) for kind, rate in b.success_by_kind.items()]
+    return out

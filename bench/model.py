@@ -18,11 +18,13 @@ import statistics
 import threading
 import time
 from collections.abc import Callable
+from dataclasses import dataclass
 from pathlib import Path
 
 import msgspec
 import torch
 
+from bench.harness import Figure, Progress, Row, percentiles, ratio
 from bus import keys
 from bus.liveliness import LiveService
 from bus.model_messages import StepReply, StepRequest
@@ -51,6 +53,25 @@ REQUEST_TIMEOUT_S = 60.0
 KIB = 1024
 
 
+@dataclass(frozen=True)
+class ModelBenchConfig:
+    checkpoint: str | None = None  # None: the shipped one
+    requests: int = 200  # timed steps per scene size, and requests per client count
+    clients: tuple[int, ...] = (1, 4, 16)  # concurrent client counts over the bus
+    max_batch: int = 16  # the batched service's --max-batch
+    threads: int = 0  # torch threads here and in the services (0: torch's default)
+
+    def __post_init__(self) -> None:
+        if self.threads < 0:
+            raise ValueError(f"bad thread count {self.threads}: must be >= 0 (0: torch's default)")
+        if self.requests < 1 or self.max_batch < 1:
+            raise ValueError(
+                f"bad requests {self.requests} or max_batch {self.max_batch}: each at least 1"
+            )
+        if not self.clients or min(self.clients) < 1:
+            raise ValueError(f"bad client counts {self.clients}: each at least 1")
+
+
 class Latency(msgspec.Struct):
     p50: float
     p99: float
@@ -58,12 +79,6 @@ class Latency(msgspec.Struct):
     prompt_tokens: float  # mean over the requests
     new_tokens: float  # mean answer length, in tokens
     objects_from_sim: int  # the rest, if any, are copies with new ids
-
-
-class Rate(msgspec.Struct):
-    value: float
-    baseline: float
-    ratio: float
 
 
 class Throughput(msgspec.Struct):
@@ -77,8 +92,8 @@ class Throughput(msgspec.Struct):
 class ModelBench(msgspec.Struct):
     step_latency_ms: dict[str, Latency]  # objects -> figures
     latency_target_ms: float
-    decode_tokens_per_s: Rate  # baseline: no KV cache
-    batched_decode_tokens_per_s: Rate  # BATCH_ROWS rows at once; baseline: one row
+    decode_tokens_per_s: Figure  # baseline: no KV cache
+    batched_decode_tokens_per_s: Figure  # BATCH_ROWS rows at once; baseline: one row
     throughput_rps: dict[str, Throughput]  # concurrent clients -> figures
     batching_speedup_16: float  # throughput ratio at 16 clients (or the most measured)
     batching_clients: int  # the client count that ratio is for
@@ -94,11 +109,6 @@ class ModelBench(msgspec.Struct):
 
 
 Scene = tuple[str, Observation]  # (instruction, observation)
-
-
-def _percentile(samples: list[float], q: float) -> float:
-    ordered = sorted(samples)
-    return ordered[min(len(ordered) - 1, int(q * len(ordered)))]
 
 
 def with_copies(obs: Observation, n: int) -> Observation:
@@ -163,8 +173,9 @@ def _step_latency(loaded: LoadedModel, scenes: list[Scene], requests: int, place
         c = complete_batch(loaded, [(body, obs)])[0]
         prompt.append(c.prompt_tokens)
         new.append(c.new_tokens)
+    p50, p99 = percentiles(samples, 0.5, 0.99)
     return Latency(
-        p50=_percentile(samples, 0.5), p99=_percentile(samples, 0.99), n=requests,
+        p50=p50, p99=p99, n=requests,
         prompt_tokens=statistics.mean(prompt), new_tokens=statistics.mean(new),
         objects_from_sim=placed,
     )  # fmt: skip
@@ -180,7 +191,7 @@ def _inputs(loaded: LoadedModel, scene: Scene) -> dict[str, torch.Tensor]:
 
 
 @torch.no_grad()
-def _decode_rates(loaded: LoadedModel, scenes: list[Scene]) -> tuple[Rate, Rate]:
+def _decode_rates(loaded: LoadedModel, scenes: list[Scene]) -> tuple[Figure, Figure]:
     """Tokens/s of the incremental steps alone: (time for 1 + N tokens) - (time for 1)."""
     model = loaded.model
     one = _inputs(loaded, scenes[0])
@@ -228,7 +239,7 @@ def _decode_rates(loaded: LoadedModel, scenes: list[Scene]) -> tuple[Rate, Rate]
         model.generate_batch(idx, slots, mask, states, state_mask, max_new_tokens=n)
 
     batch_rate = rate(batched, BATCH_ROWS)
-    return Rate(kv, no_kv, kv / no_kv), Rate(batch_rate, kv, batch_rate / kv)
+    return Figure.beside(kv, no_kv), Figure.beside(batch_rate, kv)
 
 
 def _peak_rss_of(pid: int) -> int:
@@ -286,13 +297,10 @@ def _throughput(
     return rates, wrong, rss
 
 
-def run(
-    checkpoint: str | None = None, requests: int = 200, clients: tuple[int, ...] = (1, 4, 16),
-    max_batch: int = 16, threads: int = 0, progress: Callable[[str], None] = print,
-) -> ModelBench:  # fmt: skip
-    """``threads`` sets torch's thread count here and in the services (0: torch's default)."""
-    if threads < 0:
-        raise ValueError(f"bad thread count {threads}: must be >= 0 (0: torch's default)")
+def run(config: ModelBenchConfig, progress: Progress) -> ModelBench:
+    """``config.threads`` sets torch's thread count here and in the services."""
+    checkpoint, requests, clients = config.checkpoint, config.requests, config.clients
+    max_batch, threads = config.max_batch, config.threads
     if threads:
         torch.set_num_threads(threads)
     folder = Path(checkpoint or DEFAULT_CHECKPOINT)
@@ -329,7 +337,11 @@ def run(
     off, wrong_off, _ = _throughput(pool, clients, requests, 1, folder, threads, progress)
     throughput = {
         str(n): Throughput(
-            on[n], off[n], on[n] / off[n], max(1, requests // n) * n, wrong_on[n] + wrong_off[n]
+            on[n],
+            off[n],
+            ratio(on[n], off[n]),
+            max(1, requests // n) * n,
+            wrong_on[n] + wrong_off[n],
         )
         for n in clients
     }
@@ -340,7 +352,7 @@ def run(
         decode_tokens_per_s=decode,
         batched_decode_tokens_per_s=batched_decode,
         throughput_rps=throughput,
-        batching_speedup_16=on[top] / off[top],
+        batching_speedup_16=ratio(on[top], off[top]),
         batching_clients=top,
         max_batch=max_batch,
         params=loaded.model.num_params(),
@@ -354,41 +366,37 @@ def run(
     )
 
 
-def format_table(b: ModelBench) -> str:
-    lines = [f"{'figure':<40} {'value':>12} {'baseline':>12} {'ratio':>7}"]
+def rows(b: ModelBench) -> list[Row | str]:
+    aim = b.latency_target_ms
+    out: list[Row | str] = []
     for n, lat in b.step_latency_ms.items():
-        lines.append(
-            f"{'next step p50 ms @ ' + n + ' objects':<40} {lat.p50:>12.2f} "
-            f"{b.latency_target_ms:>12.2f} {lat.p50 / b.latency_target_ms:>7.2f}  (aim)"
+        out.append(
+            Row(f"next step p50 ms @ {n} objects", lat.p50, aim, ratio(lat.p50, aim), "(aim)")
         )
-        lines.append(
-            f"{'next step p99 ms @ ' + n + ' objects':<40} {lat.p99:>12.2f}"
-            f"   ({lat.prompt_tokens:.0f} prompt, {lat.new_tokens:.1f} answer tokens)"
-        )
+        out.append(
+            Row(f"next step p99 ms @ {n} objects", lat.p99,
+                note=f"({lat.prompt_tokens:.0f} prompt, {lat.new_tokens:.1f} answer tokens)")
+        )  # fmt: skip
     d, bd = b.decode_tokens_per_s, b.batched_decode_tokens_per_s
-    lines.append(
-        f"{'decode tokens/s':<40} {d.value:>12,.0f} {d.baseline:>12,.0f} {d.ratio:>7.2f}"
-        "  (no KV cache)"
-    )
-    lines.append(
-        f"{f'decode tokens/s, batch of {BATCH_ROWS}':<40} {bd.value:>12,.0f} "
-        f"{bd.baseline:>12,.0f} {bd.ratio:>7.2f}  (one at a time)"
-    )
+    out.append(Row("decode tokens/s", d.value, d.baseline, d.ratio, "(no KV cache)", digits=0))
+    out.append(
+        Row(f"decode tokens/s, batch of {BATCH_ROWS}", bd.value, bd.baseline, bd.ratio,
+            "(one at a time)", digits=0)
+    )  # fmt: skip
     for n, t in b.throughput_rps.items():
-        lines.append(
-            f"{'steps/s over the bus, ' + n + ' client(s)':<40} {t.batched:>12,.1f} "
-            f"{t.unbatched:>12,.1f} {t.ratio:>7.2f}  (--max-batch 1)"
-        )
+        out.append(
+            Row(f"steps/s over the bus, {n} client(s)", t.batched, t.unbatched, t.ratio,
+                "(--max-batch 1)", digits=1)
+        )  # fmt: skip
     wrong = max((t.wrong for t in b.throughput_rps.values()), default=0)
-    lines += [
-        f"{'batching speedup @ ' + str(b.batching_clients) + ' clients':<40} "
-        f"{b.batching_speedup_16:>12.2f}",
-        f"{'replies differing from in-process':<40} {wrong:>12}",
-        f"{'parameters':<40} {b.params:>12,}",
-        f"{'checkpoint bytes':<40} {b.checkpoint_bytes:>12,}   sha256 {b.checkpoint_sha256}",
-        f"{'peak RSS MiB (bench / service)':<40} {b.peak_rss_bytes / KIB**2:>12.1f} "
-        f"{b.service_peak_rss_bytes / KIB**2:>12.1f}",
-        f"{'torch threads':<40} {b.torch_threads:>12}",
-    ]
-    lines += [f"note: {note}" for note in b.notes]
-    return "\n".join(lines)
+    out += [
+        Row(f"batching speedup @ {b.batching_clients} clients", b.batching_speedup_16),
+        Row("replies differing from in-process", wrong),
+        Row("parameters", b.params),
+        Row("checkpoint bytes", b.checkpoint_bytes, note=f"sha256 {b.checkpoint_sha256}"),
+        Row("peak RSS MiB (bench / service)", b.peak_rss_bytes / KIB**2,
+            b.service_peak_rss_bytes / KIB**2, digits=1),
+        Row("torch threads", b.torch_threads),
+    ]  # fmt: skip
+    out += [f"note: {note}" for note in b.notes]
+    return out

@@ -3,36 +3,34 @@ tidying accuracy on synthetic scenarios beside the nearest-seen-example baseline
 
 from __future__ import annotations
 
-import json
 import time
 from collections import Counter
 from dataclasses import dataclass, field
 from importlib import resources
 
+import msgspec
+
+from bench.tidy_scenarios import LabelledScenario
 from bus.profile_messages import Operation
 from profiles.inference import TidyInference, nearest_example
-from bench.tidy_scenarios import LabelledScenario
 from profiles.understanding import Understanding, signature
 
 LABELLED_FILE = "extraction.jsonl"
 
 
-@dataclass(frozen=True)
-class Labelled:
+class Labelled(msgspec.Struct, frozen=True, forbid_unknown_fields=True):
+    """A message and the operations it should yield, values typed. A free-text label's value
+    is the message itself: only its op and kind are scored (``signature``)."""
+
     text: str
     ops: list[Operation]
 
 
 def labelled_messages() -> list[Labelled]:
-    """The shipped labelled set (profiles/data/extraction.jsonl): a message and its ops."""
+    """The shipped labelled set (profiles/data/extraction.jsonl), one message a line."""
     text = resources.files("profiles").joinpath("data", LABELLED_FILE).read_text()
-    out = []
-    for line in text.splitlines():
-        if line.strip():
-            row = json.loads(line)
-            ops = [Operation(**{"value": {}, "key": "", **op}) for op in row["ops"]]
-            out.append(Labelled(row["text"], ops))
-    return out
+    decoder = msgspec.json.Decoder(Labelled)
+    return [decoder.decode(line) for line in text.splitlines() if line.strip()]
 
 
 @dataclass

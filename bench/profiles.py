@@ -13,17 +13,18 @@ from __future__ import annotations
 import random
 import tempfile
 import time
-from collections.abc import Callable
+from dataclasses import dataclass
 from pathlib import Path
 
 import msgspec
-import numpy as np
 
-from bus import vocab
-from bus.profile_messages import Operation, SceneItem
 from bench import tidy_scenarios as synthetic
-from profiles.engine import ProfileEngine
+from bench.harness import Progress, Row, percentiles, ratio
 from bench.profile_scoring import labelled_messages, score_extraction, score_inference
+from bus import vocab
+from bus.preference_values import FreeText, Placement, Subject, Target
+from bus.profile_messages import Operation, SceneItem
+from profiles.engine import ProfileEngine
 from profiles.retrieval import KIND_PRIOR, TERM_WEIGHT, query_terms, retrieve
 from profiles.store import ProfileStore
 from profiles.textmodel import TextModel
@@ -32,6 +33,22 @@ from profiles.understanding import Understanding
 USER = "bench"
 BASELINE_QUERIES = 20  # the full scan is slow at 100,000: fewer, still a p50
 INSERT_BATCH = 5000
+TOP_K = 10  # preferences asked for per retrieval
+
+
+@dataclass(frozen=True)
+class ProfilesBenchConfig:
+    sizes: tuple[int, ...] = (10, 1000, 100000)  # preference counts to time retrieval at
+    queries: int = 200  # retrievals per size to time
+    scenarios: int = 200  # synthetic test scenarios for tidying
+
+    def __post_init__(self) -> None:
+        if not self.sizes or min(self.sizes) < 1:
+            raise ValueError(f"bad sizes {self.sizes}: each at least 1")
+        if self.queries < 1 or self.scenarios < 1:
+            raise ValueError(
+                f"bad queries {self.queries} or scenarios {self.scenarios}: each at least 1"
+            )
 
 
 class Latency(msgspec.Struct):
@@ -98,18 +115,20 @@ def _synthetic_ops(n: int, rng: random.Random) -> list[Operation]:
         kind = i % 3
         if kind == 0:
             region = rng.choice(vocab.REGIONS)
-            value = {"subject": {"object": obj}, "target": {"region": region}}
+            value = Placement(subject=Subject(object=obj), target=Target(region=region))
             key, words = f"placement:object={obj}", f"the {obj} goes {region}"
             ops.append(Operation(op="add", kind="placement", key=key, value=value, words=words))
         elif kind == 1:
             place = rng.choice(vocab.RECEPTACLES)
-            value = {"subject": {"color": color, "shape": f"s{i}"}, "target": {"receptacle": place}}
+            value = Placement(
+                subject=Subject(color=color, shape=f"s{i}"), target=Target(receptacle=place)
+            )
             key, words = f"placement:c{i}", f"{color} things go in the {place}"
             ops.append(Operation(op="add", kind="placement", key=key, value=value, words=words))
         else:
             text = f"I like my {obj} near the {rng.choice(vocab.RECEPTACLES)}"
             ops.append(Operation(op="add", kind="free_text", key=f"free_text:{i}",
-                                 value={"text": text}, words=text))  # fmt: skip
+                                 value=FreeText(text=text), words=text))  # fmt: skip
     return ops
 
 
@@ -121,16 +140,12 @@ def _full_scan(store: ProfileStore, instruction: str, scene: list[SceneItem]) ->
     scored = []
     for pref in store.preferences(USER):
         score = KIND_PRIOR.get(pref.kind, 0.0)
-        for term in preference_terms(pref.kind, pref.value):
+        for term in preference_terms(pref.value):
             if term in terms:
                 score += TERM_WEIGHT.get(term.partition(":")[0], 0.3) * terms[term]
         scored.append((score, pref.id))
     scored.sort(reverse=True)
-    return scored[:10]
-
-
-def _percentiles(samples: list[float]) -> tuple[float, float]:
-    return float(np.percentile(samples, 50)), float(np.percentile(samples, 99))
+    return scored[:TOP_K]
 
 
 def _queries(rng: random.Random, n: int) -> list[tuple[str, list[SceneItem]]]:
@@ -143,7 +158,7 @@ def _queries(rng: random.Random, n: int) -> list[tuple[str, list[SceneItem]]]:
 
 
 def _retrieval(
-    engine: ProfileEngine, sizes: list[int], queries: int, progress: Callable[[str], None]
+    engine: ProfileEngine, sizes: tuple[int, ...], queries: int, progress: Progress
 ) -> dict[str, Latency]:
     rng = random.Random(0)
     out: dict[str, Latency] = {}
@@ -165,21 +180,23 @@ def _retrieval(
             engine.retrieve(USER, RetrieveRequest(instruction=instruction, scene=scene))
             ours.append(1000 * (time.perf_counter() - t0))
             t0 = time.perf_counter()
-            retrieve(engine.store, USER, instruction, scene, 10, None)
+            retrieve(engine.store, USER, instruction, scene, TOP_K, None)
             terms_only.append(1000 * (time.perf_counter() - t0))
         base = []
         for instruction, scene in qs[: min(queries, BASELINE_QUERIES)]:
             t0 = time.perf_counter()
             _full_scan(engine.store, instruction, scene)
             base.append(1000 * (time.perf_counter() - t0))
-        p50, p99 = _percentiles(ours)
-        b50, b99 = _percentiles(base)
-        t50, t99 = _percentiles(terms_only)
-        out[str(size)] = Latency(p50, p99, b50, b99, p50 / b50, len(ours), len(base), t50, t99)
+        p50, p99 = percentiles(ours, 0.5, 0.99)
+        b50, b99 = percentiles(base, 0.5, 0.99)
+        t50, t99 = percentiles(terms_only, 0.5, 0.99)
+        out[str(size)] = Latency(
+            p50, p99, b50, b99, ratio(p50, b50), len(ours), len(base), t50, t99
+        )
     return out
 
 
-def _extraction(model: TextModel, progress: Callable[[str], None]) -> Extraction:
+def _extraction(model: TextModel, progress: Progress) -> Extraction:
     progress("extraction on the labelled messages ...")
     data = labelled_messages()
     understanding = Understanding(model)
@@ -195,20 +212,19 @@ def _extraction(model: TextModel, progress: Callable[[str], None]) -> Extraction
         t0 = time.perf_counter()
         model.encode([item.text])
         bare.append(1000 * (time.perf_counter() - t0))
-    p50, p99 = _percentiles(ours)
-    b50, _ = _percentiles(bare)
+    p50, p99 = percentiles(ours, 0.5, 0.99)
+    (b50,) = percentiles(bare, 0.5)
     return Extraction(
         messages=score.messages, precision=score.precision, recall=score.recall, f1=score.f1,
         kind_precision=score.kind_precision, kind_recall=score.kind_recall,
         no_preference_correct=score.no_preference_correct,
         baseline_precision=baseline.precision, baseline_recall=baseline.recall,
-        p50_ms=p50, p99_ms=p99, baseline_p50_ms=b50, ratio_p50=p50 / b50,
+        p50_ms=p50, p99_ms=p99, baseline_p50_ms=b50, ratio_p50=ratio(p50, b50),
     )  # fmt: skip
 
 
-def run(
-    sizes: list[int], queries: int, n_scenarios: int, progress: Callable[[str], None]
-) -> ProfilesBench:
+def run(config: ProfilesBenchConfig, progress: Progress) -> ProfilesBench:
+    n_scenarios = config.scenarios
     progress("loading all-MiniLM-L6-v2 ...")
     t0 = time.perf_counter()
     model = TextModel()
@@ -216,7 +232,7 @@ def run(
     with tempfile.TemporaryDirectory() as tmp:
         engine = ProfileEngine(Path(tmp) / "bench.db", model)
         try:
-            retrieval = _retrieval(engine, sizes, queries, progress)
+            retrieval = _retrieval(engine, config.sizes, config.queries, progress)
         finally:
             engine.close()
     extraction = _extraction(model, progress)
@@ -232,34 +248,32 @@ def run(
     return ProfilesBench(retrieval, extraction, inference, load_s)
 
 
-def format_table(b: ProfilesBench) -> str:
-    lines = [f"{'figure':<40} {'value':>10} {'baseline':>10} {'ratio':>7}"]
+def rows(b: ProfilesBench) -> list[Row]:
+    out = []
     for size, r in b.retrieval.items():
-        lines.append(
-            f"{'retrieval p50 ms @ ' + size:<40} {r.p50_ms:>10.2f} {r.baseline_p50_ms:>10.2f} "
-            f"{r.ratio_p50:>7.2f}  (baseline: full scan)"
-        )
-        label = f"retrieval p99 ms @ {size}"
-        lines.append(f"{label:<40} {r.p99_ms:>10.2f} {r.baseline_p99_ms:>10.2f}")
-        label = f"  terms only p50 / p99 ms @ {size}"
-        lines.append(f"{label:<40} {r.terms_only_p50_ms:>10.2f} {r.terms_only_p99_ms:>10.2f}")
+        out += [
+            Row(f"retrieval p50 ms @ {size}", r.p50_ms, r.baseline_p50_ms, r.ratio_p50,
+                "(baseline: full scan)"),
+            Row(f"retrieval p99 ms @ {size}", r.p99_ms, r.baseline_p99_ms),
+            Row(f"  terms only p50 / p99 ms @ {size}", r.terms_only_p50_ms, r.terms_only_p99_ms),
+        ]  # fmt: skip
     e = b.extraction
-    lines += [
-        f"{'extraction p50 ms':<40} {e.p50_ms:>10.2f} {e.baseline_p50_ms:>10.2f} "
-        f"{e.ratio_p50:>7.2f}  (baseline: one bare encode)",
-        f"{'extraction p99 ms':<40} {e.p99_ms:>10.2f}",
-        f"{'extraction precision':<40} {e.precision:>10.3f} {e.baseline_precision:>10.3f}"
-        "           (baseline: rules alone)",
-        f"{'extraction recall':<40} {e.recall:>10.3f} {e.baseline_recall:>10.3f}",
-        f"{'extraction messages':<40} {e.messages:>10}",
-    ]
+    out += [
+        Row("extraction p50 ms", e.p50_ms, e.baseline_p50_ms, e.ratio_p50,
+            "(baseline: one bare encode)"),
+        Row("extraction p99 ms", e.p99_ms),
+        Row("extraction precision", e.precision, e.baseline_precision,
+            note="(baseline: rules alone)", digits=3),
+        Row("extraction recall", e.recall, e.baseline_recall, digits=3),
+        Row("extraction messages", e.messages),
+    ]  # fmt: skip
     i = b.inference
-    lines.append(
-        f"{'inference accuracy (test split)':<40} {i.accuracy:>10.3f} {i.baseline_accuracy:>10.3f}"
-        f" {i.accuracy / i.baseline_accuracy:>7.2f}  (baseline: nearest seen example)"
-    )
+    out.append(
+        Row("inference accuracy (test split)", i.accuracy, i.baseline_accuracy,
+            ratio(i.accuracy, i.baseline_accuracy), "(baseline: nearest seen example)", digits=3)
+    )  # fmt: skip
     for rule, r in i.by_rule.items():
-        lines.append(f"{'  rule ' + rule:<40} {r['accuracy']:>10.3f} {r['baseline']:>10.3f}")
-    lines.append(f"{'inference ms per scenario':<40} {i.ms_per_scenario:>10.1f}")
-    lines.append(f"{'model load s':<40} {b.model_load_s:>10.2f}")
-    return "\n".join(lines)
+        out.append(Row(f"  rule {rule}", r["accuracy"], r["baseline"], digits=3))
+    out.append(Row("inference ms per scenario", i.ms_per_scenario, digits=1))
+    out.append(Row("model load s", b.model_load_s))
+    return out

@@ -5,20 +5,24 @@ clear, the target is clear, ...). A skill counts as a success only if it reports
 the physical state afterwards agrees (held after pick, resting on the target after place, at
 the region after a push). Covered picks are tried too and must fail.
 
-    python -m sim_host.reliability --episodes 200
+    tabletalk bench reliability --episodes 200
+
+There is no baseline to put beside these figures: every skill issued is one that should
+succeed (or, for covered picks, fail), so the target is 100%.
 """
 
 from __future__ import annotations
 
-import argparse
 import statistics
 import time
 from collections import defaultdict
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 
+import msgspec
 import numpy as np
 
+from bench.harness import Progress, Row, percentiles
 from bus.sim_messages import Observation
 from sim_host.env import TabletopEnv
 from sim_host.regions import REGION_POINTS
@@ -30,6 +34,47 @@ REGION_HIT = 0.08  # a place/push at a region must end this close to the region 
 PUSH_EPISODE_EVERY = 4  # every 4th episode is a push episode, the rest pick / place / stack
 CAPACITY_REASONS = ("full:", "no room")  # refusals for lack of room, not physics failures
 PUSH_ROOM = 0.04  # only objects with this much free room around them are pushed
+FAILURES_LISTED = 10  # failure notes kept per skill kind in the report
+COLLATERAL = "collateral"  # the tally of skills that moved an object they did not involve
+
+
+@dataclass(frozen=True)
+class ReliabilityConfig:
+    episodes: int = 200
+    seed: int = 0
+    household: bool = False  # mix in household objects and receptacles
+    verbose: bool = False  # print each failure as it happens
+
+    def __post_init__(self) -> None:
+        if self.episodes < 1:
+            raise ValueError(f"bad episodes {self.episodes}: must be at least 1")
+
+
+class SkillFigures(msgspec.Struct):
+    n: int
+    ok: int
+    success_rate: float
+    mean_ms: float
+    p95_ms: float
+    max_ms: float
+    failures: list[str]  # the first FAILURES_LISTED
+
+
+class Overall(msgspec.Struct):
+    n: int
+    ok: int
+    success_rate: float
+
+
+class ReliabilityBench(msgspec.Struct):
+    episodes: int
+    seed: int
+    household: bool
+    skills: dict[str, SkillFigures]  # skill kind (and "collateral") -> figures
+    all_skills: Overall  # every skill but "collateral"
+    excluding_capacity_refusals: Overall  # the same, less refusals for lack of room
+    capacity_refusals: int
+    wall_s: float
 
 
 @dataclass
@@ -107,9 +152,10 @@ def _moved(before: Observation, after: Observation, involved: Sequence[int]) -> 
     return out
 
 
-def run(
-    episodes: int, seed: int = 0, household: bool = False, verbose: bool = False
+def measure(
+    episodes: int, seed: int = 0, household: bool = False, progress: Progress | None = None
 ) -> dict[str, Tally]:
+    """Every skill's tally over ``episodes`` random episodes; ``progress`` hears each failure."""
     rng = np.random.default_rng(seed)
     env = TabletopEnv()
     tallies: dict[str, Tally] = defaultdict(Tally)
@@ -127,11 +173,11 @@ def run(
         note = f"ep {episode}: {text}: ok={result.ok} {result.reason!r} physical={physical}"
         tallies[kind].add(success, wall, note)
         if moved:
-            tallies["collateral"].add(False, 0.0, f"{note} moved {moved}")
+            tallies[COLLATERAL].add(False, 0.0, f"{note} moved {moved}")
         else:
-            tallies["collateral"].add(True, 0.0, "")
-        if verbose and not success:
-            print("FAIL", note)
+            tallies[COLLATERAL].add(True, 0.0, "")
+        if progress and not success:
+            progress(f"FAIL {note}")
         return success
 
     for episode in range(episodes):
@@ -254,54 +300,56 @@ def run(
     return tallies
 
 
-def report(tallies: dict[str, Tally]) -> str:
-    lines = [
-        f"{'skill':28s} {'n':>5s} {'success':>8s} {'mean ms':>8s} {'p95 ms':>7s} {'max ms':>7s}"
-    ]
-    total_ok = total = 0
-    for kind, t in sorted(tallies.items()):
-        n = t.ok + t.failed
-        walls = sorted(t.wall) or [0.0]
-        p95 = walls[min(len(walls) - 1, int(0.95 * len(walls)))]
-        lines.append(
-            f"{kind:28s} {n:5d} {100 * t.rate:7.2f}% {1000 * statistics.mean(walls):8.1f} "
-            f"{1000 * p95:7.1f} {1000 * walls[-1]:7.1f}"
-        )
-        if kind != "collateral":
-            total_ok, total = total_ok + t.ok, total + n
-    lines.append(f"{'all skills':28s} {total:5d} {100 * total_ok / max(total, 1):7.2f}%")
-    refused = sum(
-        1
-        for kind, t in tallies.items()
-        if kind != "collateral"
-        for note in t.failures
-        if any(f"'{prefix}" in note for prefix in CAPACITY_REASONS)
+def _figures(t: Tally) -> SkillFigures:
+    walls = t.wall or [0.0]
+    (p95,) = percentiles(walls, 0.95)
+    return SkillFigures(
+        n=t.ok + t.failed, ok=t.ok, success_rate=t.rate, mean_ms=1000 * statistics.mean(walls),
+        p95_ms=1000 * p95, max_ms=1000 * max(walls), failures=t.failures[:FAILURES_LISTED],
+    )  # fmt: skip
+
+
+def _capacity_refusal(note: str) -> bool:
+    return any(f"'{prefix}" in note for prefix in CAPACITY_REASONS)
+
+
+def summarise(
+    tallies: dict[str, Tally], config: ReliabilityConfig, wall_s: float
+) -> ReliabilityBench:
+    skills = {kind: tallies[kind] for kind in sorted(tallies) if kind != COLLATERAL}
+    ok = sum(t.ok for t in skills.values())
+    n = sum(t.ok + t.failed for t in skills.values())
+    refused = sum(_capacity_refusal(note) for t in skills.values() for note in t.failures)
+    physical = n - refused
+    return ReliabilityBench(
+        episodes=config.episodes, seed=config.seed, household=config.household,
+        skills={kind: _figures(t) for kind, t in sorted(tallies.items())},
+        all_skills=Overall(n, ok, ok / n if n else 1.0),
+        excluding_capacity_refusals=Overall(physical, ok, ok / physical if physical else 1.0),
+        capacity_refusals=refused, wall_s=wall_s,
+    )  # fmt: skip
+
+
+def run(config: ReliabilityConfig, progress: Progress) -> ReliabilityBench:
+    progress(f"{config.episodes} episodes (seed {config.seed}) ...")
+    start = time.perf_counter()
+    tallies = measure(
+        config.episodes, config.seed, config.household, progress if config.verbose else None
     )
-    physical = total - refused
-    lines.append(
-        f"{'excl. capacity refusals':28s} {physical:5d} "
-        f"{100 * total_ok / max(physical, 1):7.2f}%  ({refused} 'full' / 'no room')"
-    )
-    for kind, t in sorted(tallies.items()):
-        for note in t.failures[:10]:
-            lines.append(f"  {kind}: {note}")
-    return "\n".join(lines)
+    return summarise(tallies, config, time.perf_counter() - start)
 
 
-def main(argv: Sequence[str] | None = None) -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--episodes", type=int, default=200)
-    parser.add_argument("--seed", type=int, default=0)
-    parser.add_argument(
-        "--household", action="store_true", help="mix in household objects and receptacles"
-    )
-    parser.add_argument("--verbose", action="store_true")
-    args = parser.parse_args(argv)
-    t0 = time.perf_counter()
-    tallies = run(args.episodes, args.seed, args.household, args.verbose)
-    print(report(tallies))
-    print(f"{args.episodes} episodes in {time.perf_counter() - t0:.1f} s")
-
-
-if __name__ == "__main__":
-    main()
+def rows(b: ReliabilityBench) -> list[Row | str]:
+    out: list[Row | str] = []
+    for kind, f in b.skills.items():
+        note = f"n={f.n}; ms mean {f.mean_ms:.1f}, p95 {f.p95_ms:.1f}, max {f.max_ms:.1f}"
+        out.append(Row(f"{kind} success %", 100 * f.success_rate, note=note))
+    a, x = b.all_skills, b.excluding_capacity_refusals
+    out.append(Row("all skills success %", 100 * a.success_rate, note=f"n={a.n}"))
+    out.append(
+        Row("excl. capacity refusals success %", 100 * x.success_rate,
+            note=f"n={x.n} ({b.capacity_refusals} 'full' / 'no room')")
+    )  # fmt: skip
+    out.append(f"{b.episodes} episodes in {b.wall_s:.1f} s")
+    out += [f"  {kind}: {note}" for kind, f in b.skills.items() for note in f.failures]
+    return out

@@ -5,11 +5,12 @@ in-process instead of over the bus)."""
 from __future__ import annotations
 
 import time
-from collections.abc import Callable
+from dataclasses import dataclass
 
 import msgspec
 import mujoco
 
+from bench.harness import Figure, Progress, Row
 from bus.liveliness import LiveService
 from bus.sim_client import SimClient
 from sim_host.env import TabletopEnv
@@ -23,12 +24,16 @@ SKILL_SCENES = 10
 RENDER_FRAMES = 30
 EPISODE_TASKS = ("p1", "p2", "l1", "t2")
 OBJECTS = 6
+RENDER_SIZES = (64, 128)
 
 
-class Ratio(msgspec.Struct):
-    value: float
-    baseline: float
-    ratio: float
+@dataclass(frozen=True)
+class SimBenchConfig:
+    episodes: int = 40  # oracle episodes to time, in-process and over the bus
+
+    def __post_init__(self) -> None:
+        if self.episodes < 1:
+            raise ValueError(f"bad episodes {self.episodes}: must be at least 1")
 
 
 class SkillTiming(msgspec.Struct):
@@ -38,11 +43,11 @@ class SkillTiming(msgspec.Struct):
 
 
 class SimBench(msgspec.Struct):
-    physics_steps_per_s: Ratio  # baseline: the empty table
+    physics_steps_per_s: Figure  # baseline: the empty table
     real_time_factor: float  # simulated seconds per wall second during skills
     skills: dict[str, SkillTiming]
-    render_ms: dict[str, Ratio]  # baseline: one bare RGB render of the same model
-    oracle_episodes_per_min: Ratio  # baseline: the same episodes in-process
+    render_ms: dict[str, Figure]  # baseline: one bare RGB render of the same model
+    oracle_episodes_per_min: Figure  # baseline: the same episodes in-process
 
 
 def _steps_per_s(env: TabletopEnv) -> float:
@@ -75,7 +80,7 @@ def _skills(env: TabletopEnv) -> tuple[dict[str, SkillTiming], float]:
     return timings, sum(sim.values()) / sum(wall.values())
 
 
-def _render(env: TabletopEnv, size: int) -> Ratio:
+def _render(env: TabletopEnv, size: int) -> Figure:
     env.render(size, size)  # warm the renderer cache
     start = time.perf_counter()
     for _ in range(RENDER_FRAMES):
@@ -92,7 +97,7 @@ def _render(env: TabletopEnv, size: int) -> Ratio:
         bare = 1000 * (time.perf_counter() - start) / RENDER_FRAMES
     finally:
         renderer.close()
-    return Ratio(ours, bare, ours / bare)
+    return Figure.beside(ours, bare)
 
 
 def _episodes_per_min(sim, episodes: int) -> float:
@@ -111,7 +116,8 @@ def _episodes_per_min(sim, episodes: int) -> float:
     return 60 * episodes / (time.perf_counter() - start)
 
 
-def run(episodes: int, progress: Callable[[str], None]) -> SimBench:
+def run(config: SimBenchConfig, progress: Progress) -> SimBench:
+    episodes = config.episodes
     env = TabletopEnv("bench")
     progress("physics ...")
     env.reset(seed=0, n_objects=1)
@@ -122,7 +128,7 @@ def run(episodes: int, progress: Callable[[str], None]) -> SimBench:
     skills, rtf = _skills(env)
     progress("render ...")
     env.reset(seed=0, n_objects=8)
-    render = {str(size): _render(env, size) for size in (64, 128)}
+    render = {str(size): _render(env, size) for size in RENDER_SIZES}
     progress(f"oracle episodes x {episodes} in-process and over the bus ...")
     local = _episodes_per_min(LocalSimClient(env), episodes)
     env.close()
@@ -131,29 +137,27 @@ def run(episodes: int, progress: Callable[[str], None]) -> SimBench:
     ) as g:
         bus = _episodes_per_min(SimClient(g.session, "bench"), episodes)
     return SimBench(
-        physics_steps_per_s=Ratio(full, empty, full / empty),
+        physics_steps_per_s=Figure.beside(full, empty),
         real_time_factor=rtf,
         skills=skills,
         render_ms=render,
-        oracle_episodes_per_min=Ratio(bus, local, bus / local),
+        oracle_episodes_per_min=Figure.beside(bus, local),
     )
 
 
-def _row(label: str, value: float, baseline: float | None = None, note: str = "") -> str:
-    tail = f" {baseline:>12,.2f} {value / baseline:>7.2f}  {note}" if baseline else ""
-    return f"{label:<34} {value:>12,.2f}{tail}"
-
-
-def format_table(b: SimBench) -> str:
+def rows(b: SimBench) -> list[Row]:
     p, e = b.physics_steps_per_s, b.oracle_episodes_per_min
-    lines = [
-        f"{'figure':<34} {'value':>12} {'baseline':>12} {'ratio':>7}",
-        _row("physics steps/s (8 objects)", p.value, p.baseline, "(empty table)"),
-        _row("real-time factor during skills", b.real_time_factor),
+    out = [
+        Row("physics steps/s (8 objects)", p.value, p.baseline, p.ratio, "(empty table)"),
+        Row("real-time factor during skills", b.real_time_factor),
     ]
     for name, t in b.skills.items():
-        lines.append(_row(f"{name} wall ms", t.wall_ms) + f"   ({t.sim_ms:.0f} ms simulated)")
+        out.append(Row(f"{name} wall ms", t.wall_ms, note=f"({t.sim_ms:.0f} ms simulated)"))
     for size, r in b.render_ms.items():
-        lines.append(_row(f"render rgb+seg ms @ {size} px", r.value, r.baseline, "(bare rgb)"))
-    lines.append(_row("oracle episodes/min over the bus", e.value, e.baseline, "(in-process)"))
-    return "\n".join(lines)
+        out.append(
+            Row(f"render rgb+seg ms @ {size} px", r.value, r.baseline, r.ratio, "(bare rgb)")
+        )
+    out.append(
+        Row("oracle episodes/min over the bus", e.value, e.baseline, e.ratio, "(in-process)")
+    )
+    return out

@@ -41,7 +41,7 @@ def add_parsers(sub, bench_sub, bus_config: ConfigFn) -> None:
     p.add_argument("--json", action="store_true", help="machine-readable output (see README)")
     p.add_argument("--conversations", type=int, default=50, help="scripted conversations (≥ 1)")
     p.add_argument("--threads", type=int, default=1, help="torch threads in the model host")
-    p.set_defaults(func=lambda args: cmd_bench(args, bus_config))
+    p.set_defaults(func=cmd_bench)
 
 
 def cmd_service(args: argparse.Namespace, bus_config: ConfigFn) -> int:
@@ -94,10 +94,11 @@ def cmd_ask(args: argparse.Namespace, bus_config: ConfigFn) -> int:
     return 0
 
 
-def cmd_bench(args: argparse.Namespace, bus_config: ConfigFn) -> int:
-    from bench import e2e as bench_e2e
+def cmd_bench(args: argparse.Namespace) -> int:
+    from bench import e2e, harness
 
-    progress = (lambda line: print(line, file=sys.stderr, flush=True)) if args.json else print
-    result = bench_e2e.run(max(1, args.conversations), args.threads, progress)
-    print(msgspec.json.encode(result).decode() if args.json else bench_e2e.format_table(result))
-    return 0
+    try:
+        config = e2e.E2EBenchConfig(max(1, args.conversations), args.threads)
+    except ValueError as error:
+        raise SystemExit(f"tabletalk bench e2e: {error}") from None
+    return harness.main(e2e.run, e2e.rows, config, args.json)

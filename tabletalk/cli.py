@@ -72,21 +72,21 @@ def cmd_doctor(args: argparse.Namespace) -> int:
 
 
 def cmd_bench_bus(args: argparse.Namespace) -> int:
-    import msgspec
-
-    from bench import bus as bench
+    from bench import bus, harness
 
     if args.peer:
-        bench.peer_main(_bus_config(args))
+        bus.peer_main(_bus_config(args))
         return 0
-    from bus.liveliness import LiveService
-    from tabletalk.local_graph import LocalGraph
+    config = _bench_config(bus.BusBenchConfig, messages=args.messages, requests=args.requests)
+    return harness.main(bus.run, bus.rows, config, args.json, bus.HEADERS)
 
-    progress = (lambda line: print(line, file=sys.stderr)) if args.json else print
-    with LocalGraph([["bench", "bus", "--peer"]], [LiveService("benchpeer", "bench")]) as graph:
-        result = bench.run(graph.session, args.messages, args.requests, progress=progress)
-    print(msgspec.json.encode(result).decode() if args.json else bench.format_table(result))
-    return 0
+
+def _bench_config(make, **fields):
+    """A bench's config from its arguments; a bad value exits naming it."""
+    try:
+        return make(**fields)
+    except ValueError as error:
+        raise SystemExit(f"tabletalk bench: {error}") from None
 
 
 def cmd_sim(args: argparse.Namespace) -> int:
@@ -125,14 +125,20 @@ def cmd_eval(args: argparse.Namespace) -> int:
 
 
 def cmd_bench_sim(args: argparse.Namespace) -> int:
-    import msgspec
+    from bench import harness, sim
 
-    from bench import sim as bench_sim
+    config = _bench_config(sim.SimBenchConfig, episodes=args.episodes)
+    return harness.main(sim.run, sim.rows, config, args.json)
 
-    progress = (lambda line: print(line, file=sys.stderr)) if args.json else print
-    result = bench_sim.run(args.episodes, progress)
-    print(msgspec.json.encode(result).decode() if args.json else bench_sim.format_table(result))
-    return 0
+
+def cmd_bench_reliability(args: argparse.Namespace) -> int:
+    from bench import harness, reliability
+
+    config = _bench_config(
+        reliability.ReliabilityConfig, episodes=args.episodes, seed=args.seed,
+        household=args.household, verbose=args.verbose,
+    )  # fmt: skip
+    return harness.main(reliability.run, reliability.rows, config, args.json)
 
 
 def cmd_model(args: argparse.Namespace) -> int:
@@ -162,22 +168,16 @@ def cmd_model(args: argparse.Namespace) -> int:
 
 
 def cmd_bench_model(args: argparse.Namespace) -> int:
-    import msgspec
+    from bench import harness, model
 
-    from bench import model as bench_model
-
-    def progress(line: str) -> None:
-        print(line, file=sys.stderr, flush=True)
-
+    config = _bench_config(
+        model.ModelBenchConfig, checkpoint=args.checkpoint, requests=args.requests,
+        clients=args.clients, max_batch=args.max_batch, threads=args.threads,
+    )  # fmt: skip
     try:
-        result = bench_model.run(
-            args.checkpoint, requests=args.requests, clients=args.clients,
-            max_batch=args.max_batch, threads=args.threads, progress=progress,
-        )  # fmt: skip
-    except (ValueError, FileNotFoundError) as error:
+        return harness.main(model.run, model.rows, config, args.json)
+    except FileNotFoundError as error:
         raise SystemExit(f"tabletalk bench model: {error}") from None
-    print(msgspec.json.encode(result).decode() if args.json else bench_model.format_table(result))
-    return 0
 
 
 def cmd_train(args: argparse.Namespace) -> int:
@@ -391,6 +391,17 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--json", action="store_true", help="machine-readable output (see README)")
     p.add_argument("--episodes", type=_positive_int, default=40, help="oracle episodes to time")
     p.set_defaults(func=cmd_bench_sim)
+    p = bench_sub.add_parser(
+        "reliability", help="random feasible pick / place / stack / push, checked physically"
+    )
+    p.add_argument("--json", action="store_true", help="machine-readable output (see README)")
+    p.add_argument("--episodes", type=_positive_int, default=200, help="random episodes")
+    p.add_argument("--seed", type=int, default=0, help="seed of the first episode")
+    p.add_argument(
+        "--household", action="store_true", help="mix in household objects and receptacles"
+    )
+    p.add_argument("--verbose", action="store_true", help="print each failure as it happens")
+    p.set_defaults(func=cmd_bench_reliability)
     p = bench_sub.add_parser("model", help="step latency, decode rate, batched throughput")
     p.add_argument("--json", action="store_true", help="machine-readable output (see README)")
     p.add_argument("--checkpoint", help="checkpoint folder (default: the shipped one)")

@@ -234,17 +234,14 @@ def cmd_infer(args: argparse.Namespace) -> int:
 
 
 def cmd_bench(args: argparse.Namespace) -> int:
-    from bench import profiles as bench_profiles
+    from bench import harness, profiles
 
     try:
-        sizes = [int(s) for s in args.sizes.split(",") if s.strip()]
+        sizes = tuple(int(s) for s in args.sizes.split(",") if s.strip())
     except ValueError:
         return _fail(f"bad --sizes {args.sizes!r}: comma-separated integers")
-    if not sizes or min(sizes) < 1:
-        return _fail(f"bad --sizes {args.sizes!r}: each at least 1")
-    progress = (lambda line: print(line, file=sys.stderr)) if args.json else print
-    result = bench_profiles.run(sizes, args.queries, args.scenarios, progress)
-    print(
-        msgspec.json.encode(result).decode() if args.json else bench_profiles.format_table(result)
-    )
-    return 0
+    try:
+        config = profiles.ProfilesBenchConfig(sizes, args.queries, args.scenarios)
+    except ValueError as error:
+        return _fail(f"bench profiles: {error}")
+    return harness.main(profiles.run, profiles.rows, config, args.json)

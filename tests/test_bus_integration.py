@@ -9,8 +9,8 @@ import time
 import pytest
 import zenoh
 
-from bus import keys
 from bench.bus import BenchCount, BenchStart
+from bus import keys
 from bus.liveliness import LiveService, list_alive, watch_alive
 from bus.messages import ErrorReply, Ping, ServiceInfo
 from bus.rpc import ServiceError, ServiceUnavailable, request

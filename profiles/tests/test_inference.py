@@ -5,10 +5,10 @@ from __future__ import annotations
 
 import pytest
 
-from bus.profile_messages import Scenario
 from bench.profile_scoring import score_inference
+from bench.tidy_scenarios import SPLITS, scenarios, split_items, vocabulary
+from bus.profile_messages import Scenario
 from profiles.inference import TidyInference, attributes
-from bench.tidy_scenarios import SPLITS, TAXONOMY, scenarios, split_items
 
 
 @pytest.fixture(scope="module")
@@ -48,7 +48,7 @@ def test_bad_scenarios_are_refused_by_name(inference):
 
 
 def test_splits_share_no_object():
-    for subcategories in TAXONOMY.values():
+    for subcategories in vocabulary().taxonomy.values():
         for items in subcategories.values():
             dev, test = (set(split_items(items, s)) for s in SPLITS)
             assert not dev & test
