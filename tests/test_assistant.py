@@ -13,6 +13,7 @@ from collections.abc import Iterator
 import pytest
 import zenoh
 
+from bench.tests.documented import assert_documented_keys
 from bus import keys
 from bus.assistant_messages import AssistantEvent
 from bus.chat import ChatClient
@@ -348,6 +349,7 @@ def test_bench_e2e_json_has_its_figures(stack):
     run = stack.procs.run("bench", "e2e", "--conversations", "4", "--json", timeout=600)
     assert run.returncode == 0, run.stderr[-2000:]
     bench = json.loads(run.stdout)
+    assert_documented_keys("e2e", bench)  # the README's keys, nested ones too
     assert bench["conversations"] == 4 and len(bench["details"]) == 4
     assert set(bench["first_skill_ms"]) == {"p50", "p99", "n"}
     assert bench["first_skill_baseline_ms"]["n"] > 0
