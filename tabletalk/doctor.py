@@ -17,8 +17,8 @@ from bus.liveliness import LiveService, list_alive
 from bus.messages import Ping, ServiceInfo
 from bus.rpc import RequestFailed, request
 from bus.session import BusConfig, RouterUnreachable, open_session
+from bus.timeouts import INFO_TIMEOUT_S
 
-PING_TIMEOUT_S = 2.0
 RETRY_S = 0.5
 
 
@@ -49,7 +49,7 @@ def _probe(session: zenoh.Session, service: LiveService, seq: int) -> ServiceRep
             Ping(seq=seq, sent_ns=time.time_ns()),
             ServiceInfo,
             service=f"{service.role}/{service.id}",
-            timeout_s=PING_TIMEOUT_S,
+            timeout_s=INFO_TIMEOUT_S,
         )
     except RequestFailed as error:
         return ServiceReport(service.role, service.id, "?", 0, None, {}, str(error))
