@@ -37,14 +37,13 @@ from bus.sim_messages import Observation, ResetRequest, Scene, SceneObject
 from tabletalk.local_graph import LocalGraph
 from tasks import thresholds as T
 from tasks import world_view as W
-from tasks.langtable import SortGoal, sorted_into_corners
-from tasks.planning import PLACES, PlaceGoal, StackGoal, at_place, stacked
+from tasks.goals import CORNERS, Goal, PlaceGoal, SortGoal, StackGoal
+from tasks.planning import PLACES
 
 FIRST_SKILL_AIM_MS = 300.0
 TURN_TIMEOUT_S = 240.0
 KINDS = ("stack", "place", "preference", "sort")
 COLORS = ("red", "green", "blue", "yellow", "white", "black", "purple", "orange")
-CORNERS = ("top_left", "top_right", "bottom_left", "bottom_right")
 ROBOT = "bench"
 BASELINE_ROUND_TRIPS = 50
 MAX_RESAMPLES = 60
@@ -136,18 +135,18 @@ def _script(rng: random.Random, kind: str, colors: list[str]) -> tuple[list[str]
     """The messages of one conversation and the check of its final state."""
     if kind == "stack":
         a, b = rng.sample(colors, 2)
-        return [f"put the {a} block on the {b} one"], lambda o: stacked(o, _id(o, a), _id(o, b))
+        return [f"put the {a} block on the {b} one"], lambda o: StackGoal(
+            _id(o, a), _id(o, b)
+        ).holds(o)
     if kind == "sort":
-        return ["sort the blocks by colour into corners"], lambda o: sorted_into_corners(
-            o, sorted(set(colors))
-        )
+        return ["sort the blocks by colour into corners"], SortGoal(sorted(set(colors))).holds
     c, corner = rng.choice(colors), rng.choice(CORNERS)
     if kind == "place":
-        return [f"put the {c} block in the {PLACES[corner]}"], lambda o: at_place(
-            o, _id(o, c), corner
-        )
+        return [f"put the {c} block in the {PLACES[corner]}"], lambda o: PlaceGoal(
+            _id(o, c), corner
+        ).holds(o)
     return [f"I like {c} things in the {PLACES[corner]}", f"put the {c} block where I like it"], (
-        lambda o: at_place(o, _id(o, c), corner)
+        lambda o: PlaceGoal(_id(o, c), corner).holds(o)
     )
 
 
@@ -155,7 +154,7 @@ def _id(obs: Observation, color: str) -> int:
     return next(o.id for o in obs.objects if o.color == color and o.kind == "block")
 
 
-def _goal_of(instruction: str, obs: Observation):
+def _goal_of(instruction: str, obs: Observation) -> Goal:
     """The executor baseline needs a SubTask; rebuild it from the composed instruction."""
     ids = [int(x) for x in re.findall(r"<obj_(\d+)>", instruction)]
     if instruction.startswith("Stack") and len(ids) == 2:
@@ -166,11 +165,11 @@ def _goal_of(instruction: str, obs: Observation):
     return SortGoal(sorted({o.color for o in W.blocks(obs)}))
 
 
-def _budget(goal: object, obs: Observation) -> int:
+def _budget(goal: Goal, obs: Observation) -> int:
     """The assistant's own step budgets (agents.compose), so both runs get as many steps."""
-    if isinstance(goal, StackGoal):
+    if goal.family == StackGoal.family:
         return T.STACK_STEP_BUDGET
-    if isinstance(goal, PlaceGoal):
+    if goal.family == PlaceGoal.family:
         return T.PLACE_STEP_BUDGET
     return T.SORT_STEP_BUDGET_PER_BLOCK * len(W.blocks(obs))
 
