@@ -16,10 +16,10 @@ from agents import explain
 from agents.compose import Cannot, Clarify, Composition, compose
 from agents.executor import PARTS, EpisodeRecord, Executor, WaitFor, call_waiting
 from agents.grounding import ground
-from agents.intents import classify
+from agents.intents import Understood, understand
 from agents.preferences import Profile
 from agents.questions import answer
-from agents.requests import Request, parse
+from agents.requests import Request
 from bus.assistant_messages import AssistantEvent, ChatMessage, Citation, TurnSummary
 from bus.model_client import ModelClient
 from bus.profile_messages import Preference, SceneItem
@@ -161,11 +161,11 @@ class Conversation:
             self.wait_for(role, max(0.0, deadline - time.monotonic()))
 
     def _dispatch(self, turn: Turn, message: ChatMessage) -> None:
-        text = message.text
-        intent = classify(text)
+        understood = understand(message.text)
+        intent = understood.intent
         pending = self.pending
         answering = pending and pending.kind == "clarification" and intent not in ("cancel", "help")
-        if answering and self._answer_clarification(turn, message, pending):
+        if answering and self._answer_clarification(turn, message, understood, pending):
             return
         if pending and intent in ("confirm", "deny"):
             self.pending = None
@@ -212,7 +212,7 @@ class Conversation:
             "why": lambda: self._why(turn),
             "question": lambda: self._question(turn, message),
             "correction": lambda: self._correction(turn, message),
-            "instruction": lambda: self._instruction(turn, message),
+            "instruction": lambda: self._instruction(turn, message, understood.request),
         }[intent]
         handler()
 
@@ -330,12 +330,14 @@ class Conversation:
         else:
             turn.say(result.text)
 
-    def _answer_clarification(self, turn: Turn, message: ChatMessage, pending: Pending) -> bool:
-        """True when the message answered the question (or was a new instruction)."""
-        if parse(message.text) is not None:
+    def _answer_clarification(
+        self, turn: Turn, message: ChatMessage, understood: Understood, pending: Pending
+    ) -> bool:
+        """True when the message answered the question (False for a new instruction)."""
+        if understood.request is not None:
             self.pending = None
             return False
-        obs = self._sim(message).state()
+        obs = self._scene(turn, message)
         g = ground(message.text, obs, among=pending.candidates)
         if g.unique is None:
             return False
@@ -347,8 +349,7 @@ class Conversation:
         self._plan_and_run(turn, message, pending.request, obs, pending.chosen)
         return True
 
-    def _instruction(self, turn: Turn, message: ChatMessage) -> None:
-        request = parse(message.text)
+    def _instruction(self, turn: Turn, message: ChatMessage, request: Request | None) -> None:
         if request is None:
             turn.say(
                 "I can see that's an instruction, but not what to do. Try \"put the red "

@@ -5,9 +5,10 @@ over its wording. Whether a statement holds a preference is the profiles service
 from __future__ import annotations
 
 import re
+from dataclasses import dataclass
 from typing import Literal
 
-from agents.requests import looks_like_instruction, normalise, parse
+from agents.requests import Request, looks_like_instruction, normalise, parse
 
 Intent = Literal[
     "help",
@@ -66,7 +67,27 @@ QUESTION_RE = re.compile(
 )
 
 
+@dataclass(frozen=True)
+class Understood:
+    """One message, read once: what it is and, when it parses as a request, what it asks
+    (``request`` is set whatever the intent, so a clarifying answer that is really a new
+    instruction is seen as one)."""
+
+    intent: Intent
+    request: Request | None = None
+
+
+def understand(text: str) -> Understood:
+    """The one reading of a message the turn works from."""
+    request = parse(text)
+    return Understood(_intent(text, request), request)
+
+
 def classify(text: str) -> Intent:
+    return understand(text).intent
+
+
+def _intent(text: str, request: Request | None) -> Intent:
     low = normalise(text)
     if not low:
         return "empty"
@@ -75,7 +96,7 @@ def classify(text: str) -> Intent:
             return intent
     if FUTURE_RE.search(low):
         return "maybe_preference"  # "always put fruit in the blue bin" is a rule, not a job
-    if parse(text) is not None or looks_like_instruction(text):
+    if request is not None or looks_like_instruction(text):
         return "instruction"
     if text.strip().endswith("?") or QUESTION_RE.match(low):
         return "question"
