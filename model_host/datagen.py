@@ -91,6 +91,9 @@ class FrameRecorder:
         self.frames.append(to_png(self.sim.frame(self.size)))
         return self.planner.next_step(task, episode, obs, history)
 
+    def verify(self, step, obs):
+        return self.planner.verify(step, obs)
+
 
 def qa_prompt(question: str) -> str:
     return f"Q: {question} A:"
