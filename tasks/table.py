@@ -18,6 +18,7 @@ from tasks.suites import SUITES, all_tasks
 
 ROWS = {  # folder -> row label, in PaLM-E's order
     "model-state": "model (state)",
+    "model-default": "model (state), the assistant's loop (--policy default)",
     "model-noref": "model (state, w/o entity referrals)",
     "model-vit": "model (ViT + TokenLearner)",
     "oracle": "oracle",
