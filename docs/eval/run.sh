@@ -1,8 +1,11 @@
 #!/usr/bin/env bash
 # Every evaluation behind docs/MODEL.md's table, for one row:
 #   docs/eval/run.sh ROW "PLANNER ARGS" EPISODES [SPLIT_EPISODES] [SUITE_AT_6_AND_8]
-# e.g. docs/eval/run.sh model-state "--planner model" 100 50
-#      docs/eval/run.sh model-noref "--planner model --checkpoint runs/v3-noref" 50 30 tamp
+# e.g. docs/eval/run.sh model-state "--planner model --policy strict" 100 50
+#      docs/eval/run.sh model-default "--planner model --policy default" 100 50
+#      docs/eval/run.sh model-noref "--planner model --checkpoint runs/v3-noref --policy strict" 50 30 tamp
+# (rows measured before the episode loop had policies ran what is now --policy strict; their
+# reports carry no "policy" field and read as strict)
 # Reports land in docs/eval/ROW/<split>-<objects>.json; `python -m tasks.table docs/eval`
 # turns them into the table.
 set -euo pipefail
