@@ -58,6 +58,7 @@ class EpisodeRecord:
     plan: list[str] = field(default_factory=list)  # every step the model chose
     executed: list[ExecutedStep] = field(default_factory=list)
     achieved: list[bool] = field(default_factory=list)  # per sub-task, on the physics
+    unmet: list[str] = field(default_factory=list)  # per sub-task: what the table does not show
     replans: int = 0
     stopped: str = ""  # why it ended early: "cancelled", "budget", a service down
 
@@ -138,6 +139,7 @@ class Executor:
         rec.final = outcome.final
         rec.replans += outcome.replans
         rec.stopped = outcome.stopped
+        rec.unmet.append(outcome.verdict.reason)
         return outcome.achieved and outcome.stopped != "cancelled"
 
     def _verify(self, step: str, obs: Observation) -> str:

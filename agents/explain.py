@@ -32,7 +32,9 @@ def outcome(c: Composition, record: EpisodeRecord) -> str:
     for i, task in enumerate(c.subtasks):
         done = record.achieved[i] if i < len(record.achieved) else None
         state = "Done" if done else "Not done" if done is False else "Not started"
-        lines.append(f"{state}: {task.summary}, {_because(task.because)}.")
+        unmet = record.unmet[i] if done is False and i < len(record.unmet) else ""
+        seen = f" (on the table: {unmet})" if unmet else ""
+        lines.append(f"{state}: {task.summary}, {_because(task.because)}{seen}.")
     failed = [s for s in record.executed if not s.ok]
     if failed:
         lines.append(

@@ -1,0 +1,95 @@
+"""The assistant's executor on real MuJoCo physics, planned by the oracle standing in for the
+model host: its events, a re-plan after a done the table does not show, and an outcome that
+says what the table shows when the goal is not met."""
+
+from __future__ import annotations
+
+import threading
+
+import pytest
+
+from agents.compose import Composition, SubTask
+from agents.executor import Executor
+from agents.explain import outcome
+from bus.model_messages import StepReply
+from bus.sim_messages import Observation, ResetRequest, Scene, SceneObject
+from sim_host.env import TabletopEnv
+from tasks import thresholds as T
+from tasks.base import Episode
+from tasks.goals import StackGoal
+from tasks.oracle import OraclePlanner
+from tasks.prompts import DONE
+from tasks.runner import LocalSimClient
+from tasks.suites import all_tasks
+
+STACK = all_tasks()["p2"]
+
+
+class OracleModel:
+    """The model host's two calls answered by the oracle for one goal; the first
+    ``early_done`` steps asked are a premature done."""
+
+    def __init__(self, goal: StackGoal, early_done: int = 0) -> None:
+        scene = Scene(objects=[])
+        self.episode = Episode("p2", 0, "test", scene, "", goal, T.STACK_STEP_BUDGET)
+        self.early_done = early_done
+
+    def step(self, instruction: str, obs: Observation, steps: list[str]) -> StepReply:
+        if self.early_done:
+            self.early_done -= 1
+            return StepReply(step=DONE, done=True, model="oracle")
+        step = OraclePlanner().next_step(STACK, self.episode, obs, [])
+        return StepReply(step=step, done=step == DONE, model="oracle")
+
+    def answer(self, question: str, obs: Observation) -> str:
+        return "yes"
+
+
+@pytest.fixture(scope="module")
+def sim():
+    env = TabletopEnv("executor-test")
+    try:
+        yield LocalSimClient(env)
+    finally:
+        env.close()
+
+
+def _scene(sim) -> None:
+    blocks = [
+        SceneObject(kind="block", color="red", shape="cube", position=[0.1, 0.0]),
+        SceneObject(kind="block", color="blue", shape="cube", position=[-0.1, 0.05]),
+    ]
+    sim.reset(ResetRequest(scene=Scene(objects=blocks)))
+
+
+def _run(sim, model, task: SubTask):
+    events: list[tuple[str, dict]] = []
+    executor = Executor(
+        sim, model, lambda kind, **f: events.append((kind, f)), threading.Event(),
+        lambda role, timeout: True,
+    )  # fmt: skip
+    return executor.run([task]), events
+
+
+def test_a_done_the_table_does_not_show_is_replanned_and_then_done(sim):
+    _scene(sim)
+    goal = StackGoal(1, 2)
+    task = SubTask("Stack <obj_1> on <obj_2>.", goal, "stack red on blue", T.STACK_STEP_BUDGET)
+    record, events = _run(sim, OracleModel(goal, early_done=1), task)
+    assert record.success and record.replans == 1 and record.unmet == [""]
+    statuses = [f["text"] for kind, f in events if kind == "status"]
+    assert any("does not show" in s for s in statuses), statuses
+    kinds = [kind for kind, _ in events]
+    assert kinds[0] == "instruction" and "step_started" in kinds and "step_finished" in kinds
+    assert goal.holds(sim.state())
+
+
+def test_an_unmet_goal_is_explained_from_the_table(sim):
+    _scene(sim)
+    goal = StackGoal(1, 2)
+    task = SubTask("Stack <obj_1> on <obj_2>.", goal, "stack red on blue", T.STACK_STEP_BUDGET)
+    record, _ = _run(sim, OracleModel(goal, early_done=99), task)
+    assert not record.success and record.executed == []
+    assert record.unmet == ["<obj_1> is not on <obj_2>"]
+    text = outcome(Composition([task]), record)
+    assert "Not done: stack red on blue, as you asked (on the table: <obj_1> is not on" in text
