@@ -14,12 +14,13 @@ import msgspec
 
 from agents import explain
 from agents.compose import Cannot, Clarify, Composition, compose
-from agents.executor import PARTS, EpisodeRecord, Executor, WaitFor, call_waiting
+from agents.executor import EpisodeRecord, Executor
 from agents.grounding import ground
 from agents.intents import Understood, understand
 from agents.preferences import Profile
 from agents.questions import answer
 from agents.requests import Request
+from agents.waiting import PARTS, WaitFor, call_waiting
 from bus.assistant_messages import AssistantEvent, ChatMessage, Citation, TurnSummary
 from bus.model_client import ModelClient
 from bus.profile_messages import Preference, SceneItem

@@ -15,17 +15,15 @@ from dataclasses import dataclass, field
 from typing import Protocol, TypeVar
 
 from agents.compose import SubTask
+from agents.waiting import Emit, Stopped, WaitFor, call_waiting
 from bus.assistant_messages import ExecutedStep
 from bus.model_messages import StepReply
-from bus.rpc import ServiceUnavailable
 from bus.sim_client import SkillRefused
 from bus.sim_messages import Observation, SkillResult
 from tasks.base import StepRecord
 from tasks.episode import DEFAULT, UNCONFIRMED_DONE, Policy, Watcher, run_instruction
 from tasks.prompts import DONE, failure_question
 
-RESUME_WAIT_S = 120.0  # how long a paused episode waits for a service to come back
-WAIT_POLL_S = 1.0
 T = TypeVar("T")
 
 
@@ -37,15 +35,6 @@ class SimPort(Protocol):
 class ModelPort(Protocol):
     def step(self, instruction: str, obs: Observation, steps: list[str]) -> StepReply: ...
     def answer(self, question: str, obs: Observation) -> str: ...
-
-
-Emit = Callable[..., None]  # emit(kind, **event fields)
-WaitFor = Callable[[str, float], bool]  # wait_for(role, timeout_s) -> alive again?
-PARTS = {"model": "model host", "sim": "simulator", "profiles": "profiles service"}
-
-
-class Stopped(Exception):
-    """The episode cannot go on: a service stayed down, or the person cancelled."""
 
 
 @dataclass
@@ -65,37 +54,6 @@ class EpisodeRecord:
     @property
     def success(self) -> bool:
         return len(self.achieved) == len(self.subtasks) and all(self.achieved)
-
-
-def call_waiting(
-    role: str, job: Callable[[], T], emit: Emit, cancel: threading.Event, wait_for: WaitFor
-) -> T:
-    """Run a request; while its service is down, say so once and wait for its liveliness
-    token (then try again), up to RESUME_WAIT_S. Raises Stopped when it stays down or the
-    person cancels."""
-    try:
-        return job()
-    except ServiceUnavailable as error:
-        emit(
-            "status",
-            text=f"The {PARTS[role]} is not answering ({error}). I'll carry on when it's back.",
-        )
-    waited = 0.0
-    while not cancel.is_set():
-        if waited >= RESUME_WAIT_S:
-            raise Stopped(f"the {PARTS[role]} is unavailable")
-        if not wait_for(role, WAIT_POLL_S):
-            waited += WAIT_POLL_S
-            continue
-        try:
-            result = job()
-        except ServiceUnavailable:
-            waited += WAIT_POLL_S
-            cancel.wait(WAIT_POLL_S)  # alive but not answering yet: still loading
-            continue
-        emit("status", text=f"The {PARTS[role]} is back; carrying on.")
-        return result
-    raise Stopped("cancelled")
 
 
 class Executor:

@@ -1,0 +1,55 @@
+"""Waiting out a service that is down: a request to the sim, the model host or the profiles
+service that finds nothing answering says so once in the chat, waits for the service's
+liveliness token and tries again, until it is back, the wait runs out or the person cancels.
+The conversation (scene reads) and the executor (every step) both wait this way."""
+
+from __future__ import annotations
+
+import threading
+from collections.abc import Callable
+from typing import TypeVar
+
+from bus.rpc import ServiceUnavailable
+
+RESUME_WAIT_S = 120.0  # how long a paused episode waits for a service to come back
+WAIT_POLL_S = 1.0
+T = TypeVar("T")
+
+Emit = Callable[..., None]  # emit(kind, **event fields)
+WaitFor = Callable[[str, float], bool]  # wait_for(role, timeout_s) -> alive again?
+PARTS = {"model": "model host", "sim": "simulator", "profiles": "profiles service"}
+
+
+class Stopped(Exception):
+    """The episode cannot go on: a service stayed down, or the person cancelled."""
+
+
+def call_waiting(
+    role: str, job: Callable[[], T], emit: Emit, cancel: threading.Event, wait_for: WaitFor
+) -> T:
+    """Run a request; while its service is down, say so once and wait for its liveliness
+    token (then try again), up to RESUME_WAIT_S. Raises Stopped when it stays down or the
+    person cancels."""
+    try:
+        return job()
+    except ServiceUnavailable as error:
+        emit(
+            "status",
+            text=f"The {PARTS[role]} is not answering ({error}). I'll carry on when it's back.",
+        )
+    waited = 0.0
+    while not cancel.is_set():
+        if waited >= RESUME_WAIT_S:
+            raise Stopped(f"the {PARTS[role]} is unavailable")
+        if not wait_for(role, WAIT_POLL_S):
+            waited += WAIT_POLL_S
+            continue
+        try:
+            result = job()
+        except ServiceUnavailable:
+            waited += WAIT_POLL_S
+            cancel.wait(WAIT_POLL_S)  # alive but not answering yet: still loading
+            continue
+        emit("status", text=f"The {PARTS[role]} is back; carrying on.")
+        return result
+    raise Stopped("cancelled")
