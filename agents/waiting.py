@@ -9,7 +9,10 @@ import threading
 from collections.abc import Callable
 from typing import TypeVar
 
+from bus.model_client import MODEL_SERVICE
+from bus.profiles_client import PROFILES_SERVICE
 from bus.rpc import ServiceUnavailable
+from bus.sim_client import SIM_SERVICE
 
 RESUME_WAIT_S = 120.0  # how long a paused episode waits for a service to come back
 WAIT_POLL_S = 1.0
@@ -17,7 +20,7 @@ T = TypeVar("T")
 
 Emit = Callable[..., None]  # emit(kind, **event fields)
 WaitFor = Callable[[str, float], bool]  # wait_for(role, timeout_s) -> alive again?
-PARTS = {"model": "model host", "sim": "simulator", "profiles": "profiles service"}
+PARTS = {"model": MODEL_SERVICE, "sim": SIM_SERVICE, "profiles": PROFILES_SERVICE}  # role: name
 
 
 class Stopped(Exception):
