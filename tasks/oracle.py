@@ -60,7 +60,7 @@ class OraclePlanner:
         if isinstance(goal, PlaceGoal):
             return _place(obs, goal, history)
         if isinstance(goal, PushPairGoal):
-            return _push_pair(task, episode, obs, history)
+            return _push_pair(goal, obs, history)
         if isinstance(goal, SortGoal):
             return _sort(obs, goal, history)
         if isinstance(goal, ClusterGoal):
@@ -192,8 +192,7 @@ def _place_failed_before(history: list[StepRecord], obj: int) -> bool:
     return any(not r.ok and r.step.startswith(f"place {_e(obj)} at") for r in history)
 
 
-def _push_pair(task: Task, episode: Episode, obs: Observation, history: list[StepRecord]) -> str:
-    g = episode.goal
+def _push_pair(g: PushPairGoal, obs: Observation, history: list[StepRecord]) -> str:
     held = W.held(obs)
     if held is not None:  # an obstacle taken out of the way: park it clear of both blocks
         avoid = [W.by_id(obs, g.mover).position, W.by_id(obs, g.partner).position]
