@@ -319,7 +319,7 @@ class Conversation:
         turn.say(text)
 
     def _question(self, turn: Turn, message: ChatMessage) -> None:
-        obs = self._sim(message).state()
+        obs = self._scene(turn, message)
         result = answer(message.text, obs, self.model.answer)
         turn.summary.scene = obs
         if result.clarify:

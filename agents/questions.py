@@ -1,7 +1,9 @@
 """Questions about the scene. The model answers what it was trained to (PaLM-E's embodied
 QA: colour, position, relations, feasibility, affordance), with the person's object phrases
 turned into entity tokens; "what do you see?" and "where is X?" are read off the
-observation itself, and the reply says so."""
+observation itself, and the reply says so. Any other question is not put to the model,
+which would answer it in the words of a family it knows ("No", "Red") without being able
+to back it: the reply says so and lists what can be asked."""
 
 from __future__ import annotations
 
@@ -24,6 +26,10 @@ SEE_Q = re.compile(
 )
 WHERE_Q = re.compile(r"^where is (?P<x>.+?)\??$")
 HOLDING_Q = re.compile(r"^what are you holding|^are you holding")
+CANNOT_TELL = (
+    "I can't tell that from what I see. I can say what's on the table, where something is, "
+    "what colour something is, whether I can pick something up, and what I'm holding."
+)
 
 
 @dataclass
@@ -87,5 +93,4 @@ def answer(text: str, obs: Observation, model: Callable[[str, Observation], str]
             )
         question = template.format(e=o.entity)
         return Answer(model(question, obs), True, question)
-    question = text.strip()
-    return Answer(model(question, obs), True, question)
+    return Answer(CANNOT_TELL, False)
