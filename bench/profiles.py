@@ -24,10 +24,10 @@ from bench.profile_scoring import labelled_messages, score_extraction, score_inf
 from bus import vocab
 from bus.preference_values import FreeText, Placement, Subject, Target
 from bus.profile_messages import Operation, SceneItem
+from language.encoder import TextModel
 from profiles.engine import ProfileEngine
 from profiles.retrieval import KIND_PRIOR, TERM_WEIGHT, query_terms, retrieve
 from profiles.store import ProfileStore
-from profiles.textmodel import TextModel
 from profiles.understanding import Understanding
 
 USER = "bench"

@@ -23,10 +23,10 @@ from bus.profile_messages import (
     RetrieveRequest,
     Scenario,
 )
+from language.encoder import TextModel
 from profiles.inference import TidyInference
 from profiles.retrieval import preference_terms, retrieve
 from profiles.store import ProfileStore, check_user
-from profiles.textmodel import TextModel
 from profiles.understanding import Understanding
 
 MAX_RETRIEVE = 100

@@ -19,7 +19,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from bus.profile_messages import Placements, Scenario
-from profiles.textmodel import TextModel
+from language.encoder import TextModel
 
 # Zero-shot label banks: broad household knowledge, written independently of any scenario.
 CATEGORY_LABELS = (

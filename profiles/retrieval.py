@@ -27,8 +27,8 @@ from bus.preference_values import (
     PreferenceValue,
 )
 from bus.profile_messages import Preference, Retrieved, SceneItem
+from language.encoder import TextModel
 from profiles.store import ProfileStore
-from profiles.textmodel import TextModel
 
 ALWAYS_KINDS = ("handedness", "style", "name", "confirmation", "constraint")
 TERM_WEIGHT = {"object": 1.0, "color": 0.8, "shape": 0.6, "category": 0.7, "region": 0.5,

@@ -35,9 +35,9 @@ from bus.profile_messages import (
 from bus.rpc import RequestRejected, Served, serve_keyed
 from bus.schema import Message, encode
 from bus.session import BusConfig
+from language.encoder import MODEL_NAME, TextModel
 from profiles.engine import ProfileEngine
 from profiles.store import StoreError, default_db_path
-from profiles.textmodel import MODEL_NAME, TextModel
 
 log = logging.getLogger(__name__)
 ROLE = "profiles"

@@ -37,7 +37,7 @@ from bus.preference_values import (
     kind_of,
 )
 from bus.profile_messages import Operation
-from profiles.textmodel import TextModel
+from language.encoder import TextModel
 
 PREFERENCE_MIN_SIM = 0.45  # nearest preference prototype must be at least this similar …
 PREFERENCE_MARGIN = 0.02  # … and beat the nearest non-preference prototype by this much

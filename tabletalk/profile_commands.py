@@ -155,8 +155,8 @@ def _remote(args: argparse.Namespace, config: BusConfig):
 def _local(args: argparse.Namespace):
     operation, message, _ = _request_for(args)
     if operation in ("apply", "retrieve"):
+        from language.encoder import TextModel
         from profiles.engine import ProfileEngine
-        from profiles.textmodel import TextModel
 
         engine = ProfileEngine(args.db, TextModel())
         try:
@@ -216,8 +216,8 @@ def cmd_infer(args: argparse.Namespace) -> int:
         scenarios = msgspec.convert(document if many else [document], list[Scenario], str_keys=True)
     except msgspec.ValidationError as error:
         return _fail(f"bad scenario: {error}")
+    from language.encoder import TextModel
     from profiles.inference import TidyInference
-    from profiles.textmodel import TextModel
 
     inference = TidyInference(TextModel())
     answers = []

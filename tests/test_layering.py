@@ -16,12 +16,13 @@ REPO = Path(__file__).resolve().parent.parent
 TOP = frozenset({"bench", "tabletalk"})  # may import anything
 ALLOWED: dict[str, frozenset[str]] = {
     "bus": frozenset(),
+    "language": frozenset(),  # the shared text encoder, at the ground like bus
     "sim_host": frozenset({"bus"}),
-    "profiles": frozenset({"bus"}),
+    "profiles": frozenset({"bus", "language"}),
     "tui": frozenset({"bus"}),  # the assistant over the bus, never by import
     "tasks": frozenset({"sim_host", "bus"}),
-    "model_host": frozenset({"tasks", "sim_host", "bus"}),
-    "agents": frozenset({"tasks", "sim_host", "bus"}),
+    "model_host": frozenset({"tasks", "sim_host", "bus", "language"}),
+    "agents": frozenset({"tasks", "sim_host", "bus", "language"}),
 }
 TEST_ALLOWED: dict[str, frozenset[str]] = {  # test modules may import anything but these
     "model_host": frozenset({"tabletalk"}),

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import pytest
 
-from profiles.textmodel import TextModel
+from language.encoder import TextModel
 
 
 @pytest.fixture(scope="session")
