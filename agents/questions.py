@@ -11,7 +11,11 @@ import re
 from collections.abc import Callable
 from dataclasses import dataclass
 
+import msgspec
+
 from agents.grounding import describe, ground
+from agents.references import resolve
+from bus.request_messages import ObjectRef, Question
 from bus.sim_messages import Observation
 from tasks import world_view as W
 
@@ -94,3 +98,71 @@ def answer(text: str, obs: Observation, model: Callable[[str, Observation], str]
         question = template.format(e=o.entity)
         return Answer(model(question, obs), True, question)
     return Answer(CANNOT_TELL, False)
+
+
+# --- a structured question (bus.request_messages.Question), as the understanding step writes it
+MODEL_FAMILIES = {  # question kinds the model was trained on, and how its family asks them
+    "color": "What colour is {e}?",
+    "pickable": "Is it possible to pick {e} here?",
+}
+
+
+def _listed(objects) -> str:
+    names = [describe(o) for o in objects]
+    return names[0] if len(names) == 1 else ", ".join(names[:-1]) + f" and {names[-1]}"
+
+
+def answer_question(
+    q: Question, obs: Observation, model: Callable[[str, Observation], str], last: int | None
+) -> Answer:
+    """Every answer is backed by the observation or by the model's own trained family;
+    a question neither can back is answered CANNOT_TELL."""
+    if q.kind == "see":
+        return Answer(scene_text(obs), False)
+    if q.kind == "holding":
+        held = W.held(obs)
+        return Answer(
+            f"I'm holding {describe(W.by_id(obs, held))}." if held else "I'm not holding anything.",
+            False,
+        )
+    if q.kind == "other" or (q.object is None and q.kind not in ("count", "nearest")):
+        return Answer(CANNOT_TELL, False)
+    ref = q.object or ObjectRef(said="anything")
+    if q.kind == "nearest" and ref.superlative is None:
+        ref = msgspec.structs.replace(ref, superlative="closest_to_me")
+    found = resolve(ref, obs, last)
+    if found.unresolved:
+        return Answer(found.unresolved, False)
+    said = ref.said or "that"
+    if q.kind == "count":
+        n = len(found.matches)
+        return Answer(f"I see {n} that fit{'s' if n == 1 else ''} \"{said}\"" +
+                      (f": {_listed(found.matches)}." if n else "."), False)  # fmt: skip
+    if q.kind == "exists":
+        if not found.matches:
+            return Answer(f"No, I don't see {said} on the table.", False)
+        return Answer(f"Yes: {_listed(found.matches)}.", False)
+    if not found.matches:
+        return Answer(f"I can't see {said} on the table.", False)
+    if found.ambiguous:
+        return Answer("", False, clarify=f"Which one do you mean: {_listed(found.matches)}?")
+    o = found.matches[0]
+    if q.kind in ("which", "nearest"):
+        return Answer(f"{describe(o)[:1].upper()}{describe(o)[1:]}.", False)
+    if q.kind == "where":
+        x, y, _ = o.position
+        return Answer(
+            f"{describe(o)} is near the {nearest_region(obs, o.position)} (x {x:+.2f} m, "
+            f"y {y:+.2f} m), from the simulator's observation.",
+            False,
+        )
+    if q.kind == "on":
+        above = W.on_top_of(obs, o.id)
+        return Answer(f"On {describe(o)}: {_listed(above)}." if above
+                      else f"Nothing is on {describe(o)}.", False)  # fmt: skip
+    if q.kind == "under":
+        if o.resting_on is None:
+            return Answer(f"{describe(o)} is on the table itself.", False)
+        return Answer(f"{describe(o)} is on {describe(W.by_id(obs, o.resting_on))}.", False)
+    question = MODEL_FAMILIES[q.kind].format(e=o.entity)
+    return Answer(model(question, obs), True, question)
