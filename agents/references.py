@@ -16,10 +16,8 @@ from dataclasses import dataclass
 from bus.request_messages import ObjectRef, Relation
 from bus.sim_messages import ObjectState, Observation
 from tasks import world_view as W
+from tasks.relations import relation_holds
 
-NEXT_TO = 0.12  # metres between centres for "next to" / "beside"
-SIDE_MARGIN = 0.02  # "left of" means at least this much further left (metres)
-BETWEEN_SLACK = 0.06  # off the line between the two anchors by at most this (metres)
 PERSON_REGION = "bottom"  # the person's edge of the table
 SIZE_ORDER = {"small": 0, "medium": 1, "large": 2}
 
@@ -55,41 +53,6 @@ def _fits(ref: ObjectRef, o: ObjectState) -> bool:
     return ref.receptacle is None or (o.kind == "receptacle" and o.shape == ref.receptacle)
 
 
-def _relation_holds(rel: Relation, o: ObjectState, a: ObjectState, b: ObjectState | None) -> bool:
-    (x, y, _), (ax, ay, _) = o.position, a.position
-    kind = rel.kind
-    if kind == "left_of":
-        return x < ax - SIDE_MARGIN
-    if kind == "right_of":
-        return x > ax + SIDE_MARGIN
-    if kind == "behind":
-        return y > ay + SIDE_MARGIN
-    if kind == "in_front_of":
-        return y < ay - SIDE_MARGIN
-    if kind == "next_to":
-        return W.distance_xy(o.position, a.position) <= NEXT_TO
-    if kind == "on":
-        return o.resting_on == a.id
-    if kind == "under":
-        return a.resting_on == o.id
-    assert kind == "between" and b is not None
-    return _between(o.position, a.position, b.position)
-
-
-def _between(p: list[float], a: list[float], b: list[float]) -> bool:
-    """``p`` lies between ``a`` and ``b``: its projection falls inside the segment and it
-    is within BETWEEN_SLACK of the line."""
-    dx, dy = b[0] - a[0], b[1] - a[1]
-    length2 = dx * dx + dy * dy
-    if length2 == 0:
-        return False
-    t = ((p[0] - a[0]) * dx + (p[1] - a[1]) * dy) / length2
-    if not 0.0 < t < 1.0:
-        return False
-    near = [a[0] + t * dx, a[1] + t * dy]
-    return W.distance_xy(p, near) <= BETWEEN_SLACK
-
-
 def _axis_key(axis: str):
     return {
         "left": lambda o: o.position[0],
@@ -118,7 +81,8 @@ def resolve(ref: ObjectRef, obs: Observation, last: int | None = None) -> Found:
         candidates = [
             o
             for o in candidates
-            if o.id not in (a.id, b.id if b else None) and _relation_holds(ref.relation, o, a, b)
+            if o.id not in (a.id, b.id if b else None)
+            and relation_holds(ref.relation.kind, o, a, b)
         ]
     if ref.superlative is not None and candidates:
         candidates = [_superlative(ref.superlative, candidates, obs)]

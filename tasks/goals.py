@@ -17,6 +17,7 @@ from typing import ClassVar
 from bus.sim_messages import ObjectState, Observation
 from tasks import thresholds as T
 from tasks import world_view as W
+from tasks.relations import relation_holds
 
 
 @dataclass(frozen=True)
@@ -115,6 +116,34 @@ class PlaceGoal(Goal):
         if off > tolerance:
             return Verdict(False, f"{_e(self.target)} is {off:.2f} m from {self.region}")
         return HOLDS
+
+
+RELATION_WORDS = {"left_of": "left of", "right_of": "right of", "behind": "behind",
+                  "in_front_of": "in front of", "next_to": "next to", "between": "between",
+                  "on": "on", "under": "under"}  # fmt: skip
+
+
+@dataclass
+class RelativeGoal(Goal):
+    """``target`` stands in ``relation`` to ``anchor`` (and ``second``, for between): placed
+    by `place <obj_j> at [x, y]` at tasks.relations.target_point. No family trains it yet."""
+
+    family: ClassVar[str] = "relative"
+    target: int
+    relation: str
+    anchor: int
+    second: int | None = None
+
+    def check(self, obs: Observation) -> Verdict:
+        o = W.by_id(obs, self.target)
+        if o.in_gripper:
+            return Verdict(False, f"{_e(self.target)} is still in the gripper")
+        second = W.by_id(obs, self.second) if self.second is not None else None
+        if relation_holds(self.relation, o, W.by_id(obs, self.anchor), second):
+            return HOLDS
+        others = _e(self.anchor) + (f" and {_e(self.second)}" if self.second else "")
+        words = RELATION_WORDS.get(self.relation, self.relation)
+        return Verdict(False, f"{_e(self.target)} is not {words} {others}")
 
 
 # --- t1, t2, t3 --------------------------------------------------------------------------------

@@ -18,6 +18,11 @@ UNMOVED = 0.05  # a block counts as unmoved when it ends within this of where it
 UNTOUCHED = 0.02  # a "do not touch" object may drift this much (contact from neighbours)
 MAX_STACK_HEIGHT = 2  # "never more than two high"
 CENTER_CLEAR_RADIUS = 0.10  # "keep the centre clear": no object centre this close to it
+# relative placement and references ("left of the cube", "next to the bowl"), tasks.relations
+RELATION_MARGIN_XY = 0.02  # "left of" etc.: at least this much further along the axis
+NEXT_TO_GAP = 0.05  # "next to": bounding circles at most this far apart
+BETWEEN_SLACK = 0.06  # "between": at most this far off the line joining the two anchors
+RELATIVE_GAP = 0.02  # a relative target point keeps this much room around the object
 # question answering: keep sampled scenes clear of ambiguous geometry
 SIDE_MARGIN = 0.02  # q2: object centre at least this far from the left/centre/right band edges
 CENTER_BAND = 0.08  # q2: |x| below this is "center"

@@ -1,0 +1,112 @@
+"""Where objects are relative to each other, on observed state: the predicates behind "the
+block left of the cube" and "put it next to the bowl", and the table point that would make
+one hold.
+
+The person sits at the table's -y edge (the bottom of the map), so "in front of" is towards
+them (-y) and "behind" away (+y); left and right are theirs (-x, +x). The predicates serve
+grounding ("which block is left of the cube?") and the goal of a relative placement
+(tasks.goals.RelativeGoal); ``target_point`` is the [x, y] a `place <obj_j> at [x, y]` step
+aims at.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+
+from bus.sim_messages import ObjectState, Observation
+from sim_host.regions import on_table
+from tasks import thresholds as T
+from tasks import world_view as W
+
+RELATIONS = ("left_of", "right_of", "behind", "in_front_of", "next_to", "between", "on", "under")
+DIRECTIONS: dict[str, tuple[float, float]] = {  # unit step away from the anchor, per relation
+    "left_of": (-1.0, 0.0),
+    "right_of": (1.0, 0.0),
+    "behind": (0.0, 1.0),
+    "in_front_of": (0.0, -1.0),
+}
+NEXT_TO_ORDER = ("right_of", "left_of", "in_front_of", "behind")  # tried in turn for next_to
+
+
+def relation_holds(
+    kind: str, o: ObjectState, anchor: ObjectState, second: ObjectState | None = None
+) -> bool:
+    """``o`` stands in relation ``kind`` to ``anchor`` (and ``second``, for between)."""
+    (x, y, _), (ax, ay, _) = o.position, anchor.position
+    if kind == "left_of":
+        return x < ax - T.RELATION_MARGIN_XY
+    if kind == "right_of":
+        return x > ax + T.RELATION_MARGIN_XY
+    if kind == "behind":
+        return y > ay + T.RELATION_MARGIN_XY
+    if kind == "in_front_of":
+        return y < ay - T.RELATION_MARGIN_XY
+    if kind == "next_to":
+        gap = W.distance_xy(o.position, anchor.position) - _radius(o) - _radius(anchor)
+        return gap <= T.NEXT_TO_GAP
+    if kind == "on":
+        return o.resting_on == anchor.id
+    if kind == "under":
+        return anchor.resting_on == o.id
+    if kind == "between":
+        if second is None:
+            raise ValueError("relation 'between' needs a second anchor")
+        return between(o.position, anchor.position, second.position)
+    raise ValueError(f"unknown relation {kind!r}: one of {', '.join(RELATIONS)}")
+
+
+def between(p: Sequence[float], a: Sequence[float], b: Sequence[float]) -> bool:
+    """``p`` projects inside the segment a-b and lies within BETWEEN_SLACK of its line."""
+    dx, dy = b[0] - a[0], b[1] - a[1]
+    length2 = dx * dx + dy * dy
+    if length2 == 0:
+        return False
+    t = ((p[0] - a[0]) * dx + (p[1] - a[1]) * dy) / length2
+    if not 0.0 < t < 1.0:
+        return False
+    return W.distance_xy(p, (a[0] + t * dx, a[1] + t * dy)) <= T.BETWEEN_SLACK
+
+
+def _radius(o: ObjectState) -> float:
+    return math.hypot(o.half_extents[0], o.half_extents[1])
+
+
+def _free(point: Sequence[float], subject: ObjectState, obs: Observation) -> bool:
+    """Nothing but ``subject`` stands where it would go, and it stays on the table."""
+    r = _radius(subject)
+    if not on_table(point, r):
+        return False
+    return all(
+        W.distance_xy(point, o.position) >= r + _radius(o) + T.RELATIVE_GAP
+        for o in obs.objects
+        if o.id != subject.id and not o.in_gripper and o.resting_on is None
+    )
+
+
+def target_point(
+    kind: str,
+    subject: ObjectState,
+    anchor: ObjectState,
+    obs: Observation,
+    second: ObjectState | None = None,
+) -> list[float] | None:
+    """An [x, y] on the table where ``subject`` would stand in relation ``kind`` to the
+    anchor(s) with room around it, or None when there is none (off the table, or taken).
+    ``on``/``under`` are not points on the table: None."""
+    if kind == "between":
+        if second is None:
+            raise ValueError("relation 'between' needs a second anchor")
+        mid = [(anchor.position[0] + second.position[0]) / 2,
+               (anchor.position[1] + second.position[1]) / 2]  # fmt: skip
+        return mid if _free(mid, subject, obs) else None
+    kinds = NEXT_TO_ORDER if kind == "next_to" else (kind,)
+    if any(k not in DIRECTIONS for k in kinds):
+        return None
+    step = _radius(anchor) + _radius(subject) + T.RELATIVE_GAP
+    for k in kinds:
+        dx, dy = DIRECTIONS[k]
+        point = [anchor.position[0] + dx * step, anchor.position[1] + dy * step]
+        if _free(point, subject, obs):
+            return point
+    return None

@@ -1,0 +1,70 @@
+"""Relative placement on real physics: the point tasks.relations picks, placed at with the
+sim's `place <obj> at [x, y]`, makes the RelativeGoal hold; no point off the table."""
+
+from __future__ import annotations
+
+import pytest
+
+from bus.sim_messages import ResetRequest, Scene, SceneObject
+from sim_host.env import TabletopEnv
+from tasks import world_view as W
+from tasks.goals import RelativeGoal
+from tasks.relations import target_point
+
+SUBJECT, ANCHOR, SECOND = 1, 2, 3
+
+
+@pytest.fixture(scope="module")
+def env():
+    e = TabletopEnv("relations-test")
+    try:
+        yield e
+    finally:
+        e.close()
+
+
+def _scene(env, anchor_xy, second_xy=(0.2, 0.1), subject_xy=(-0.1, -0.15)):
+    blocks = [
+        SceneObject(kind="block", color="red", shape="cube", position=list(subject_xy)),
+        SceneObject(kind="block", color="blue", shape="cylinder", position=list(anchor_xy)),
+        SceneObject(kind="block", color="green", shape="cube", position=list(second_xy)),
+    ]
+    return env.reset_request(ResetRequest(scene=Scene(objects=blocks)))
+
+
+@pytest.mark.parametrize(
+    ("kind", "start"),  # the subject starts where the relation does not hold
+    [("left_of", (0.2, -0.1)), ("right_of", (-0.2, -0.1)), ("behind", (0.15, -0.15)),
+     ("in_front_of", (0.15, 0.2)), ("next_to", (0.25, -0.2))],
+)  # fmt: skip
+def test_placing_at_the_target_point_makes_the_relation_hold(env, kind, start):
+    obs = _scene(env, (0.0, 0.05), subject_xy=start)
+    goal = RelativeGoal(SUBJECT, kind, ANCHOR)
+    assert not goal.holds(obs)
+    point = target_point(kind, W.by_id(obs, SUBJECT), W.by_id(obs, ANCHOR), obs)
+    assert point is not None
+    assert env.do(f"pick {W.entity(SUBJECT)}").ok
+    result = env.do(f"place {W.entity(SUBJECT)} at [{point[0]:.3f}, {point[1]:.3f}]")
+    assert result.ok, result.reason
+    assert goal.check(result.observation).ok, goal.check(result.observation).reason
+
+
+def test_between_two_blocks(env):
+    obs = _scene(env, (-0.2, 0.1), second_xy=(0.2, 0.1))
+    goal = RelativeGoal(SUBJECT, "between", ANCHOR, SECOND)
+    assert goal.check(obs).reason == "<obj_1> is not between <obj_2> and <obj_3>"
+    point = target_point("between", W.by_id(obs, SUBJECT), W.by_id(obs, ANCHOR), obs,
+                         W.by_id(obs, SECOND))  # fmt: skip
+    assert env.do(f"pick {W.entity(SUBJECT)}").ok
+    result = env.do(f"place {W.entity(SUBJECT)} at [{point[0]:.3f}, {point[1]:.3f}]")
+    assert result.ok and goal.holds(result.observation), result.reason
+
+
+def test_no_point_off_the_table_or_where_something_stands(env):
+    obs = _scene(env, (-0.3, 0.0))  # the anchor at the left edge: nothing fits left of it
+    subject, anchor = W.by_id(obs, SUBJECT), W.by_id(obs, ANCHOR)
+    assert target_point("left_of", subject, anchor, obs) is None
+    assert target_point("on", subject, anchor, obs) is None
+    crowded = _scene(env, (0.1, 0.1), second_xy=(0.2, 0.1))  # the green cube stands right of it
+    right = target_point("right_of", W.by_id(crowded, SUBJECT), W.by_id(crowded, ANCHOR), crowded)
+    assert right is None
