@@ -99,6 +99,8 @@ class ObjectRef(Message):
     superlative: Literal["closest_to_me", "farthest_from_me", "biggest", "smallest"] | None = None
     relation: Relation | None = None  # "the block left of the cube"
     every: bool = False  # "all the red blocks", "everything"
+    favourite: bool = False  # "my favourite block": the profile's favourite fills it in
+    entity: int | None = None  # named by its id, as the app shows it ("<obj_2>", "object 2")
 
 
 class Target(Message):
