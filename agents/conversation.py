@@ -211,7 +211,7 @@ class Conversation:
             "export": lambda: self._export(turn),
             "profile": lambda: self._profile(turn),
             "why": lambda: self._why(turn),
-            "question": lambda: self._question(turn, message),
+            "question": lambda: self._question(turn, message, understood.text),
             "correction": lambda: self._correction(turn, message),
             "instruction": lambda: self._instruction(turn, message, understood.request),
         }[intent]
@@ -318,9 +318,9 @@ class Conversation:
         turn.emit("explanation", text=text)
         turn.say(text)
 
-    def _question(self, turn: Turn, message: ChatMessage) -> None:
+    def _question(self, turn: Turn, message: ChatMessage, text: str) -> None:
         obs = self._scene(turn, message)
-        result = answer(message.text, obs, self.model.answer)
+        result = answer(text, obs, self.model.answer)
         turn.summary.scene = obs
         if result.clarify:
             turn.say(result.clarify)

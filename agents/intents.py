@@ -75,12 +75,25 @@ class Understood:
 
     intent: Intent
     request: Request | None = None
+    text: str = ""  # what was read: the message, without a greeting that led into it
+
+
+GREETING_LEAD_RE = re.compile(
+    r"^(hi|hello|hey|hiya|yo|good (morning|afternoon|evening))\b[ ,!.:;-]*", re.IGNORECASE
+)
 
 
 def understand(text: str) -> Understood:
-    """The one reading of a message the turn works from."""
+    """The one reading of a message the turn works from. A greeting that leads into a
+    request or a question ("hey, what colour is the bar?") is read as what follows it."""
+    rest = GREETING_LEAD_RE.sub("", text.strip(), count=1)
+    if rest != text.strip() and rest.strip(" ,!.?"):
+        after = parse(rest)
+        intent = _intent(rest, after)
+        if intent != "maybe_preference":  # "hey there" stays a greeting
+            return Understood(intent, after, rest)
     request = parse(text)
-    return Understood(_intent(text, request), request)
+    return Understood(_intent(text, request), request, text)
 
 
 def classify(text: str) -> Intent:

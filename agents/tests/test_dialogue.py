@@ -9,7 +9,7 @@ import pytest
 
 from agents.compose import Cannot, Clarify, Composition, compose
 from agents.grounding import ground
-from agents.intents import classify
+from agents.intents import classify, understand
 from agents.preferences import Profile, cite
 from agents.requests import parse
 from bus.preference_values import (
@@ -79,10 +79,21 @@ def no_inference(_scenario):
         ("always put fruit in the blue bin", "maybe_preference"),
         ("help", "help"),
         ("   ", "empty"),
+        ("hey, what colour is the bar on the left?", "question"),
+        ("Hey, put the red block on the blue one", "instruction"),
+        ("hello, why did you do that?", "why"),
+        ("hey there", "greeting"),
+        ("Good morning!", "greeting"),
     ],
 )
 def test_intents(text, intent):
     assert classify(text) == intent
+
+
+def test_a_greeting_that_leads_into_a_question_is_read_as_the_question():
+    read = understand("hey, what colour is the bar on the left?")
+    assert read.text == "what colour is the bar on the left?" and read.request is None
+    assert understand("Hey, tidy up").request.action == "tidy"
 
 
 def test_instructions_parse_into_requests_with_clauses():
