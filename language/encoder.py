@@ -101,6 +101,20 @@ class TextModel:
         return self.encode(a) @ self.encode(b).T
 
 
+_shared: TextModel | None = None
+_shared_lock = threading.Lock()
+
+
+def shared_model() -> TextModel:
+    """The process's one encoder, loaded on first use (its weights and cache are shared by
+    everything in the process that reads text: one load, one memory footprint)."""
+    global _shared
+    with _shared_lock:
+        if _shared is None:
+            _shared = TextModel()
+        return _shared
+
+
 def _first_wordpieces(hidden: np.ndarray, word_ids: list[int | None], n_words: int) -> np.ndarray:
     """(n_words, DIM): the state at each word's first wordpiece; zeros for a word that has
     none (truncated, or nothing the tokenizer keeps)."""

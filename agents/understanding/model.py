@@ -1,0 +1,234 @@
+"""The understanding model: three small heads over frozen all-MiniLM-L6-v2 word states.
+
+- intent: the words' states pooled (mean and max) -> MLP -> bus.request_messages.Intent;
+- question kind: the same pooled vector -> MLP -> QuestionKind (read when the intent is a
+  question);
+- tagger: each word's state -> a linear projection -> a one-layer BiGRU -> a BIO tag of
+  agents.understanding.tags.TAGS, decoded with Viterbi under the BIO constraint (an I-X
+  only continues a B-X or an I-X).
+
+The encoder is not part of this module (language.encoder owns it): the heads read its
+states, so training caches the states once and the heads train in minutes. nanoGPT's shape:
+a config, one nn.Module, one forward, ``load``/``save`` beside it.
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import asdict, dataclass
+from pathlib import Path
+
+import numpy as np
+import torch
+from safetensors.torch import load_file, save_file
+from torch import nn
+from torch.nn import functional as F
+
+from agents.understanding.tags import TAGS
+from bus.request_messages import INTENTS, QUESTION_KINDS
+
+CONFIG_FILE = "config.json"
+WEIGHTS_FILE = "model.safetensors"
+OUTSIDE = "O"
+BEGIN, INSIDE = "B-", "I-"
+IMPOSSIBLE = -1e9  # the log-score of a transition the BIO scheme forbids
+
+
+@dataclass(frozen=True)
+class ModelConfig:
+    """The heads' sizes and the label inventories they were trained on (so a checkpoint
+    refuses to load against a changed tag set instead of answering with shifted labels)."""
+
+    dim: int = 384  # the encoder's state width
+    tagger_hidden: int = 128  # the projection and each GRU direction
+    head_hidden: int = 256  # the intent and question-kind MLPs
+    dropout: float = 0.1
+    tags: tuple[str, ...] = TAGS
+    intents: tuple[str, ...] = INTENTS
+    question_kinds: tuple[str, ...] = QUESTION_KINDS
+
+    def __post_init__(self) -> None:
+        for name in ("dim", "tagger_hidden", "head_hidden"):
+            if getattr(self, name) < 1:
+                raise ValueError(f"bad {name} {getattr(self, name)!r}: at least 1")
+        if not 0.0 <= self.dropout < 1.0:
+            raise ValueError(f"bad dropout {self.dropout!r}: within [0, 1)")
+        if OUTSIDE not in self.tags:
+            raise ValueError(f"tags {self.tags[:5]}... lack {OUTSIDE!r}")
+
+    @classmethod
+    def from_json(cls, text: str) -> ModelConfig:
+        raw = json.loads(text)
+        return cls(**{k: tuple(v) if isinstance(v, list) else v for k, v in raw.items()})
+
+
+@dataclass(frozen=True)
+class Prediction:
+    """One message as the heads read it."""
+
+    intent: str
+    intent_probability: float
+    question_kind: str
+    tags: list[str]
+
+
+class UnderstandingModel(nn.Module):
+    def __init__(self, config: ModelConfig) -> None:
+        super().__init__()
+        self.config = config
+        h = config.tagger_hidden
+        self.project = nn.Sequential(
+            nn.Linear(config.dim, h), nn.GELU(), nn.Dropout(config.dropout)
+        )
+        self.gru = nn.GRU(h, h, batch_first=True, bidirectional=True)
+        self.tag_head = nn.Linear(h + 2 * h, len(config.tags))
+        pooled = 2 * config.dim + 2 * (2 * h)  # mean and max of the states and of the GRU's
+
+        def mlp(n_out: int) -> nn.Sequential:
+            return nn.Sequential(
+                nn.Dropout(config.dropout), nn.Linear(pooled, config.head_hidden), nn.GELU(),
+                nn.Dropout(config.dropout), nn.Linear(config.head_hidden, n_out),
+            )  # fmt: skip
+
+        self.intent_head = mlp(len(config.intents))
+        self.question_head = mlp(len(config.question_kinds))
+
+    def forward(
+        self, states: torch.Tensor, lengths: torch.Tensor
+    ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+        """states (B, T, dim) zero-padded, lengths (B,) >= 1 -> intent logits (B, n_intents),
+        question-kind logits (B, n_kinds), tag logits (B, T, n_tags)."""
+        steps = states.shape[1]
+        mask = torch.arange(steps, device=states.device)[None, :] < lengths[:, None]
+        projected = self.project(states)
+        packed = nn.utils.rnn.pack_padded_sequence(
+            projected, lengths.cpu(), batch_first=True, enforce_sorted=False
+        )
+        recurrent, _ = self.gru(packed)
+        recurrent, _ = nn.utils.rnn.pad_packed_sequence(
+            recurrent, batch_first=True, total_length=steps
+        )
+        tag_logits = self.tag_head(torch.cat([projected, recurrent], dim=-1))
+        pooled = torch.cat([_pool(states, mask), _pool(recurrent, mask)], dim=-1)
+        return self.intent_head(pooled), self.question_head(pooled), tag_logits
+
+    def losses(
+        self, states: torch.Tensor, lengths: torch.Tensor, intents: torch.Tensor,
+        kinds: torch.Tensor, tags: torch.Tensor,
+    ) -> dict[str, torch.Tensor]:  # fmt: skip
+        """Cross-entropies: intent over all, question kind over questions (kinds -1 elsewhere),
+        tags over real words (tags -1 on padding); ``total`` is their sum."""
+        intent_logits, kind_logits, tag_logits = self(states, lengths)
+        out = {
+            "intent": F.cross_entropy(intent_logits, intents),
+            "kind": F.cross_entropy(kind_logits, kinds, ignore_index=-1)
+            if bool((kinds >= 0).any())
+            else intent_logits.new_zeros(()),
+            "tags": F.cross_entropy(tag_logits.flatten(0, 1), tags.flatten(), ignore_index=-1),
+        }
+        out["total"] = out["intent"] + out["kind"] + out["tags"]
+        return out
+
+    @torch.inference_mode()
+    def predict(self, states: list[np.ndarray]) -> list[Prediction]:
+        """Each message's word states (n_words, dim) -> its Prediction; a message with no
+        words is intent "unknown" with probability 1 (nothing was said to read)."""
+        was_training = self.training
+        self.eval()
+        out: list[Prediction | None] = [None] * len(states)
+        spoken = [i for i, s in enumerate(states) if len(s)]
+        for i in set(range(len(states))) - set(spoken):
+            out[i] = Prediction("unknown", 1.0, "other", [])
+        if spoken:
+            batch, lengths = pad([states[i] for i in spoken])
+            intent_logits, kind_logits, tag_logits = self(batch, lengths)
+            intent_p = intent_logits.softmax(-1).numpy()
+            kinds = kind_logits.argmax(-1).numpy()
+            tag_scores = tag_logits.log_softmax(-1).numpy()
+            allowed = self.transitions()
+            for row, i in enumerate(spoken):
+                best = int(intent_p[row].argmax())
+                path = viterbi(tag_scores[row, : int(lengths[row])], *allowed)
+                out[i] = Prediction(
+                    intent=self.config.intents[best],
+                    intent_probability=float(intent_p[row, best]),
+                    question_kind=self.config.question_kinds[int(kinds[row])],
+                    tags=[self.config.tags[t] for t in path],
+                )
+        self.train(was_training)
+        return [p for p in out if p is not None]
+
+    def transitions(self) -> tuple[np.ndarray, np.ndarray]:
+        if not hasattr(self, "_transitions"):
+            self._transitions = bio_transitions(self.config.tags)
+        return self._transitions
+
+    def save(self, folder: Path) -> None:
+        folder.mkdir(parents=True, exist_ok=True)
+        (folder / CONFIG_FILE).write_text(json.dumps(asdict(self.config), indent=1) + "\n")
+        weights = {k: v.detach().contiguous() for k, v in self.state_dict().items()}
+        save_file(weights, str(folder / WEIGHTS_FILE))
+
+    @classmethod
+    def load(cls, folder: Path) -> UnderstandingModel:
+        """The checkpoint in ``folder``; refuses one trained on other labels than today's."""
+        config = ModelConfig.from_json((folder / CONFIG_FILE).read_text())
+        for name, now in (("tags", TAGS), ("intents", INTENTS), ("question_kinds", QUESTION_KINDS)):
+            saved = getattr(config, name)
+            if saved != now:
+                changed = sorted(set(saved) ^ set(now)) or ["(the order)"]
+                raise ValueError(
+                    f"checkpoint {folder} was trained on other {name}: differs in {changed[:8]}"
+                )
+        model = cls(config)
+        model.load_state_dict(load_file(str(folder / WEIGHTS_FILE)))
+        return model.eval()
+
+
+def _pool(x: torch.Tensor, mask: torch.Tensor) -> torch.Tensor:
+    """Masked mean and max over the words: (B, T, D) -> (B, 2D)."""
+    m = mask[..., None].to(x.dtype)
+    mean = (x * m).sum(1) / m.sum(1).clamp(min=1.0)
+    top = x.masked_fill(~mask[..., None], torch.finfo(x.dtype).min).amax(1)
+    return torch.cat([mean, top], dim=-1)
+
+
+def pad(states: list[np.ndarray]) -> tuple[torch.Tensor, torch.Tensor]:
+    """A list of (n_i, D) arrays -> a zero-padded float32 (B, max n, D) tensor and lengths."""
+    lengths = torch.tensor([len(s) for s in states], dtype=torch.long)
+    out = torch.zeros(len(states), int(lengths.max()), states[0].shape[1])
+    for i, s in enumerate(states):
+        out[i, : len(s)] = torch.from_numpy(np.asarray(s, dtype=np.float32))
+    return out, lengths
+
+
+def bio_transitions(tags: tuple[str, ...]) -> tuple[np.ndarray, np.ndarray]:
+    """(start, step): log-scores 0 where BIO allows a tag first / after another, IMPOSSIBLE
+    where it does not (an I-X first, or after anything but B-X or I-X)."""
+    n = len(tags)
+    start = np.zeros(n, np.float32)
+    step = np.zeros((n, n), np.float32)
+    for j, tag in enumerate(tags):
+        if tag.startswith(INSIDE):
+            role = tag[len(INSIDE) :]
+            start[j] = IMPOSSIBLE
+            for i, before in enumerate(tags):
+                if before not in (BEGIN + role, INSIDE + role):
+                    step[i, j] = IMPOSSIBLE
+    return start, step
+
+
+def viterbi(scores: np.ndarray, start: np.ndarray, step: np.ndarray) -> list[int]:
+    """The best tag path under the transition log-scores: scores (T, n_tags) log-probs."""
+    if len(scores) == 0:
+        return []
+    best = start + scores[0]
+    back = np.zeros(scores.shape, np.int64)
+    for t in range(1, len(scores)):
+        candidates = best[:, None] + step  # (from, to)
+        back[t] = candidates.argmax(0)
+        best = candidates.max(0) + scores[t]
+    path = [int(best.argmax())]
+    for t in range(len(scores) - 1, 0, -1):
+        path.append(int(back[t, path[-1]]))
+    return path[::-1]

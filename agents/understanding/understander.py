@@ -1,0 +1,57 @@
+"""One message -> a bus.request_messages.Request, by the shipped understanding model.
+
+The words' states come from the process's one encoder (language.encoder.shared_model, the
+same all-MiniLM-L6-v2 the rest of the process uses), the heads from checkpoint/, and the
+Request from agents.understanding.decode, the one place tagged spans become a Request.
+A reading whose intent probability is below FALLBACK_BELOW is one the caller should check
+with the rules (and count that it did).
+"""
+
+from __future__ import annotations
+
+import threading
+from pathlib import Path
+
+import msgspec
+
+from agents.understanding.decode import decode
+from agents.understanding.model import Prediction, UnderstandingModel
+from agents.understanding.tags import words
+from bus.request_messages import Request
+from language.encoder import TextModel, shared_model
+
+CHECKPOINT = Path(__file__).resolve().parent / "checkpoint"
+FALLBACK_BELOW = 0.5  # an intent probability under this is not trusted alone
+
+
+class Understander:
+    """Load once per process; ``understand`` is thread-safe (the heads run under a lock,
+    the encoder under its own)."""
+
+    def __init__(self, checkpoint: Path = CHECKPOINT, encoder: TextModel | None = None) -> None:
+        self.checkpoint = checkpoint
+        self.encoder = encoder if encoder is not None else shared_model()
+        self.model = UnderstandingModel.load(checkpoint)
+        self._lock = threading.Lock()
+
+    def read(self, messages: list[list[str]]) -> list[Prediction]:
+        """The heads' reading of each message, given as its words (a batch encodes once)."""
+        states = self.encoder.token_states(messages)
+        with self._lock:
+            return self.model.predict(states)
+
+    def understand(self, text: str) -> Request:
+        """The Request ``text`` asks; ``confidence`` is the intent's probability."""
+        said = words(text)
+        prediction = self.read([said])[0]
+        return to_request(text, said, prediction)
+
+    def trusted(self, request: Request) -> bool:
+        """Whether the model's reading stands alone (else the rules are asked too)."""
+        return request.confidence >= FALLBACK_BELOW
+
+
+def to_request(text: str, said: list[str], prediction: Prediction) -> Request:
+    """A Prediction decoded into the Request, with the model's confidence and name on it."""
+    request = decode(said, prediction.tags, prediction.intent, prediction.question_kind, text)
+    return msgspec.structs.replace(request, confidence=prediction.intent_probability, by="model")
