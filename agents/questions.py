@@ -25,7 +25,7 @@ PICKABLE_Q = re.compile(
     r"( here| now| right now)?\??$"
 )
 SEE_Q = re.compile(
-    r"^what (do you see|is on the table|'s on the table|objects are there|is there)"
+    r"^what( do you see|( is|'s) on the table| objects are there| is there)"
     r"|^describe the (scene|table)"
 )
 WHERE_Q = re.compile(r"^where is (?P<x>.+?)\??$")

@@ -65,6 +65,9 @@ VERB_RE = re.compile(
     r"lay|pick|grab|grasp|hold|lift|take|get hold|bring|push|slide|drop|"
     r"throw|toss|tidy|clean|clear|sort)\b"
 )
+RELATIVE_RE = re.compile(
+    r"\b(left|right) of\b|\bnext to\b|\bbeside\b|\bbehind\b|\bin front of\b|\bbetween\b"
+)
 POLITE_RE = re.compile(r"^(please |could you |can you |would you |now |ok |okay )+")
 
 
@@ -125,7 +128,7 @@ def parse(text: str) -> Request | None:
     if m and not vocab.find_region(m["t"]):
         return Request("stack", subject=m["s"], target=m["t"], clauses=clauses, text=text)
     m = PLACE_RE.match(low)
-    if m:
+    if m and not RELATIVE_RE.search(m["t"]):  # "to the left of the cube" is not a region
         region = vocab.find_region(m["t"])
         if region:
             return Request("place", subject=m["s"], region=region, clauses=clauses, text=text)

@@ -104,6 +104,9 @@ def test_instructions_parse_into_requests_with_clauses():
     assert parse("put the red block where I like it").action == "place_preferred"
     assert parse("tidy up").action == "tidy"
     assert parse("the weather is nice") is None
+    # a place relative to an object is not a region: not understood rather than done wrong
+    assert parse("put the blue triangle to the left of the red cylinder") is None
+    assert parse("put the red cube next to the blue one") is None
 
 
 def test_grounding_finds_one_asks_between_several_and_reads_left(env):
