@@ -68,6 +68,10 @@ VERB_RE = re.compile(
 RELATIVE_RE = re.compile(
     r"\b(left|right) of\b|\bnext to\b|\bbeside\b|\bbehind\b|\bin front of\b|\bbetween\b"
 )
+SECOND_ACTION_RE = re.compile(
+    r"(\band|\bthen|,)\s+(then\s+)?(put|place|stack|set|move|lay|pick|grab|grasp|hold|lift|take"
+    r"|bring|push|slide|drop|throw|toss|tidy|sort)\b"
+)
 POLITE_RE = re.compile(r"^(please |could you |can you |would you |now |ok |okay )+")
 
 
@@ -109,8 +113,11 @@ def _clauses(low: str) -> tuple[str, list[Clause]]:
 
 
 def parse(text: str) -> Request | None:
-    """The request in ``text``, or None when it is not an instruction we know."""
+    """The request in ``text``, or None when it is not an instruction we know (several
+    actions in one message are not: said so, rather than read as one odd phrase)."""
     low, clauses = _clauses(normalise(text))
+    if SECOND_ACTION_RE.search(low):
+        return None
     if SORT_RE.search(low):
         return Request("sort", clauses=clauses, text=text)
     if TIDY_RE.search(low):

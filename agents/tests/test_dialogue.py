@@ -107,6 +107,12 @@ def test_instructions_parse_into_requests_with_clauses():
     # a place relative to an object is not a region: not understood rather than done wrong
     assert parse("put the blue triangle to the left of the red cylinder") is None
     assert parse("put the red cube next to the blue one") is None
+    assert parse("lift the black cylinder and set it down on the red bar") is None
+    assert (
+        parse("put the red block on the blue one and then move the green one to the top right")
+        is None
+    )
+    assert parse("stack <obj_1> on <obj_2> and never stack more than two high").clauses
 
 
 def test_grounding_finds_one_asks_between_several_and_reads_left(env):
