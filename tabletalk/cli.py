@@ -131,6 +131,24 @@ def cmd_bench_sim(args: argparse.Namespace) -> int:
     return harness.main(sim.run, sim.rows, config, args.json)
 
 
+def cmd_train_understanding(args: argparse.Namespace) -> int:
+    from agents.understanding import train
+
+    train.main(train.config_from(args))
+    return 0
+
+
+def cmd_bench_understanding(args: argparse.Namespace) -> int:
+    from bench import harness, understanding
+
+    config = _bench_config(
+        understanding.UnderstandingBenchConfig, messages=args.messages, timed=args.timed
+    )
+    return harness.main(
+        understanding.run, understanding.rows, config, args.json, understanding.HEADERS
+    )
+
+
 def cmd_bench_reliability(args: argparse.Namespace) -> int:
     from bench import harness, reliability
 
@@ -352,6 +370,18 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", help="run folder (default: runs/CONFIG-ENCODER)")
     p.set_defaults(func=cmd_train)
 
+    p = sub.add_parser(
+        "train-understanding",
+        help="train the understanding model's heads on generated utterances (agents/understanding)",
+    )
+    for name in ("train", "dev", "test", "epochs", "batch", "threads"):
+        p.add_argument(f"--{name}", type=_positive_int, help="(default: TrainConfig's)")
+    p.add_argument("--seed", type=int, help="torch and batch-order seed (default 0)")
+    p.add_argument("--lr", type=float, help="peak learning rate")
+    p.add_argument("--out", help="cache and log folder (default runs/understanding)")
+    p.add_argument("--checkpoint", help="where the weights go (default: the shipped folder)")
+    p.set_defaults(func=cmd_train_understanding)
+
     p = sub.add_parser("model", help="run the model host: step, plan and answer over the bus")
     p.add_argument("--checkpoint", help="checkpoint folder (default: the shipped one)")
     p.add_argument(
@@ -422,6 +452,16 @@ def build_parser() -> argparse.ArgumentParser:
         help="torch threads here and in the services (default 0: torch's default)",
     )  # fmt: skip
     p.set_defaults(func=cmd_bench_model)
+    p = bench_sub.add_parser(
+        "understanding", help="the understanding model's accuracy and latency beside the rules"
+    )
+    p.add_argument("--json", action="store_true", help="machine-readable output (see README)")
+    p.add_argument(
+        "--messages", type=_positive_int, default=2000,
+        help="generated messages of the held-out test template families to score",
+    )  # fmt: skip
+    p.add_argument("--timed", type=_positive_int, default=300, help="messages timed one at a time")
+    p.set_defaults(func=cmd_bench_understanding)
     profile_commands.add_parsers(sub, bench_sub, _bus_config)
     assistant_commands.add_parsers(sub, bench_sub, _bus_config)
     return parser

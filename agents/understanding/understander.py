@@ -28,10 +28,14 @@ class Understander:
     """Load once per process; ``understand`` is thread-safe (the heads run under a lock,
     the encoder under its own)."""
 
-    def __init__(self, checkpoint: Path = CHECKPOINT, encoder: TextModel | None = None) -> None:
+    def __init__(
+        self, checkpoint: Path = CHECKPOINT, encoder: TextModel | None = None,
+        model: UnderstandingModel | None = None,
+    ) -> None:  # fmt: skip
+        """The shipped heads (or ``model``, e.g. one being trained) on the process's encoder."""
         self.checkpoint = checkpoint
         self.encoder = encoder if encoder is not None else shared_model()
-        self.model = UnderstandingModel.load(checkpoint)
+        self.model = model if model is not None else UnderstandingModel.load(checkpoint)
         self._lock = threading.Lock()
 
     def read(self, messages: list[list[str]]) -> list[Prediction]:

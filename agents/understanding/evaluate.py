@@ -1,0 +1,213 @@
+"""How well a reader understands: intent accuracy, slot exact match and whole-request exact
+match, overall and by intent, for the learned model and, as the baseline, today's rules
+(agents.intents + agents.requests + agents.questions' patterns, adapted to a Request).
+
+- intent accuracy: the intent is the gold one;
+- slot exact match: the tag sequence equals the gold one (only where both exist: the
+  generated utterances read by the model; the people's utterances have no gold tags and the
+  rules write none, so theirs is None);
+- request exact match: the Request equals the gold one, ignoring ``confidence`` and ``by``
+  (who read it, how sure) and every ``said`` (the words of each part as said: where a span
+  begins is a labelling convention, "the red block" or "red block", not understanding);
+  ``request_exact_match_said`` compares the ``said`` fields too.
+"""
+
+from __future__ import annotations
+
+from collections import defaultdict
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import Any
+
+import msgspec
+
+from agents import intents as rules_intents
+from agents import questions as rules_questions
+from agents.requests import Request as RulesRequest
+from agents.understanding.generator import Split, generate
+from agents.understanding.lexicon import object_ref
+from agents.understanding.model import Prediction
+from agents.understanding.people import load_people
+from agents.understanding.tags import words
+from agents.understanding.understander import to_request
+from bus.request_messages import Action, Clause, ObjectRef, Question, Request, Target
+
+IGNORED = frozenset({"confidence", "by"})  # who read it and how sure: not what was asked
+SAID = "said"
+SPLIT_SEEDS: dict[str, int] = {"train": 0, "dev": 1, "test": 2}  # one generated set per split
+
+
+@dataclass(frozen=True)
+class Gold:
+    """One labelled message: its words, its gold Request and, for a generated one, its gold
+    tags."""
+
+    text: str
+    words: list[str]
+    request: Request
+    tags: list[str] | None = None
+
+
+@dataclass(frozen=True)
+class Reading:
+    """One reader's output for a message: its Request and the tags it wrote, if any."""
+
+    request: Request
+    tags: list[str] | None = None
+
+
+class IntentScores(msgspec.Struct):
+    n: int
+    intent_accuracy: float
+    slot_exact_match: float | None
+    request_exact_match: float
+    request_exact_match_said: float
+
+
+class Scores(msgspec.Struct):
+    n: int
+    intent_accuracy: float
+    slot_exact_match: float | None
+    request_exact_match: float
+    request_exact_match_said: float
+    by_intent: dict[str, IntentScores]
+
+
+def comparable(request: Request, keep_said: bool = False) -> Any:
+    """The Request as plain data without what exact match ignores."""
+
+    def strip(value: Any) -> Any:
+        if isinstance(value, dict):
+            return {
+                k: strip(v)
+                for k, v in value.items()
+                if k not in IGNORED and (keep_said or k != SAID)
+            }
+        if isinstance(value, list):
+            return [strip(v) for v in value]
+        return value
+
+    return strip(msgspec.to_builtins(request))
+
+
+def same_request(a: Request, b: Request, keep_said: bool = False) -> bool:
+    return comparable(a, keep_said) == comparable(b, keep_said)
+
+
+def _rates(pairs: Sequence[tuple[Gold, Reading]]) -> tuple[int, float, float | None, float, float]:
+    n = len(pairs)
+    if n == 0:
+        raise ValueError("no messages to score")
+    intent = sum(g.request.intent == r.request.intent for g, r in pairs) / n
+    tagged = [(g, r) for g, r in pairs if g.tags is not None and r.tags is not None]
+    slots = sum(g.tags == r.tags for g, r in tagged) / len(tagged) if tagged else None
+    request = sum(same_request(g.request, r.request) for g, r in pairs) / n
+    said = sum(same_request(g.request, r.request, keep_said=True) for g, r in pairs) / n
+    return n, intent, slots, request, said
+
+
+def score(golds: Sequence[Gold], readings: Sequence[Reading]) -> Scores:
+    """The scores of ``readings`` against ``golds`` (the same messages, in order)."""
+    if len(golds) != len(readings):
+        raise ValueError(f"{len(golds)} gold messages but {len(readings)} readings")
+    for g, r in zip(golds, readings, strict=True):
+        if g.text != r.request.text:
+            raise ValueError(f"reading of {r.request.text!r} scored against {g.text!r}")
+    pairs = list(zip(golds, readings, strict=True))
+    by_intent: dict[str, list[tuple[Gold, Reading]]] = defaultdict(list)
+    for g, r in pairs:
+        by_intent[g.request.intent].append((g, r))
+    return Scores(
+        *_rates(pairs),
+        by_intent={k: IntentScores(*_rates(v)) for k, v in sorted(by_intent.items())},
+    )
+
+
+# --- today's rules as a Request (the baseline) ---------------------------------------------
+
+RULES_INTENT = {"maybe_preference": "preference", "empty": "unknown"}  # the rest are the same
+RULES_VERB = {
+    "stack": "stack", "place": "place", "put_in": "place", "grasp": "pick", "tidy": "tidy",
+    "sort": "sort", "place_preferred": "place",
+}  # fmt: skip
+RULES_QUESTIONS = (  # agents.questions' patterns, in the order it tries them
+    (rules_questions.SEE_Q, "see"),
+    (rules_questions.HOLDING_Q, "holding"),
+    (rules_questions.COLOUR_Q, "color"),
+    (rules_questions.PICKABLE_Q, "pickable"),
+    (rules_questions.WHERE_Q, "where"),
+)
+
+
+def _phrase(role: str, phrase: str) -> ObjectRef | None:
+    return object_ref(role, words(phrase)) if phrase else None
+
+
+def _rules_action(parsed: RulesRequest) -> Action:
+    target = None
+    if parsed.region:
+        target = Target(region=parsed.region)
+    elif parsed.target:
+        target = Target(object=_phrase("DEST", parsed.target))
+    return Action(
+        verb=RULES_VERB[parsed.action],  # type: ignore[arg-type]
+        subject=_phrase("SUBJ", parsed.subject),
+        target=target,
+    )
+
+
+def _rules_question(text: str) -> Question:
+    low = text.strip().lower()
+    for pattern, kind in RULES_QUESTIONS:
+        m = pattern.match(low)
+        if m:
+            phrase = m.groupdict().get("x") or ""
+            return Question(kind=kind, object=_phrase("QOBJ", phrase))  # type: ignore[arg-type]
+    return Question(kind="other")
+
+
+def rules_request(text: str) -> Request:
+    """Today's rules' reading of ``text`` as a Request, as well as their output allows: their
+    intent (a "maybe preference" is a preference, an empty message unknown), their parsed
+    instruction as one action, its clauses, and a question's kind from the question
+    patterns (a question none of them matches is "other")."""
+    understood = rules_intents.understand(text)
+    intent = RULES_INTENT.get(understood.intent, understood.intent)
+    parsed = understood.request
+    actions, clauses = [], []
+    if parsed is not None and intent in ("instruction", "preference", "correction"):
+        actions = [_rules_action(parsed)]
+        clauses = [
+            Clause(kind=c.kind, object=_phrase("AVOID", c.object))  # type: ignore[arg-type]
+            for c in parsed.clauses
+        ]
+    question = _rules_question(text) if intent == "question" else None
+    return Request(
+        text=text, intent=intent, actions=actions, clauses=clauses,  # type: ignore[arg-type]
+        question=question, by="rules",
+    )  # fmt: skip
+
+
+def generated(split: Split, n: int) -> list[Gold]:
+    """``n`` generated messages of ``split``'s template families, the same ones every run
+    (training, its report and the bench read the same test messages)."""
+    return [
+        Gold(e.text, e.words, e.request, e.tags) for e in generate(n, SPLIT_SEEDS[split], split)
+    ]
+
+
+def people() -> list[Gold]:
+    """The people's utterances (data/people.jsonl): a test set only, never trained or tuned on."""
+    return [Gold(e.text, words(e.text), e.request) for e in load_people()]
+
+
+def model_readings(golds: Sequence[Gold], predictions: Sequence[Prediction]) -> list[Reading]:
+    """The model's predictions on ``golds`` decoded into Requests."""
+    return [
+        Reading(to_request(g.text, g.words, p), p.tags)
+        for g, p in zip(golds, predictions, strict=True)
+    ]
+
+
+def rules_readings(golds: Sequence[Gold]) -> list[Reading]:
+    return [Reading(rules_request(g.text)) for g in golds]

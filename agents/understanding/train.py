@@ -1,0 +1,265 @@
+"""Train the understanding heads: `python -m agents.understanding.train --help`.
+
+Generated utterances of the TRAIN template families are encoded once (frozen MiniLM word
+states, cached as fp16 under runs/understanding/), the heads train on them, the epoch is
+picked on the DEV families, and the report is on the TEST families (never seen in training
+or tuning) and on the people's utterances (a test set only), beside today's rules on the same
+messages. The best epoch's weights are written to agents/understanding/checkpoint/ with the
+training log.
+"""
+
+from __future__ import annotations
+
+import argparse
+import hashlib
+import json
+import sys
+import time
+from collections.abc import Callable
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+
+import msgspec
+import numpy as np
+import torch
+
+from agents.understanding.evaluate import (
+    Gold,
+    Scores,
+    generated,
+    model_readings,
+    people,
+    rules_readings,
+    score,
+)
+from agents.understanding.model import ModelConfig, UnderstandingModel, pad
+from agents.understanding.tags import TAG_INDEX
+from agents.understanding.understander import CHECKPOINT
+from language.encoder import TextModel
+
+RUNS = Path("runs/understanding")
+LOG_FILE = "train.log"
+REPORT_FILE = "report.json"
+ENCODE_CHUNK = 2048  # utterances per encoder call, so progress shows
+
+
+@dataclass(frozen=True)
+class TrainConfig:
+    train: int = 40_000  # generated training utterances (train families)
+    dev: int = 3_000  # to pick the epoch on (dev families)
+    test: int = 3_000  # the report (test families, held out)
+    epochs: int = 10
+    batch: int = 128
+    lr: float = 2e-3
+    weight_decay: float = 0.01
+    threads: int = 2  # torch threads for encoding and training
+    seed: int = 0
+    out: Path = RUNS
+    checkpoint: Path = CHECKPOINT
+    model: ModelConfig = field(default_factory=ModelConfig)
+
+    def __post_init__(self) -> None:
+        for name in ("train", "dev", "test", "epochs", "batch", "threads"):
+            if getattr(self, name) < 1:
+                raise ValueError(f"bad {name} {getattr(self, name)!r}: at least 1")
+        if not self.lr > 0:
+            raise ValueError(f"bad lr {self.lr!r}: must be positive")
+
+
+class Report(msgspec.Struct):
+    """What training measured: the chosen epoch and every split's scores beside the rules'."""
+
+    epoch: int
+    train_utterances: int
+    dev_utterances: int
+    parameters: int
+    seconds: float
+    train: Scores
+    dev: Scores
+    test: Scores
+    people: Scores
+    rules_test: Scores
+    rules_people: Scores
+
+
+class Log:
+    """Progress lines on stderr and in the run's log file."""
+
+    def __init__(self, path: Path) -> None:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        self.path = path
+        self._file = path.open("w", encoding="utf-8")
+        self.start = time.perf_counter()
+
+    def __call__(self, line: str) -> None:
+        stamped = f"[{time.perf_counter() - self.start:7.1f}s] {line}"
+        print(stamped, file=sys.stderr, flush=True)
+        self._file.write(stamped + "\n")
+        self._file.flush()
+
+
+def encode_cached(
+    encoder: TextModel, golds: list[Gold], out: Path, name: str, log: Callable[[str], None]
+) -> list[np.ndarray]:
+    """Each message's word states, read from ``out`` when these exact messages were encoded
+    before by this encoder, else encoded and written there (fp16)."""
+    key = hashlib.sha256(encoder.version.encode())
+    for g in golds:
+        key.update("\x1f".join(g.words).encode() + b"\x1e")
+    path = out / f"states-{name}-{key.hexdigest()[:12]}.npz"
+    if path.exists():
+        cached = np.load(path)
+        flat, offsets = cached["states"], cached["offsets"]
+        log(f"{name}: {len(golds)} messages' states from {path}")
+    else:
+        chunks: list[np.ndarray] = []
+        for start in range(0, len(golds), ENCODE_CHUNK):
+            part = encoder.token_states([g.words for g in golds[start : start + ENCODE_CHUNK]])
+            chunks += [s.astype(np.float16) for s in part]
+            log(f"{name}: encoded {min(start + ENCODE_CHUNK, len(golds))}/{len(golds)}")
+        offsets = np.cumsum([0, *(len(c) for c in chunks)])
+        flat = np.concatenate(chunks) if chunks else np.zeros((0, 384), np.float16)
+        out.mkdir(parents=True, exist_ok=True)
+        np.savez(path, states=flat, offsets=offsets)
+        log(f"{name}: cached {flat.shape[0]} word states ({flat.nbytes / 1e6:.0f} MB) to {path}")
+    return [flat[offsets[i] : offsets[i + 1]] for i in range(len(golds))]
+
+
+def targets(golds: list[Gold], config: ModelConfig) -> tuple[np.ndarray, np.ndarray, list]:
+    """Label indices: intents, question kinds (-1 for a message that is not a question), tags."""
+    intent_index = {k: i for i, k in enumerate(config.intents)}
+    kind_index = {k: i for i, k in enumerate(config.question_kinds)}
+    intents = np.array([intent_index[g.request.intent] for g in golds])
+    kinds = np.array(
+        [kind_index[g.request.question.kind] if g.request.question else -1 for g in golds]
+    )
+    tags = [np.array([TAG_INDEX[t] for t in g.tags or []]) for g in golds]
+    return intents, kinds, tags
+
+
+def evaluate(
+    model: UnderstandingModel, golds: list[Gold], states: list[np.ndarray], batch: int = 512
+) -> Scores:
+    predictions = []
+    for start in range(0, len(golds), batch):
+        predictions += model.predict(states[start : start + batch])
+    return score(golds, model_readings(golds, predictions))
+
+
+def main(config: TrainConfig, log: Log | None = None) -> Report:
+    log = log or Log(config.out / LOG_FILE)
+    torch.manual_seed(config.seed)
+    rng = np.random.default_rng(config.seed)
+    started = time.perf_counter()
+    log(f"config {json.dumps(asdict(config), default=str)}")
+    sets = {
+        "train": generated("train", config.train),
+        "dev": generated("dev", config.dev),
+        "test": generated("test", config.test),
+    }
+    log(f"generated {', '.join(f'{k} {len(v)}' for k, v in sets.items())}")
+    encoder = TextModel(threads=config.threads)
+    torch.set_num_threads(config.threads)
+    states = {k: encode_cached(encoder, v, config.out, k, log) for k, v in sets.items()}
+
+    model = UnderstandingModel(config.model)
+    parameters = sum(p.numel() for p in model.parameters())
+    log(f"model: {parameters:,} parameters, {len(config.model.tags)} tags")
+    intents, kinds, tags = targets(sets["train"], config.model)
+    optimiser = torch.optim.AdamW(
+        model.parameters(), lr=config.lr, weight_decay=config.weight_decay
+    )
+    steps_per_epoch = -(-len(sets["train"]) // config.batch)
+    schedule = torch.optim.lr_scheduler.OneCycleLR(
+        optimiser, max_lr=config.lr, total_steps=config.epochs * steps_per_epoch
+    )
+    best: tuple[float, int, dict] | None = None
+    for epoch in range(1, config.epochs + 1):
+        model.train()
+        order = rng.permutation(len(sets["train"]))
+        totals: dict[str, float] = {}
+        for step in range(steps_per_epoch):
+            index = order[step * config.batch : (step + 1) * config.batch]
+            batch, lengths = pad([states["train"][i].astype(np.float32) for i in index])
+            tag_batch = torch.full(batch.shape[:2], -1, dtype=torch.long)
+            for row, i in enumerate(index):
+                tag_batch[row, : len(tags[i])] = torch.from_numpy(tags[i])
+            losses = model.losses(
+                batch, lengths, torch.from_numpy(intents[index]),
+                torch.from_numpy(kinds[index]), tag_batch,
+            )  # fmt: skip
+            optimiser.zero_grad(set_to_none=True)
+            losses["total"].backward()
+            torch.nn.utils.clip_grad_norm_(model.parameters(), 1.0)
+            optimiser.step()
+            schedule.step()
+            for k, v in losses.items():
+                totals[k] = totals.get(k, 0.0) + float(v) / steps_per_epoch
+        dev = evaluate(model, sets["dev"], states["dev"])
+        log(
+            f"epoch {epoch}/{config.epochs} loss {totals['total']:.4f} (intent "
+            f"{totals['intent']:.4f} kind {totals['kind']:.4f} tags {totals['tags']:.4f}) | dev "
+            f"intent {dev.intent_accuracy:.4f} slots {dev.slot_exact_match:.4f} request "
+            f"{dev.request_exact_match:.4f}"
+        )
+        if best is None or dev.request_exact_match > best[0]:
+            snapshot = {k: v.detach().clone() for k, v in model.state_dict().items()}
+            best = (dev.request_exact_match, epoch, snapshot)
+    assert best is not None
+    model.load_state_dict(best[2])
+    model.eval()
+    log(f"chosen epoch {best[1]} (dev request exact match {best[0]:.4f})")
+
+    people_golds = people()
+    people_states = encoder.token_states([g.words for g in people_golds])
+    report = Report(
+        epoch=best[1],
+        train_utterances=len(sets["train"]),
+        dev_utterances=len(sets["dev"]),
+        parameters=parameters,
+        seconds=round(time.perf_counter() - started, 1),
+        train=evaluate(model, sets["train"][: config.test], states["train"][: config.test]),
+        dev=evaluate(model, sets["dev"], states["dev"]),
+        test=evaluate(model, sets["test"], states["test"]),
+        people=evaluate(model, people_golds, people_states),
+        rules_test=score(sets["test"], rules_readings(sets["test"])),
+        rules_people=score(people_golds, rules_readings(people_golds)),
+    )
+    for name in ("train", "dev", "test", "people", "rules_test", "rules_people"):
+        s: Scores = getattr(report, name)
+        slots = "-" if s.slot_exact_match is None else f"{s.slot_exact_match:.4f}"
+        log(
+            f"{name:<12} n {s.n:>5} intent {s.intent_accuracy:.4f} slots {slots} request "
+            f"{s.request_exact_match:.4f} (with said {s.request_exact_match_said:.4f})"
+        )
+    model.save(config.checkpoint)
+    (config.out / REPORT_FILE).write_bytes(msgspec.json.format(msgspec.json.encode(report)))
+    log(f"saved {config.checkpoint} and {config.out / REPORT_FILE}")
+    (config.checkpoint / LOG_FILE).write_text(log.path.read_text(encoding="utf-8"))
+    return report
+
+
+FLAGS = ("train", "dev", "test", "epochs", "batch", "threads", "seed", "lr", "out", "checkpoint")
+
+
+def config_from(args: argparse.Namespace) -> TrainConfig:
+    """The TrainConfig the flags name (a flag left out keeps TrainConfig's default); a bad
+    value exits naming it. `tabletalk train-understanding` and `-m` both parse into this."""
+    given = {k: getattr(args, k) for k in FLAGS if getattr(args, k, None) is not None}
+    for k in ("out", "checkpoint"):
+        if k in given:
+            given[k] = Path(given[k])
+    try:
+        return TrainConfig(**given)
+    except ValueError as error:
+        raise SystemExit(f"train-understanding: {error}") from None
+
+
+if __name__ == "__main__":
+    cli = argparse.ArgumentParser(
+        prog="python -m agents.understanding.train", description=__doc__.split("\n\n")[0]
+    )
+    for flag in FLAGS:
+        kind = {"lr": float, "out": str, "checkpoint": str}.get(flag, int)
+        cli.add_argument(f"--{flag}", type=kind, help=f"default {getattr(TrainConfig(), flag)}")
+    main(config_from(cli.parse_args()))
