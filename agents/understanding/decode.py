@@ -1,0 +1,173 @@
+"""Tagged words -> a Request: the one place spans become actions, targets, clauses and a
+question (issue 13). The model calls it on its predicted tags, the generator's tests on the
+gold ones, so both read a sentence by the same rules:
+
+- each ``V.<verb>`` span starts an action; the SUBJ/DEST/REGION/PERSON/REL spans after it
+  belong to it. An object span with no verb before it (a preference "reds top left", a
+  follow-up "now the green one too") starts an action of its own: verb ``stack`` when it goes
+  onto an object that is not a receptacle, ``place`` otherwise. A second SUBJ starts another.
+- an action without a SUBJ is ellipsis (subject None, "the same as before").
+- the target is the DEST, REGION or PERSON span; when there is none, the last relation
+  (REL + ANCHOR [+ ANCHOR2]) of an action that puts something down is the target ("put X to
+  the left of Y"). Every other relation describes the object span just before it ("the block
+  left of the cube").
+- attributes inside an object span come from :func:`agents.understanding.lexicon.normalise`.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+from agents.understanding.lexicon import normalise
+from agents.understanding.tags import Span, join_words, spans
+from bus.request_messages import (
+    Action,
+    Clause,
+    ObjectRef,
+    Question,
+    Relation,
+    Request,
+    Target,
+)
+
+ACTION_INTENTS = frozenset({"instruction", "preference", "correction"})
+QUESTION_INTENT = "question"
+UNKNOWN_QUESTION = "other"
+NO_TARGET_VERBS = frozenset({"pick", "sort", "tidy", "tower"})  # a relation there describes
+IMPLICIT_VERB = "place"
+IMPLICIT_ONTO_OBJECT_VERB = "stack"
+
+
+@dataclass
+class _RelationSpan:
+    relation: Relation
+    owner: ObjectRef | None  # the object span just before it
+    end: int
+
+
+@dataclass
+class _ActionDraft:
+    verb: str | None
+    start: int
+    end: int
+    subject: ObjectRef | None = None
+    targets: list[Target] = field(default_factory=list)
+    relations: list[_RelationSpan] = field(default_factory=list)
+
+    def finish(self, ws: list[str]) -> Action:
+        target = self.targets[0] if self.targets else None
+        described = self.relations
+        if target is None and self.relations and self.verb not in NO_TARGET_VERBS:
+            target = Target(relation=self.relations[-1].relation)
+            described = self.relations[:-1]
+        for rel in described:
+            if rel.owner is not None and rel.owner.relation is None:
+                rel.owner.relation = rel.relation
+        verb = self.verb
+        if verb is None:
+            onto_object = target is not None and target.object is not None
+            onto_object = onto_object and target.object.receptacle is None  # type: ignore[union-attr]
+            verb = IMPLICIT_ONTO_OBJECT_VERB if onto_object else IMPLICIT_VERB
+        return Action(
+            verb=verb,  # type: ignore[arg-type]
+            subject=self.subject,
+            target=target,
+            said=join_words(ws[self.start : self.end]),
+        )
+
+
+def _object(ws: list[str], span: Span) -> ObjectRef:
+    ref = normalise(span.role, ws[span.start : span.end])
+    assert isinstance(ref, ObjectRef)
+    return ref
+
+
+def decode(
+    ws: list[str], tags: list[str], intent: str, question_kind: str | None, text: str
+) -> Request:
+    """The Request that ``tags`` (one per word of ``ws``) say, for a message of ``intent``."""
+    if len(ws) != len(tags):
+        raise ValueError(f"decode: {len(ws)} words but {len(tags)} tags")
+    found = spans(tags)
+    drafts: list[_ActionDraft] = []
+    clauses: list[Clause] = []
+    question_object: ObjectRef | None = None
+    loose: list[_RelationSpan] = []  # relations outside any action (a question's)
+    last_object: ObjectRef | None = None
+    current: _ActionDraft | None = None
+
+    def action_for(span: Span, opens_on_subject: bool = False) -> _ActionDraft:
+        nonlocal current
+        if current is None or (opens_on_subject and current.subject is not None):
+            current = _ActionDraft(verb=None, start=span.start, end=span.end)
+            drafts.append(current)
+        current.end = max(current.end, span.end)
+        return current
+
+    i = 0
+    while i < len(found):
+        span = found[i]
+        role = span.role
+        if role.startswith("V."):
+            current = _ActionDraft(verb=role[2:], start=span.start, end=span.end)
+            drafts.append(current)
+        elif role == "SUBJ":
+            draft = action_for(span, opens_on_subject=True)
+            draft.subject = last_object = _object(ws, span)
+        elif role == "DEST":
+            last_object = _object(ws, span)
+            action_for(span).targets.append(Target(object=last_object))
+        elif role == "REGION":
+            named = normalise(role, ws[span.start : span.end])
+            action_for(span).targets.append(Target(region=named))  # type: ignore[arg-type]
+        elif role == "PERSON":
+            action_for(span).targets.append(Target(person=True))
+        elif role.startswith("REL."):
+            anchor = second = None
+            end = span.end
+            if i + 1 < len(found) and found[i + 1].role == "ANCHOR":
+                i += 1
+                anchor, end = _object(ws, found[i]), found[i].end
+                if i + 1 < len(found) and found[i + 1].role == "ANCHOR2":
+                    i += 1
+                    second, end = _object(ws, found[i]), found[i].end
+            if anchor is not None:
+                relation = Relation(kind=role[4:], anchor=anchor, second=second)  # type: ignore[arg-type]
+                rel = _RelationSpan(relation, last_object, end)
+                if current is not None:
+                    current.relations.append(rel)
+                    current.end = max(current.end, end)
+                else:
+                    loose.append(rel)
+                last_object = anchor
+        elif role.startswith("CL.") or role == "AVOID":
+            kind = "no_touch" if role == "AVOID" else role[3:]
+            obj, start, end = None, span.start, span.end
+            if role == "AVOID":
+                obj = _object(ws, span)
+            elif i + 1 < len(found) and found[i + 1].role == "AVOID":
+                i += 1
+                obj, end = _object(ws, found[i]), found[i].end
+            clauses.append(Clause(kind=kind, object=obj, said=join_words(ws[start:end])))  # type: ignore[arg-type]
+        elif role == "QOBJ":
+            question_object = last_object = _object(ws, span)
+        i += 1
+
+    for rel in loose:
+        if rel.owner is not None and rel.owner.relation is None:
+            rel.owner.relation = rel.relation
+    actions = [draft.finish(ws) for draft in drafts] if intent in ACTION_INTENTS else []
+    question = None
+    if intent == QUESTION_INTENT:
+        question = Question(
+            kind=question_kind or UNKNOWN_QUESTION,  # type: ignore[arg-type]
+            object=question_object,
+            said=join_words(ws),
+        )
+    return Request(
+        text=text,
+        intent=intent,  # type: ignore[arg-type]
+        actions=actions,
+        clauses=clauses if intent in ACTION_INTENTS else [],
+        question=question,
+    )

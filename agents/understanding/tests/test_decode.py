@@ -1,0 +1,155 @@
+"""decode() on sentences from issue 13, tagged by hand: what each span becomes."""
+
+from __future__ import annotations
+
+from agents.understanding.decode import decode
+from agents.understanding.tags import TAGS, spans, words
+from bus.request_messages import ObjectRef
+
+
+def _tagged(text: str, roles: list[tuple[str, str]]) -> tuple[list[str], list[str]]:
+    """Words and BIO tags from (words, role) chunks; role "O" for untagged words."""
+    ws: list[str] = []
+    tags: list[str] = []
+    for chunk, role in roles:
+        chunk_words = words(chunk)
+        ws += chunk_words
+        tags += [
+            "O" if role == "O" else ("B-" if i == 0 else "I-") + role
+            for i, _ in enumerate(chunk_words)
+        ]
+    assert ws == words(text)
+    return ws, tags
+
+
+def test_relative_placement_left_of() -> None:
+    text = "put the blue triangle to the left of the red cylinder"
+    ws, tags = _tagged(
+        text,
+        [
+            ("put", "V.place"),
+            ("the blue triangle", "SUBJ"),
+            ("to the left of", "REL.left_of"),
+            ("the red cylinder", "ANCHOR"),
+        ],
+    )
+    request = decode(ws, tags, "instruction", None, text)
+    (action,) = request.actions
+    assert action.verb == "place"
+    assert action.subject == ObjectRef(said="the blue triangle", color="blue", shape="triangle")
+    assert action.target is not None and action.target.relation is not None
+    assert action.target.relation.kind == "left_of"
+    assert action.target.relation.anchor.color == "red"
+    assert action.target.relation.anchor.shape == "cylinder"
+    assert action.said == text
+
+
+def test_tower_of_all_blocks() -> None:
+    text = "stack all the blocks into one tower"
+    ws, tags = _tagged(
+        text, [("stack", "V.tower"), ("all the blocks", "SUBJ"), ("into one tower", "O")]
+    )
+    (action,) = decode(ws, tags, "instruction", None, text).actions
+    assert action.verb == "tower"
+    assert action.subject == ObjectRef(said="all the blocks", shape="block", every=True)
+    assert action.target is None
+
+
+def test_two_actions_with_then_and_a_one_reference() -> None:
+    text = "put the red cube on the blue one and then move the green one to the top right"
+    ws, tags = _tagged(
+        text,
+        [
+            ("put", "V.stack"),
+            ("the red cube", "SUBJ"),
+            ("on", "O"),
+            ("the blue one", "DEST"),
+            ("and then", "O"),
+            ("move", "V.place"),
+            ("the green one", "SUBJ"),
+            ("to", "O"),
+            ("the top right", "REGION"),
+        ],
+    )
+    first, second = decode(ws, tags, "instruction", None, text).actions
+    assert (first.verb, first.subject.color, first.subject.shape) == ("stack", "red", "cube")  # type: ignore[union-attr]
+    assert first.target is not None and first.target.object == ObjectRef(
+        said="the blue one", color="blue"
+    )
+    assert first.said == "put the red cube on the blue one"
+    assert (second.verb, second.subject.color) == ("place", "green")  # type: ignore[union-attr]
+    assert second.target is not None and second.target.region == "top_right"
+
+
+def test_ellipsis_pronoun_clause_and_reference_relation() -> None:
+    text = "pick up the cube next to the bowl and put it in the bin without touching the red bar"
+    ws, tags = _tagged(
+        text,
+        [
+            ("pick up", "V.pick"),
+            ("the cube", "SUBJ"),
+            ("next to", "REL.next_to"),
+            ("the bowl", "ANCHOR"),
+            ("and", "O"),
+            ("put", "V.place"),
+            ("it", "SUBJ"),
+            ("in", "O"),
+            ("the bin", "DEST"),
+            ("without touching", "CL.no_touch"),
+            ("the red bar", "AVOID"),
+        ],
+    )
+    request = decode(ws, tags, "instruction", None, text)
+    pick, place = request.actions
+    assert pick.target is None  # a relation after "pick up X" describes X
+    assert pick.subject is not None and pick.subject.relation is not None
+    assert (pick.subject.relation.kind, pick.subject.relation.anchor.name) == ("next_to", "bowl")
+    assert place.subject == ObjectRef(said="it", pronoun="it")
+    assert place.target is not None and place.target.object is not None
+    assert place.target.object.receptacle == "bin"
+    (clause,) = request.clauses
+    assert (clause.kind, clause.said) == ("no_touch", "without touching the red bar")
+    assert clause.object is not None and (clause.object.color, clause.object.shape) == (
+        "red",
+        "bar",
+    )
+
+
+def test_greeting_before_a_question_and_ordinal_reference() -> None:
+    text = "hey, what colour is the bar on the left?"
+    ws, tags = _tagged(
+        text, [("hey , what colour is", "O"), ("the bar on the left", "QOBJ"), ("?", "O")]
+    )
+    request = decode(ws, tags, "question", "color", text)
+    assert request.actions == [] and request.question is not None
+    assert request.question.kind == "color"
+    obj = request.question.object
+    assert obj is not None and (obj.shape, obj.ordinal, obj.ordinal_axis) == ("bar", 1, "left")
+
+
+def test_preference_without_a_verb_and_regions() -> None:
+    text = "I like red things in the upper left corner"
+    ws, tags = _tagged(
+        text,
+        [("I like", "O"), ("red things", "SUBJ"), ("in", "O"), ("the upper left corner", "REGION")],
+    )
+    (action,) = decode(ws, tags, "preference", None, text).actions
+    assert action.verb == "place" and action.target is not None
+    assert action.target.region == "top_left"
+    assert action.subject == ObjectRef(said="red things", color="red", every=True)
+
+
+def test_typo_is_read_through_and_other_intents_carry_no_actions() -> None:
+    text = "put the bleu cube in the crate"
+    ws, tags = _tagged(
+        text, [("put", "V.place"), ("the bleu cube", "SUBJ"), ("in", "O"), ("the crate", "DEST")]
+    )
+    (action,) = decode(ws, tags, "instruction", None, text).actions
+    assert action.subject is not None and action.subject.color == "blue"
+    assert decode(ws, tags, "thanks", None, text).actions == []
+
+
+def test_ill_formed_tags_still_decode() -> None:
+    """A model's I- with no B- before it opens a span rather than failing."""
+    assert spans(["I-SUBJ", "I-SUBJ", "O", "I-DEST"]) == [("SUBJ", 0, 2), ("DEST", 3, 4)]
+    assert TAGS[0] == "O" and len(TAGS) == len(set(TAGS))
