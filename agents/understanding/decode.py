@@ -6,8 +6,15 @@ gold ones, so both read a sentence by the same rules:
   belong to it. An object span with no verb before it (a preference "reds top left", a
   follow-up "now the green one too") starts an action of its own: verb ``stack`` when it goes
   onto an object that is not a receptacle, ``place`` otherwise. A second SUBJ starts another.
-- an action without a SUBJ is ellipsis (subject None, "the same as before").
-- the target is the DEST, REGION or PERSON span; when there is none, the last relation
+- an action without a SUBJ is ellipsis (subject None, "the same as before"); a verbless
+  follow-up with no target ("now the green one too") takes ``previous_verb`` (the turn
+  before's) when the caller knows it. ``give`` with no target gives to the person.
+- a fronted object with no action of its own ("the cube by the bowl, stick it on the
+  tray") is the subject of the pronoun of the action after it.
+- a question's ``said`` is the message without its leading greeting or fillers, up to its
+  first question mark.
+- the target is the DEST, REGION or PERSON span (the last, when a self-repair names two);
+  when there is none, the last relation
   (REL + ANCHOR [+ ANCHOR2]) of an action that puts something down is the target ("put X to
   the left of Y"). Every other relation describes the object span just before it ("the block
   left of the cube").
@@ -18,7 +25,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
-from agents.understanding.lexicon import normalise
+from agents.understanding.lexicon import normalise, without_leading_noise
 from agents.understanding.tags import Span, join_words, spans
 from bus.request_messages import (
     Action,
@@ -36,6 +43,9 @@ UNKNOWN_QUESTION = "other"
 NO_TARGET_VERBS = frozenset({"pick", "sort", "tidy", "tower"})  # a relation there describes
 IMPLICIT_VERB = "place"
 IMPLICIT_ONTO_OBJECT_VERB = "stack"
+GIVE = "give"
+QUESTION_END = "?"
+FRONTED_PRONOUNS = frozenset({"it", "that", "this"})
 
 
 @dataclass
@@ -54,8 +64,12 @@ class _ActionDraft:
     targets: list[Target] = field(default_factory=list)
     relations: list[_RelationSpan] = field(default_factory=list)
 
-    def finish(self, ws: list[str]) -> Action:
-        target = self.targets[0] if self.targets else None
+    def is_fronted_object(self) -> bool:
+        """An object said on its own before the action that handles it."""
+        return self.verb is None and self.subject is not None and not self.targets
+
+    def finish(self, ws: list[str], previous_verb: str | None) -> Action:
+        target = self.targets[-1] if self.targets else None  # "not the bin, the tray": the last
         described = self.relations
         if target is None and self.relations and self.verb not in NO_TARGET_VERBS:
             target = Target(relation=self.relations[-1].relation)
@@ -64,10 +78,14 @@ class _ActionDraft:
             if rel.owner is not None and rel.owner.relation is None:
                 rel.owner.relation = rel.relation
         verb = self.verb
-        if verb is None:
+        if verb is None and target is None and previous_verb is not None:
+            verb = previous_verb
+        elif verb is None:
             onto_object = target is not None and target.object is not None
             onto_object = onto_object and target.object.receptacle is None  # type: ignore[union-attr]
             verb = IMPLICIT_ONTO_OBJECT_VERB if onto_object else IMPLICIT_VERB
+        if verb == GIVE and target is None:
+            target = Target(person=True)
         return Action(
             verb=verb,  # type: ignore[arg-type]
             subject=self.subject,
@@ -82,10 +100,43 @@ def _object(ws: list[str], span: Span) -> ObjectRef:
     return ref
 
 
+def _merge_fronted(drafts: list[_ActionDraft]) -> list[_ActionDraft]:
+    """ "the cube by the bowl, stick it on the tray": the fronted object replaces the pronoun."""
+    merged: list[_ActionDraft] = []
+    for i, draft in enumerate(drafts):
+        after = drafts[i + 1] if i + 1 < len(drafts) else None
+        pronoun = after.subject.pronoun if after and after.subject else None
+        if (
+            after is not None
+            and draft.is_fronted_object()
+            and after.verb is not None
+            and pronoun in FRONTED_PRONOUNS
+        ):
+            for rel in draft.relations:  # "the cube by the bowl": they describe it
+                if rel.owner is not None and rel.owner.relation is None:
+                    rel.owner.relation = rel.relation
+            after.subject = draft.subject
+            continue
+        merged.append(draft)
+    return merged
+
+
+def question_said(ws: list[str]) -> str:
+    start = without_leading_noise(ws)
+    end = next((i for i in range(start, len(ws)) if ws[i] == QUESTION_END), len(ws))
+    return join_words(ws[start:end])
+
+
 def decode(
-    ws: list[str], tags: list[str], intent: str, question_kind: str | None, text: str
+    ws: list[str],
+    tags: list[str],
+    intent: str,
+    question_kind: str | None,
+    text: str,
+    previous_verb: str | None = None,
 ) -> Request:
-    """The Request that ``tags`` (one per word of ``ws``) say, for a message of ``intent``."""
+    """The Request that ``tags`` (one per word of ``ws``) say, for a message of ``intent``;
+    ``previous_verb`` is the verb of the turn before, for a follow-up that leaves it out."""
     if len(ws) != len(tags):
         raise ValueError(f"decode: {len(ws)} words but {len(tags)} tags")
     found = spans(tags)
@@ -156,13 +207,17 @@ def decode(
     for rel in loose:
         if rel.owner is not None and rel.owner.relation is None:
             rel.owner.relation = rel.relation
-    actions = [draft.finish(ws) for draft in drafts] if intent in ACTION_INTENTS else []
+    actions = (
+        [draft.finish(ws, previous_verb) for draft in _merge_fronted(drafts)]
+        if intent in ACTION_INTENTS
+        else []
+    )
     question = None
     if intent == QUESTION_INTENT:
         question = Question(
             kind=question_kind or UNKNOWN_QUESTION,  # type: ignore[arg-type]
             object=question_object,
-            said=join_words(ws),
+            said=question_said(ws),
         )
     return Request(
         text=text,

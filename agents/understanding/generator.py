@@ -62,8 +62,12 @@ P_END_PUNCT = 0.6
 P_SIZE = 0.2
 P_COLOR = 0.8
 P_HOUSEHOLD_COLOR = 0.1
+MIN_GROUP_FOR_DEV = 4  # smaller groups give dev nothing, so train keeps two families
+ENTITY_IDS = 12  # "object 0" .. "object 11"
 MAX_ATTEMPTS_PER_EXAMPLE = 20  # distinct texts: tries before generate() gives up
 
+NO_SPACE_BEFORE = frozenset({",", ".", "?", "!", ":", "-", "_", ">"})  # as typed: "corner,"
+NO_SPACE_AFTER = frozenset({"-", "_", "<"})  # "top-left", "<obj_2>"
 KEYBOARD_NEIGHBOURS = {
     "a": "qsz", "b": "vgn", "c": "xdv", "d": "sfe", "e": "wrd", "f": "dgr", "g": "fht",
     "h": "gjy", "i": "uok", "j": "hku", "k": "jli", "l": "kop", "m": "nk", "n": "bmj",
@@ -115,8 +119,9 @@ def _stable_hash(text: str) -> str:
 
 @cache
 def family_splits() -> dict[str, Split]:
-    """Within each group, families ordered by a hash of their id: the first goes to test,
-    the second to dev (groups of three or more), the rest to train. A group of one trains."""
+    """Within each group, families ordered by a hash of their id: the first goes to test
+    (groups of two or more), the second to dev (groups of MIN_GROUP_FOR_DEV or more), the
+    rest to train, so every group keeps at least two families to train on where it can."""
     groups: dict[str, list[str]] = {}
     for fam in families():
         groups.setdefault(fam.group, []).append(fam.id)
@@ -124,10 +129,10 @@ def family_splits() -> dict[str, Split]:
     for ids in groups.values():
         ordered = sorted(ids, key=_stable_hash)
         for i, fid in enumerate(ordered):
-            if len(ordered) >= 3 and i < 2:
-                splits[fid] = "test" if i == 0 else "dev"
-            elif len(ordered) == 2 and i == 0:
+            if i == 0 and len(ordered) >= 2:
                 splits[fid] = "test"
+            elif i == 1 and len(ordered) >= MIN_GROUP_FOR_DEV:
+                splits[fid] = "dev"
             else:
                 splits[fid] = "train"
     return splits
@@ -180,12 +185,14 @@ class _Builder:
     clauses: list[Clause] = field(default_factory=list)
     question_object: ObjectRef | None = None
     last_object: ObjectRef | None = None  # what a {REF} relation describes
+    fronted: ObjectRef | None = None  # {FRONT}: the subject the next pronoun stands for
+    template_start: int = 0  # where the template's words begin, after a greeting
     gerund_next_verb: bool = False
 
     # words ----------------------------------------------------------------
-    def plain(self, text: str) -> None:
+    def plain(self, text: str, typos: bool = True) -> None:
         for w in words(text):
-            self.ws.append(self._typo(w))
+            self.ws.append(self._typo(w) if typos else w)
             self.tags.append("O")
 
     def tagged(self, role: str, phrase: list[str]) -> tuple[int, int]:
@@ -224,6 +231,9 @@ class _Builder:
     # actions -------------------------------------------------------------
     def current(self, start: int, new: bool = False) -> _ActionGold:
         if new or not self.actions:
+            if self.family.verb is None and self.family.intent not in ACTION_INTENTS:
+                self.actions.append(_ActionGold(verb="place", start=start, end=start))
+                return self.actions[-1]  # words of an action in an undo or unknown: dropped
             if self.family.verb is None:
                 raise ValueError(
                     f"family {self.family.id!r}: an object slot with no verb before it needs "
@@ -314,10 +324,7 @@ def _receptacle(rng: random.Random, det: str, role: str) -> tuple[list[str], Obj
     if rng.random() < P_HOUSEHOLD_COLOR:
         color, cword = _pick_value(rng, lex.colors)
         body = [*words(cword), *body]
-    if receptacle in lex.names and role != "DEST":
-        ref = ObjectRef(color=color, name=receptacle)  # "next to the bowl": the dish
-    else:
-        ref = ObjectRef(color=color, receptacle=receptacle)
+    ref = ObjectRef(color=color, receptacle=receptacle)  # a bowl too, wherever it is said
     return _article(rng, det, body[0]) + body, ref
 
 
@@ -521,7 +528,27 @@ def _which(rng: random.Random, det: str, role: str) -> tuple[list[str], ObjectRe
     return body, ObjectRef(color=color, shape=shape, superlative=superlative)  # type: ignore[arg-type]
 
 
+def _entity(rng: random.Random, det: str, role: str) -> tuple[list[str], ObjectRef]:
+    """An object named by the id the app shows: "object 2", "<obj_2>"."""
+    entity = rng.randrange(ENTITY_IDS)
+    word = _choose(rng, lexicon().entity_words)
+    said = f"<obj_{entity}>" if rng.random() < 0.4 else f"{word} {entity}"
+    return words(said), ObjectRef(entity=entity)
+
+
+def _favourite(rng: random.Random, det: str, role: str) -> tuple[list[str], ObjectRef]:
+    lex = lexicon()
+    shape = None
+    noun = "one"
+    if rng.random() < 0.6:
+        shape, noun = _pick_value(rng, lex.shapes)
+    body = ["my", _choose(rng, lex.favourite), *words(noun)]
+    return body, ObjectRef(favourite=True, shape=shape)
+
+
 _OBJECT_KINDS: dict[str, ObjectMaker] = {
+    "entity": _entity,
+    "favourite": _favourite,
     "plural": _plural,
     "shape": _shape,
     "which": _which,
@@ -593,8 +620,12 @@ def _slot(b: _Builder, slot: str) -> None:
         b.gerund_next_verb = False
         start, end = b.tagged(role, phrase)
         b.actions.append(_ActionGold(verb=verb, start=start, end=end))
+    elif role == "FRONT":
+        b.fronted, _, _ = _object_span(b, "SUBJ", kind or "thing", det or "the")
     elif role in ("SUBJ", "DEST", "QOBJ"):
         ref, start, end = _object_span(b, role, kind or "thing", det or "the")
+        if role == "SUBJ" and b.fronted is not None:
+            ref, b.fronted = b.fronted, None  # "the cube by the bowl, stick it on the tray"
         if role == "QOBJ":
             b.question_object = ref
         elif role == "DEST":
@@ -658,11 +689,11 @@ def _fill(b: _Builder, template: str) -> None:
     tokens = _parsed(template)
     fam = b.family
     if fam.intent != "greeting" and rng.random() < P_GREETING:
-        b.plain(_choose(rng, lex.greetings))
+        b.plain(_choose(rng, lex.greetings), typos=False)  # a question's said starts after it
         if rng.random() < 0.6:
             b.plain(",")
     if fam.intent in ("preference", "correction") and rng.random() < P_HEDGE:
-        b.plain(_choose(rng, lex.hedges))
+        b.plain(_choose(rng, lex.hedges), typos=False)
     starts_with_verb = tokens[0].startswith("{V.")
     if fam.intent == "instruction" and starts_with_verb and rng.random() < P_POLITE_PREFIX:
         if "=" not in tokens[0] and rng.random() < 0.2:  # a lexicon verb has its gerund
@@ -670,6 +701,7 @@ def _fill(b: _Builder, template: str) -> None:
             b.gerund_next_verb = True
         else:
             b.plain(_choose(rng, lex.politeness.prefix))
+    b.template_start = len(b.ws)
     for i, token in enumerate(tokens):
         if i and rng.random() < P_FILLER:
             b.plain(_choose(rng, lex.fillers))
@@ -695,38 +727,43 @@ def _render(rng: random.Random, ws: list[str]) -> str:
             shown = shown[:1].upper() + shown[1:]
         if shown == "i" or shown.startswith("i'"):
             shown = "I" + shown[1:]
-        if out and (w in (",", ".", "?", "!") or w == "-" or out[-1].endswith("-")):
+        decimal = i >= 2 and ws[i - 1] == "." and ws[i - 2].isdigit() and w.isdigit()  # 0.1
+        if out and (w in NO_SPACE_BEFORE or out[-1][-1:] in NO_SPACE_AFTER or decimal):
             out[-1] += shown
         else:
             out.append(shown)
     return " ".join(out)
 
 
+def _action(b: _Builder, gold: _ActionGold) -> Action:
+    target = gold.target
+    if gold.verb == "give" and target is None:
+        target = Target(person=True)  # "can I have the apple": to the person
+    said = join_words(b.ws[gold.start : gold.end])
+    return Action(verb=gold.verb, subject=gold.subject, target=target, said=said)  # type: ignore[arg-type]
+
+
+def _question(b: _Builder) -> Question:
+    """The question as asked: after any greeting, up to its first question mark."""
+    asked = b.ws[b.template_start :]
+    if "?" in asked:
+        asked = asked[: asked.index("?")]
+    kind = b.family.question or "other"
+    return Question(kind=kind, object=b.question_object, said=join_words(asked))  # type: ignore[arg-type]
+
+
 def _example(rng: random.Random, fam: Family, index: int) -> Example:
     b = _Builder(rng=rng, family=fam)
     _fill(b, fam.templates[index])
     text = _render(rng, b.ws)
-    actions: list[Action] = []
-    clauses: list[Clause] = []
-    question = None
-    if fam.intent in ACTION_INTENTS:
-        actions = [
-            Action(
-                verb=a.verb,
-                subject=a.subject,
-                target=a.target,
-                said=join_words(b.ws[a.start : a.end]),
-            )  # type: ignore[arg-type]
-            for a in b.actions
-        ]
-        clauses = b.clauses
-    elif fam.intent == "question":
-        question = Question(
-            kind=fam.question or "other", object=b.question_object, said=join_words(b.ws)
-        )  # type: ignore[arg-type]
+    acts = fam.intent in ACTION_INTENTS
     request = Request(
-        text=text, intent=fam.intent, actions=actions, clauses=clauses, question=question
-    )  # type: ignore[arg-type]
+        text=text,
+        intent=fam.intent,  # type: ignore[arg-type]
+        actions=[_action(b, a) for a in b.actions] if acts else [],
+        clauses=b.clauses if acts else [],
+        question=_question(b) if fam.intent == "question" else None,
+    )
     return Example(
         text=text,
         words=b.ws,

@@ -8,6 +8,7 @@ them, typed, and turns a tagged span's words into a value with :func:`normalise`
 from __future__ import annotations
 
 from functools import cache, lru_cache
+from itertools import pairwise
 from pathlib import Path
 
 import msgspec
@@ -20,7 +21,6 @@ LEXICON_PATH = Path(__file__).parent / "data" / "lexicon.json"
 MAX_PHRASE_WORDS = 5
 MIN_FUZZY_LENGTH = 4  # shorter words are too easily one edit from another word
 AMBIGUOUS_COLOR_NAME = "orange"  # a colour before a noun, the fruit otherwise
-AMBIGUOUS_RECEPTACLE_NAME = "bowl"  # a receptacle where things go (DEST), the dish otherwise
 
 
 class Politeness(msgspec.Struct, forbid_unknown_fields=True):
@@ -54,6 +54,8 @@ class Lexicon(msgspec.Struct, forbid_unknown_fields=True):
     ordinal_axes: dict[str, list[str]]
     extremes: dict[str, list[str]]
     superlatives: dict[str, list[str]]
+    favourite: list[str]  # "my favourite block": the profile fills it in
+    entity_words: list[str]  # "object 2", "<obj_2>": named by its id
     regions: dict[str, list[str]]
     region_words: dict[str, list[str]]
     relations: dict[str, list[str]]
@@ -143,6 +145,7 @@ def _object_phrases() -> dict[tuple[str, ...], tuple[Feature, ...]]:
         ("quantifier", lex.quantifiers),
         ("everything", lex.everything),
         ("det", lex.determiners),
+        ("favourite", lex.favourite),
     ):
         for phrase in phrases:
             add(phrase, (kind, None))
@@ -158,7 +161,7 @@ def _region_words() -> dict[str, str]:
 def _vocabulary() -> frozenset[str]:
     """Every word the decoder reads a value from: what a typo is corrected towards."""
     found = {w for key in _object_phrases() for w in key}
-    found |= set(_region_words())
+    found |= set(_region_words()) | set(lexicon().entity_words)
     return frozenset(found)
 
 
@@ -240,7 +243,7 @@ def _is_head(feature: Feature) -> bool:
 
 def _resolve(features: list[Feature], role: str) -> list[Feature]:
     """Pick one reading of each ambiguous phrase: "orange" is a colour before a noun and the
-    fruit otherwise; "bowl" is a receptacle where something is put (DEST), the dish otherwise."""
+    fruit otherwise."""
     resolved: list[Feature] = []
     for i, (kind, value) in enumerate(features):
         if kind != "ambiguous":
@@ -251,16 +254,26 @@ def _resolve(features: list[Feature], role: str) -> list[Feature]:
             head_after = any(_is_head(f) for f in features[i + 1 :])
             pick = "color" if head_after else "name"
             resolved.append((pick, options[pick]))
-        elif "receptacle" in options:
-            pick = "receptacle" if role == "DEST" else "name"
-            resolved.append((pick, options[pick]))
         else:
             resolved.append(next(iter(options.items())))
     return resolved
 
 
+def _entity(ws: list[str]) -> int | None:
+    """The id an object is named by ("object 2", "obj 3", "<obj_2>"), or None."""
+    said = [w for w in ws if not is_punct(w)]
+    for before, word in pairwise(said):
+        if word.isdigit() and canonical(before) in lexicon().entity_words:
+            return int(word)
+    return None
+
+
 def object_ref(role: str, ws: list[str]) -> ObjectRef:
-    """The description an object span gives ("the second big red block from the left")."""
+    """The description an object span gives ("the second big red block from the left").
+    An object named by its id is that id and nothing else."""
+    entity = _entity(ws)
+    if entity is not None:
+        return ObjectRef(said=join_words(ws), entity=entity)
     fields: dict[str, object] = {}
     every = False
     for kind, value in _resolve(_features([canonical(w) for w in ws if not is_punct(w)]), role):
@@ -271,6 +284,8 @@ def object_ref(role: str, ws: list[str]) -> ObjectRef:
         elif kind == "extreme":
             fields.setdefault("ordinal", 1)
             fields.setdefault("ordinal_axis", value)
+        elif kind == "favourite":
+            fields["favourite"] = True
         elif kind == "axis":
             fields.setdefault("ordinal_axis", value)
         elif field in ("color", "shape", "size", "name", "category", "receptacle", "pronoun",
@@ -287,6 +302,28 @@ def region(ws: list[str]) -> str | None:
     if vertical and horizontal:
         return f"{vertical}_{horizontal}"
     return horizontal or vertical or ("center" if "center" in axes else None)
+
+
+@cache
+def _leading_noise() -> frozenset[tuple[str, ...]]:
+    lex = lexicon()
+    return frozenset(tuple(p.split()) for p in [*lex.greetings, *lex.fillers, *lex.hedges])
+
+
+def without_leading_noise(ws: list[str]) -> int:
+    """Where a message starts after its greeting, fillers and punctuation ("hey, um what
+    ..."): the index of its first word that says something."""
+    noise = _leading_noise()
+    i = 0
+    while i < len(ws):
+        if is_punct(ws[i]):
+            i += 1
+            continue
+        n = next((n for n in (3, 2, 1) if tuple(ws[i : i + n]) in noise), 0)
+        if not n:
+            break
+        i += n
+    return i
 
 
 def normalise(role: str, ws: list[str]) -> ObjectRef | str | None:

@@ -103,7 +103,10 @@ def test_ellipsis_pronoun_clause_and_reference_relation() -> None:
     pick, place = request.actions
     assert pick.target is None  # a relation after "pick up X" describes X
     assert pick.subject is not None and pick.subject.relation is not None
-    assert (pick.subject.relation.kind, pick.subject.relation.anchor.name) == ("next_to", "bowl")
+    assert (pick.subject.relation.kind, pick.subject.relation.anchor.receptacle) == (
+        "next_to",
+        "bowl",
+    )
     assert place.subject == ObjectRef(said="it", pronoun="it")
     assert place.target is not None and place.target.object is not None
     assert place.target.object.receptacle == "bin"
@@ -153,3 +156,40 @@ def test_ill_formed_tags_still_decode() -> None:
     """A model's I- with no B- before it opens a span rather than failing."""
     assert spans(["I-SUBJ", "I-SUBJ", "O", "I-DEST"]) == [("SUBJ", 0, 2), ("DEST", 3, 4)]
     assert TAGS[0] == "O" and len(TAGS) == len(set(TAGS))
+
+
+def test_fronted_object_is_the_pronouns_subject() -> None:
+    text = "the cube by the bowl, stick it on the tray"
+    ws, tags = _tagged(
+        text,
+        [("the cube", "SUBJ"), ("by", "REL.next_to"), ("the bowl", "ANCHOR"), (",", "O"),
+         ("stick", "V.place"), ("it", "SUBJ"), ("on", "O"), ("the tray", "DEST")],
+    )  # fmt: skip
+    (action,) = decode(ws, tags, "instruction", None, text).actions
+    assert action.subject is not None and action.subject.shape == "cube"
+    assert (
+        action.subject.relation is not None and action.subject.relation.anchor.receptacle == "bowl"
+    )
+    assert action.said == "stick it on the tray"
+
+
+def test_follow_up_takes_the_previous_verb_and_give_goes_to_the_person() -> None:
+    text = "now the green one too"
+    ws, tags = _tagged(text, [("now", "O"), ("the green one", "SUBJ"), ("too", "O")])
+    (alone,) = decode(ws, tags, "instruction", None, text).actions
+    (after_stack,) = decode(ws, tags, "instruction", None, text, previous_verb="stack").actions
+    assert (alone.verb, after_stack.verb, after_stack.target) == ("place", "stack", None)
+    text = "can I have the apple"
+    ws, tags = _tagged(text, [("can i have", "V.give"), ("the apple", "SUBJ")])
+    (give,) = decode(ws, tags, "instruction", None, text).actions
+    assert give.target is not None and give.target.person
+
+
+def test_question_said_leaves_out_the_greeting_and_an_id_is_an_entity() -> None:
+    text = "hey there, where is <obj_2>? is it far?"
+    ws, tags = _tagged(
+        text, [("hey there , where is", "O"), ("<obj_2>", "QOBJ"), ("? is it far ?", "O")]
+    )
+    question = decode(ws, tags, "question", "where", text).question
+    assert question is not None and question.said == "where is obj 2"
+    assert question.object == ObjectRef(said="obj 2", entity=2)
