@@ -32,7 +32,7 @@ from typing import Literal
 
 import msgspec
 
-from agents.understanding.lexicon import lexicon, normalise, verb_forms
+from agents.understanding.lexicon import AMBIGUOUS_COLOR_NAME, lexicon, normalise, verb_forms
 from agents.understanding.tags import join_words, words
 from bus.request_messages import (
     Action,
@@ -546,7 +546,23 @@ def _favourite(rng: random.Random, det: str, role: str) -> tuple[list[str], Obje
     return body, ObjectRef(favourite=True, shape=shape)
 
 
+def _color(rng: random.Random, det: str, role: str) -> tuple[list[str], ObjectRef]:
+    """A colour alone names the object: "red on blue" (not orange: alone, that is the fruit)."""
+    colors = {c: ws for c, ws in lexicon().colors.items() if c != AMBIGUOUS_COLOR_NAME}
+    color, word = _pick_value(rng, colors)
+    body = words(word)
+    return _article(rng, det, body[0]) + body, ObjectRef(color=color)
+
+
+def _stuff(rng: random.Random, det: str, role: str) -> tuple[list[str], ObjectRef]:
+    """A plural noun alone: "things", "objects" (every)."""
+    body = words(_choose(rng, lexicon().noun_plurals))
+    return _article(rng, det, body[0]) + body, ObjectRef(every=True)
+
+
 _OBJECT_KINDS: dict[str, ObjectMaker] = {
+    "color": _color,
+    "stuff": _stuff,
     "entity": _entity,
     "favourite": _favourite,
     "plural": _plural,
