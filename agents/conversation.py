@@ -319,7 +319,7 @@ class Conversation:
         turn.say(text)
 
     def _question(self, turn: Turn, message: ChatMessage, text: str) -> None:
-        obs = self._scene(turn, message)
+        obs = self._sim(message).state()  # a question does not wait for a sim that is down
         result = answer(text, obs, self.model.answer)
         turn.summary.scene = obs
         if result.clarify:
@@ -338,7 +338,7 @@ class Conversation:
         if understood.request is not None:
             self.pending = None
             return False
-        obs = self._scene(turn, message)
+        obs = self._sim(message).state()
         g = ground(message.text, obs, among=pending.candidates)
         if g.unique is None:
             return False
