@@ -51,8 +51,9 @@ ACTION_INTENTS = frozenset({"instruction", "preference", "correction"})
 P_GREETING = 0.08  # a leading "hey," before any message but a greeting
 P_POLITE_PREFIX = 0.25  # "could you" before an instruction that starts with its verb
 P_POLITE_SUFFIX = 0.12
+P_QUESTION_OPENER = 0.06  # "quick question," before a question
 P_HEDGE = 0.15  # "I think" before a preference or correction
-P_FILLER = 0.03  # "um" at a slot boundary
+P_FILLER = 0.03  # "um" before a slot
 P_DROP_ARTICLE = 0.12
 P_TYPO = 0.025  # per word of at least TYPO_MIN_LENGTH letters
 TYPO_MIN_LENGTH = 4
@@ -152,6 +153,9 @@ def split_report() -> dict[str, dict[str, int]]:
     return report
 
 
+_ASKS_ITSELF = re.compile(
+    r"[=|](i|i'd|can|could|may)\b"
+)  # "{V.give=can i have}": no "please" before
 _TOKEN_RE = re.compile(r"\{[^}]+\}|\([^)]*\)|[^\s{(]+")
 
 
@@ -708,9 +712,11 @@ def _fill(b: _Builder, template: str) -> None:
         b.plain(_choose(rng, lex.greetings), typos=False)  # a question's said starts after it
         if rng.random() < 0.6:
             b.plain(",")
+    if fam.intent == "question" and rng.random() < P_QUESTION_OPENER:
+        b.plain(_choose(rng, lex.question_openers), typos=False)
     if fam.intent in ("preference", "correction") and rng.random() < P_HEDGE:
         b.plain(_choose(rng, lex.hedges), typos=False)
-    starts_with_verb = tokens[0].startswith("{V.")
+    starts_with_verb = tokens[0].startswith("{V.") and not _ASKS_ITSELF.search(tokens[0])
     if fam.intent == "instruction" and starts_with_verb and rng.random() < P_POLITE_PREFIX:
         if "=" not in tokens[0] and rng.random() < 0.2:  # a lexicon verb has its gerund
             b.plain(_choose(rng, lex.politeness.gerund_prefix))
@@ -719,7 +725,7 @@ def _fill(b: _Builder, template: str) -> None:
             b.plain(_choose(rng, lex.politeness.prefix))
     b.template_start = len(b.ws)
     for i, token in enumerate(tokens):
-        if i and rng.random() < P_FILLER:
+        if i and token.startswith("{") and rng.random() < P_FILLER:
             b.plain(_choose(rng, lex.fillers))
         if token.startswith("{"):
             _slot(b, token)

@@ -62,6 +62,7 @@ class Lexicon(msgspec.Struct, forbid_unknown_fields=True):
     person: list[str]
     politeness: Politeness
     greetings: list[str]
+    question_openers: list[str]  # "quick question," before a question: not part of it
     fillers: list[str]
     hedges: list[str]
     then: list[str]
@@ -307,7 +308,8 @@ def region(ws: list[str]) -> str | None:
 @cache
 def _leading_noise() -> frozenset[tuple[str, ...]]:
     lex = lexicon()
-    return frozenset(tuple(p.split()) for p in [*lex.greetings, *lex.fillers, *lex.hedges])
+    leading = [*lex.greetings, *lex.question_openers, *lex.fillers, *lex.hedges]
+    return frozenset(tuple(w for w in p.split() if not is_punct(w)) for p in leading)
 
 
 def without_leading_noise(ws: list[str]) -> int:
@@ -319,7 +321,7 @@ def without_leading_noise(ws: list[str]) -> int:
         if is_punct(ws[i]):
             i += 1
             continue
-        n = next((n for n in (3, 2, 1) if tuple(ws[i : i + n]) in noise), 0)
+        n = next((n for n in (3, 2, 1) if tuple(ws[i : i + n]) in noise), 0)  # longest first
         if not n:
             break
         i += n
