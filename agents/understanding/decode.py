@@ -11,6 +11,8 @@ gold ones, so both read a sentence by the same rules:
   before's) when the caller knows it. ``give`` with no target gives to the person.
 - a fronted object with no action of its own ("the cube by the bowl, stick it on the
   tray") is the subject of the pronoun of the action after it.
+- an object's ``said`` runs through a relation that describes it ("the cube next to the
+  bowl"); an action's through a particle after its last span ("pick the cube up").
 - a question's ``said`` is the message without its leading greeting or fillers, up to its
   first question mark.
 - the target is the DEST, REGION or PERSON span (the last, when a self-repair names two);
@@ -46,13 +48,29 @@ IMPLICIT_ONTO_OBJECT_VERB = "stack"
 GIVE = "give"
 QUESTION_END = "?"
 FRONTED_PRONOUNS = frozenset({"it", "that", "this"})
+PARTICLES = frozenset({"up", "down", "away", "over", "back", "around"})
 
 
 @dataclass
 class _RelationSpan:
     relation: Relation
     owner: ObjectRef | None  # the object span just before it
+    owner_start: int
     end: int
+
+    def describe_owner(self, ws: list[str]) -> None:
+        """The relation describes the object before it, whose ``said`` now runs through it
+        ("the cube next to the bowl")."""
+        if self.owner is not None and self.owner.relation is None:
+            self.owner.relation = self.relation
+            self.owner.said = join_words(ws[self.owner_start : self.end])
+
+
+def said_through_particles(ws: list[str], start: int, end: int) -> str:
+    """An action's words, with a particle left after its last span ("pick the cube up")."""
+    while end < len(ws) and ws[end] in PARTICLES:
+        end += 1
+    return join_words(ws[start:end])
 
 
 @dataclass
@@ -75,8 +93,7 @@ class _ActionDraft:
             target = Target(relation=self.relations[-1].relation)
             described = self.relations[:-1]
         for rel in described:
-            if rel.owner is not None and rel.owner.relation is None:
-                rel.owner.relation = rel.relation
+            rel.describe_owner(ws)
         verb = self.verb
         if verb is None and target is None and previous_verb is not None:
             verb = previous_verb
@@ -90,7 +107,7 @@ class _ActionDraft:
             verb=verb,  # type: ignore[arg-type]
             subject=self.subject,
             target=target,
-            said=join_words(ws[self.start : self.end]),
+            said=said_through_particles(ws, self.start, self.end),
         )
 
 
@@ -100,7 +117,7 @@ def _object(ws: list[str], span: Span) -> ObjectRef:
     return ref
 
 
-def _merge_fronted(drafts: list[_ActionDraft]) -> list[_ActionDraft]:
+def _merge_fronted(drafts: list[_ActionDraft], ws: list[str]) -> list[_ActionDraft]:
     """ "the cube by the bowl, stick it on the tray": the fronted object replaces the pronoun."""
     merged: list[_ActionDraft] = []
     for i, draft in enumerate(drafts):
@@ -113,8 +130,7 @@ def _merge_fronted(drafts: list[_ActionDraft]) -> list[_ActionDraft]:
             and pronoun in FRONTED_PRONOUNS
         ):
             for rel in draft.relations:  # "the cube by the bowl": they describe it
-                if rel.owner is not None and rel.owner.relation is None:
-                    rel.owner.relation = rel.relation
+                rel.describe_owner(ws)
             after.subject = draft.subject
             continue
         merged.append(draft)
@@ -145,6 +161,7 @@ def decode(
     question_object: ObjectRef | None = None
     loose: list[_RelationSpan] = []  # relations outside any action (a question's)
     last_object: ObjectRef | None = None
+    last_start = 0  # where last_object's span begins
     current: _ActionDraft | None = None
 
     def action_for(span: Span, opens_on_subject: bool = False) -> _ActionDraft:
@@ -165,8 +182,9 @@ def decode(
         elif role == "SUBJ":
             draft = action_for(span, opens_on_subject=True)
             draft.subject = last_object = _object(ws, span)
+            last_start = span.start
         elif role == "DEST":
-            last_object = _object(ws, span)
+            last_object, last_start = _object(ws, span), span.start
             action_for(span).targets.append(Target(object=last_object))
         elif role == "REGION":
             named = normalise(role, ws[span.start : span.end])
@@ -184,13 +202,13 @@ def decode(
                     second, end = _object(ws, found[i]), found[i].end
             if anchor is not None:
                 relation = Relation(kind=role[4:], anchor=anchor, second=second)  # type: ignore[arg-type]
-                rel = _RelationSpan(relation, last_object, end)
+                rel = _RelationSpan(relation, last_object, last_start, end)
                 if current is not None:
                     current.relations.append(rel)
                     current.end = max(current.end, end)
                 else:
                     loose.append(rel)
-                last_object = anchor
+                last_object, last_start = anchor, found[i].start
         elif role.startswith("CL.") or role == "AVOID":
             kind = "no_touch" if role == "AVOID" else role[3:]
             obj, start, end = None, span.start, span.end
@@ -202,13 +220,13 @@ def decode(
             clauses.append(Clause(kind=kind, object=obj, said=join_words(ws[start:end])))  # type: ignore[arg-type]
         elif role == "QOBJ":
             question_object = last_object = _object(ws, span)
+            last_start = span.start
         i += 1
 
     for rel in loose:
-        if rel.owner is not None and rel.owner.relation is None:
-            rel.owner.relation = rel.relation
+        rel.describe_owner(ws)
     actions = (
-        [draft.finish(ws, previous_verb) for draft in _merge_fronted(drafts)]
+        [draft.finish(ws, previous_verb) for draft in _merge_fronted(drafts, ws)]
         if intent in ACTION_INTENTS
         else []
     )

@@ -32,6 +32,7 @@ from typing import Literal
 
 import msgspec
 
+from agents.understanding.decode import PARTICLES
 from agents.understanding.lexicon import AMBIGUOUS_COLOR_NAME, lexicon, normalise, verb_forms
 from agents.understanding.tags import join_words, words
 from bus.request_messages import (
@@ -189,6 +190,7 @@ class _Builder:
     clauses: list[Clause] = field(default_factory=list)
     question_object: ObjectRef | None = None
     last_object: ObjectRef | None = None  # what a {REF} relation describes
+    last_start: int = 0  # where its words begin
     fronted: ObjectRef | None = None  # {FRONT}: the subject the next pronoun stands for
     template_start: int = 0  # where the template's words begin, after a greeting
     gerund_next_verb: bool = False
@@ -604,11 +606,12 @@ def _object_span(b: _Builder, role: str, kind: str, det: str) -> tuple[ObjectRef
     phrase = b.typoed_span(role, phrase)
     start, end = b.tagged(role, phrase)
     ref.said = join_words(phrase)
-    b.last_object = ref
+    b.last_object, b.last_start = ref, start
     if rel:
         relation, end = _relation(b, _choose(b.rng, list(REFERENCE_RELATIONS)))
         ref.relation = relation
-        b.last_object = ref
+        ref.said = join_words(b.ws[start:end])  # "the cube next to the bowl"
+        b.last_object, b.last_start = ref, start
     return ref, start, end
 
 
@@ -675,11 +678,13 @@ def _slot(b: _Builder, slot: str) -> None:
         described = b.last_object
         if described is None:
             raise ValueError(f"family {b.family.id!r}: {{REF}} with no object before it")
+        start = b.last_start
         relation, end = _relation(b, kind or _choose(rng, list(REFERENCE_RELATIONS)))
         described.relation = relation
+        described.said = join_words(b.ws[start:end])
         if b.actions and b.actions[-1].subject is described:
             b.actions[-1].end = end
-        b.last_object = described
+        b.last_object, b.last_start = described, start
     elif role == "CLAUSE":
         clause_kind = kind or _choose(rng, sorted(lex.clauses))
         phrase = _choose(rng, own_words.split("|") if has_words else lex.clauses[clause_kind])
@@ -761,7 +766,10 @@ def _action(b: _Builder, gold: _ActionGold) -> Action:
     target = gold.target
     if gold.verb == "give" and target is None:
         target = Target(person=True)  # "can I have the apple": to the person
-    said = join_words(b.ws[gold.start : gold.end])
+    end = gold.end
+    while end < len(b.ws) and b.ws[end] in PARTICLES:  # "pick the cube up"
+        end += 1
+    said = join_words(b.ws[gold.start : end])
     return Action(verb=gold.verb, subject=gold.subject, target=target, said=said)  # type: ignore[arg-type]
 
 

@@ -103,6 +103,7 @@ def test_ellipsis_pronoun_clause_and_reference_relation() -> None:
     pick, place = request.actions
     assert pick.target is None  # a relation after "pick up X" describes X
     assert pick.subject is not None and pick.subject.relation is not None
+    assert pick.subject.said == "the cube next to the bowl"
     assert (pick.subject.relation.kind, pick.subject.relation.anchor.receptacle) == (
         "next_to",
         "bowl",
@@ -193,3 +194,10 @@ def test_question_said_leaves_out_the_greeting_and_an_id_is_an_entity() -> None:
     question = decode(ws, tags, "question", "where", text).question
     assert question is not None and question.said == "where is obj 2"
     assert question.object == ObjectRef(said="obj 2", entity=2)
+
+
+def test_an_actions_said_keeps_its_particle() -> None:
+    text = "pick the red cube up please"
+    ws, tags = _tagged(text, [("pick", "V.pick"), ("the red cube", "SUBJ"), ("up please", "O")])
+    (action,) = decode(ws, tags, "instruction", None, text).actions
+    assert action.said == "pick the red cube up"
