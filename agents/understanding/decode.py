@@ -5,7 +5,8 @@ gold ones, so both read a sentence by the same rules:
 - each ``V.<verb>`` span starts an action; the SUBJ/DEST/REGION/PERSON/REL spans after it
   belong to it. An object span with no verb before it (a preference "reds top left", a
   follow-up "now the green one too") starts an action of its own: verb ``stack`` when it goes
-  onto an object that is not a receptacle, ``place`` otherwise. A second SUBJ starts another.
+  onto an object that is not a receptacle, ``place`` otherwise. A second SUBJ starts another
+  action with the verb of the one before ("put X in the bin and Y in the tray").
 - an action without a SUBJ is ellipsis (subject None, "the same as before"); a verbless
   follow-up with no target ("now the green one too") takes ``previous_verb`` (the turn
   before's) when the caller knows it. ``give`` with no target gives to the person.
@@ -167,7 +168,8 @@ def decode(
     def action_for(span: Span, opens_on_subject: bool = False) -> _ActionDraft:
         nonlocal current
         if current is None or (opens_on_subject and current.subject is not None):
-            current = _ActionDraft(verb=None, start=span.start, end=span.end)
+            shared = current.verb if current is not None else None  # "X in the bin and Y too"
+            current = _ActionDraft(verb=shared, start=span.start, end=span.end)
             drafts.append(current)
         current.end = max(current.end, span.end)
         return current

@@ -178,6 +178,7 @@ class _ActionGold:
     end: int
     subject: ObjectRef | None = None
     target: Target | None = None
+    implied: bool = False  # no verb said: the family's (decode reads it off the target)
 
 
 @dataclass
@@ -236,16 +237,23 @@ class _Builder:
 
     # actions -------------------------------------------------------------
     def current(self, start: int, new: bool = False) -> _ActionGold:
+        """The action an object slot belongs to; ``new`` opens another, with the verb of
+        the one before when that one's verb was said ("X in the bin and Y in the tray"),
+        else the family's implied verb."""
         if new or not self.actions:
-            if self.family.verb is None and self.family.intent not in ACTION_INTENTS:
+            before = self.actions[-1] if self.actions else None
+            if before is not None and not before.implied:
+                self.actions.append(_ActionGold(verb=before.verb, start=start, end=start))
+            elif self.family.intent not in ACTION_INTENTS:  # an undo's words: dropped
                 self.actions.append(_ActionGold(verb="place", start=start, end=start))
-                return self.actions[-1]  # words of an action in an undo or unknown: dropped
-            if self.family.verb is None:
+            elif self.family.verb is None:
                 raise ValueError(
                     f"family {self.family.id!r}: an object slot with no verb before it needs "
                     "the family's 'verb'"
                 )
-            self.actions.append(_ActionGold(verb=self.family.verb, start=start, end=start))
+            else:
+                verb = self.family.verb
+                self.actions.append(_ActionGold(verb=verb, start=start, end=start, implied=True))
         return self.actions[-1]
 
     def attach_target(self, target: Target, start: int, end: int) -> None:
