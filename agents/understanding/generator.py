@@ -9,8 +9,14 @@ measures wordings the model never trained or was tuned on. A template is a strin
 - ``{ROLE}`` slots filled from the lexicon's synonym sets, ``{ROLE=a|b}`` slots with the
   template's own words; roles are ``V.<verb>``, ``REGION``, ``PERSON``, ``CLAUSE[:kind]``,
   ``THEN``, ``POLITE``, ``HEDGE``, ``GREET``;
-- object slots ``{SUBJ:kind}``, ``{DEST:kind}``, ``{QOBJ:kind}`` (kinds in ``_OBJECT_KINDS``;
-  ``relref`` adds "left of the cube" to it), ``{TREL[:kind]}`` a relation as the target.
+- object slots ``{SUBJ:kind[/det]}``, ``{DEST:...}``, ``{QOBJ:...}`` (kinds in
+  ``_OBJECT_KINDS``, det "the", "a" or "none"; ``relref`` adds "left of the cube" to it),
+  ``{REF[:kind]}`` a relation describing the object before it, ``{TREL[:kind]}`` a relation
+  as the target, ``{FRONT:kind}`` an object said first that the next pronoun stands for.
+
+A family's ``verb`` is the action's verb where an object is said with no verb before it
+("red on blue": stack); an object after an action whose verb was said shares that verb.
+The labels follow data/PEOPLE.md, the guide the people's utterances are labelled by.
 
 Each slot fills words, tags and its part of the gold Request together, so the decoder
 (decode.py) reading the gold tags back must give the same Request: the tests check it. Noise
