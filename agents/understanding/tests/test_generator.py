@@ -5,6 +5,7 @@ from __future__ import annotations
 
 from collections import Counter
 
+import msgspec
 import pytest
 
 from agents.understanding.decode import decode
@@ -17,7 +18,7 @@ from agents.understanding.generator import (
     split_report,
 )
 from agents.understanding.tags import TAGS, words
-from bus.request_messages import INTENTS, QUESTION_KINDS, RELATIONS, VERBS, ClauseKind
+from bus.request_messages import INTENTS, QUESTION_KINDS, RELATIONS, VERBS, ClauseKind, Request
 
 SAMPLE = 6000
 MIN_TEMPLATES = 300
@@ -90,3 +91,9 @@ def test_every_kind_is_said(sample: list[Example]) -> None:
     assert verbs == set(VERBS)
     assert relations == set(RELATIONS)
     assert clauses == set(ClauseKind.__args__)  # type: ignore[attr-defined]
+
+
+def test_gold_requests_are_valid_messages(sample: list[Example]) -> None:
+    """A Struct built in code skips validation; decoding its JSON does not."""
+    for e in sample:
+        assert msgspec.json.decode(msgspec.json.encode(e.request), type=Request) == e.request
