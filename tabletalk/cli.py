@@ -378,6 +378,8 @@ def build_parser() -> argparse.ArgumentParser:
         p.add_argument(f"--{name}", type=_positive_int, help="(default: TrainConfig's)")
     p.add_argument("--seed", type=int, help="torch and batch-order seed (default 0)")
     p.add_argument("--lr", type=float, help="peak learning rate")
+    p.add_argument("--word-dropout", type=float, help="share of training words zeroed")
+    p.add_argument("--dropout", type=float, help="the heads' dropout")
     p.add_argument("--out", help="cache and log folder (default runs/understanding)")
     p.add_argument("--checkpoint", help="where the weights go (default: the shipped folder)")
     p.set_defaults(func=cmd_train_understanding)

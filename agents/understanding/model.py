@@ -101,13 +101,16 @@ class UnderstandingModel(nn.Module):
         steps = states.shape[1]
         mask = torch.arange(steps, device=states.device)[None, :] < lengths[:, None]
         projected = self.project(states)
-        packed = nn.utils.rnn.pack_padded_sequence(
-            projected, lengths.cpu(), batch_first=True, enforce_sorted=False
-        )
-        recurrent, _ = self.gru(packed)
-        recurrent, _ = nn.utils.rnn.pad_packed_sequence(
-            recurrent, batch_first=True, total_length=steps
-        )
+        if bool((lengths == steps).all()):  # no padding (one message): packing is not needed
+            recurrent, _ = self.gru(projected)
+        else:
+            packed = nn.utils.rnn.pack_padded_sequence(
+                projected, lengths.cpu(), batch_first=True, enforce_sorted=False
+            )
+            recurrent, _ = self.gru(packed)
+            recurrent, _ = nn.utils.rnn.pad_packed_sequence(
+                recurrent, batch_first=True, total_length=steps
+            )
         tag_logits = self.tag_head(torch.cat([projected, recurrent], dim=-1))
         pooled = torch.cat([_pool(states, mask), _pool(recurrent, mask)], dim=-1)
         return self.intent_head(pooled), self.question_head(pooled), tag_logits
@@ -134,7 +137,8 @@ class UnderstandingModel(nn.Module):
         """Each message's word states (n_words, dim) -> its Prediction; a message with no
         words is intent "unknown" with probability 1 (nothing was said to read)."""
         was_training = self.training
-        self.eval()
+        if was_training:  # dropout off while reading (training evaluates on dev each epoch)
+            self.eval()
         out: list[Prediction | None] = [None] * len(states)
         spoken = [i for i, s in enumerate(states) if len(s)]
         for i in set(range(len(states))) - set(spoken):
@@ -155,7 +159,8 @@ class UnderstandingModel(nn.Module):
                     question_kind=self.config.question_kinds[int(kinds[row])],
                     tags=[self.config.tags[t] for t in path],
                 )
-        self.train(was_training)
+        if was_training:
+            self.train()
         return [p for p in out if p is not None]
 
     def transitions(self) -> tuple[np.ndarray, np.ndarray]:

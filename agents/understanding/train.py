@@ -52,6 +52,7 @@ class TrainConfig:
     batch: int = 128
     lr: float = 2e-3
     weight_decay: float = 0.01
+    word_dropout: float = 0.1  # share of training words whose state is zeroed (read context)
     threads: int = 2  # torch threads for encoding and training
     seed: int = 0
     out: Path = RUNS
@@ -62,6 +63,8 @@ class TrainConfig:
         for name in ("train", "dev", "test", "epochs", "batch", "threads"):
             if getattr(self, name) < 1:
                 raise ValueError(f"bad {name} {getattr(self, name)!r}: at least 1")
+        if not 0.0 <= self.word_dropout < 1.0:
+            raise ValueError(f"bad word_dropout {self.word_dropout!r}: within [0, 1)")
         if not self.lr > 0:
             raise ValueError(f"bad lr {self.lr!r}: must be positive")
 
@@ -181,6 +184,7 @@ def main(config: TrainConfig, log: Log | None = None) -> Report:
         for step in range(steps_per_epoch):
             index = order[step * config.batch : (step + 1) * config.batch]
             batch, lengths = pad([states["train"][i].astype(np.float32) for i in index])
+            batch[torch.rand(batch.shape[:2]) < config.word_dropout] = 0.0
             tag_batch = torch.full(batch.shape[:2], -1, dtype=torch.long)
             for row, i in enumerate(index):
                 tag_batch[row, : len(tags[i])] = torch.from_numpy(tags[i])
@@ -194,7 +198,7 @@ def main(config: TrainConfig, log: Log | None = None) -> Report:
             optimiser.step()
             schedule.step()
             for k, v in losses.items():
-                totals[k] = totals.get(k, 0.0) + float(v) / steps_per_epoch
+                totals[k] = totals.get(k, 0.0) + v.item() / steps_per_epoch
         dev = evaluate(model, sets["dev"], states["dev"])
         log(
             f"epoch {epoch}/{config.epochs} loss {totals['total']:.4f} (intent "
@@ -239,16 +243,20 @@ def main(config: TrainConfig, log: Log | None = None) -> Report:
     return report
 
 
-FLAGS = ("train", "dev", "test", "epochs", "batch", "threads", "seed", "lr", "out", "checkpoint")
+FLAGS = ("train", "dev", "test", "epochs", "batch", "threads", "seed", "lr", "word_dropout",
+         "out", "checkpoint", "dropout")  # fmt: skip
+FLOAT_FLAGS = frozenset({"lr", "word_dropout", "dropout"})
+PATH_FLAGS = frozenset({"out", "checkpoint"})
 
 
 def config_from(args: argparse.Namespace) -> TrainConfig:
     """The TrainConfig the flags name (a flag left out keeps TrainConfig's default); a bad
     value exits naming it. `tabletalk train-understanding` and `-m` both parse into this."""
     given = {k: getattr(args, k) for k in FLAGS if getattr(args, k, None) is not None}
-    for k in ("out", "checkpoint"):
-        if k in given:
-            given[k] = Path(given[k])
+    for k in PATH_FLAGS & set(given):
+        given[k] = Path(given[k])
+    if "dropout" in given:
+        given["model"] = ModelConfig(dropout=given.pop("dropout"))
     try:
         return TrainConfig(**given)
     except ValueError as error:
@@ -259,7 +267,8 @@ if __name__ == "__main__":
     cli = argparse.ArgumentParser(
         prog="python -m agents.understanding.train", description=__doc__.split("\n\n")[0]
     )
+    defaults = {**asdict(TrainConfig()), "dropout": ModelConfig().dropout}
     for flag in FLAGS:
-        kind = {"lr": float, "out": str, "checkpoint": str}.get(flag, int)
-        cli.add_argument(f"--{flag}", type=kind, help=f"default {getattr(TrainConfig(), flag)}")
+        kind = float if flag in FLOAT_FLAGS else str if flag in PATH_FLAGS else int
+        cli.add_argument(f"--{flag.replace('_', '-')}", type=kind, help=f"default {defaults[flag]}")
     main(config_from(cli.parse_args()))
