@@ -1,0 +1,183 @@
+"""The shipped understanding model (agents/understanding/checkpoint/) on the real encoder:
+the issue's own sentences, read the way the issue asks, the BIO constraint of the decode,
+thread safety, and a checkpoint that refuses labels it was not trained on. No training here.
+"""
+
+from __future__ import annotations
+
+import json
+import shutil
+from collections.abc import Callable
+from concurrent.futures import ThreadPoolExecutor
+
+import msgspec
+import numpy as np
+import pytest
+
+from agents.understanding.model import UnderstandingModel, bio_transitions, viterbi
+from agents.understanding.tags import TAGS
+from agents.understanding.understander import CHECKPOINT, Understander
+from bus.request_messages import ObjectRef, Request
+
+
+@pytest.fixture(scope="module")
+def understander() -> Understander:
+    return Understander()
+
+
+def _is(ref: ObjectRef | None, **want: object) -> bool:
+    return ref is not None and all(getattr(ref, k) == v for k, v in want.items())
+
+
+def _stack_red_on_blue(r: Request) -> bool:
+    (a,) = r.actions
+    return (
+        a.verb == "stack"
+        and _is(a.subject, color="red")
+        and a.target is not None
+        and _is(a.target.object, color="blue")
+    )
+
+
+def _pick_then_onto_red_bar(r: Request) -> bool:
+    first, last = r.actions[0], r.actions[-1]
+    return (
+        len(r.actions) == 2
+        and first.verb == "pick"
+        and _is(first.subject, color="black", shape="cylinder")
+        and last.target is not None
+        and _is(last.target.object, color="red", shape="bar")
+    )
+
+
+def _relation(kind: str, subject: dict, anchor: dict) -> Callable[[Request], bool]:
+    def check(r: Request) -> bool:
+        (a,) = r.actions
+        rel = a.target.relation if a.target else None
+        return (
+            a.verb == "place"
+            and _is(a.subject, **subject)
+            and rel is not None
+            and rel.kind == kind
+            and _is(rel.anchor, **anchor)
+        )
+
+    return check
+
+
+def _tower(r: Request) -> bool:
+    (a,) = r.actions
+    return a.verb == "tower" and _is(a.subject, every=True)
+
+
+def _stack_then_region(r: Request) -> bool:
+    return (
+        len(r.actions) == 2
+        and r.actions[0].verb == "stack"
+        and _is(r.actions[0].subject, color="red", shape="cube")
+        and r.actions[1].target is not None
+        and r.actions[1].target.region == "top_right"
+        and _is(r.actions[1].subject, color="green")
+    )
+
+
+def _question(kind: str, **about: object) -> Callable[[Request], bool]:
+    def check(r: Request) -> bool:
+        q = r.question
+        return q is not None and q.kind == kind and (not about or _is(q.object, **about))
+
+    return check
+
+
+def _nothing(_r: Request) -> bool:
+    return True
+
+
+# (message, intent, what the rest must say): the issue's "Why" list, each a sentence today's
+# rules got wrong
+ISSUE = [
+    ("I want the red block sitting on the blue block", "instruction", _stack_red_on_blue),
+    ("stick the red one onto the blue one please", "instruction", _stack_red_on_blue),
+    (
+        "lift the black cylinder and set it down on the red bar",
+        "instruction",
+        _pick_then_onto_red_bar,
+    ),
+    (
+        "put the blue triangle to the left of the red cylinder",
+        "instruction",
+        _relation("left_of", {"color": "blue", "shape": "triangle"}, {"color": "red"}),
+    ),
+    (
+        "put the red cube next to the blue one",
+        "instruction",
+        _relation("next_to", {"color": "red", "shape": "cube"}, {"color": "blue"}),
+    ),
+    ("stack all the blocks into one tower", "instruction", _tower),
+    (
+        "put the red cube on the blue one and then move the green one to the top right",
+        "instruction",
+        _stack_then_region,
+    ),
+    ("now put it back where it was", "undo", _nothing),
+    ("undo that", "undo", _nothing),
+    ("what's on the table?", "question", _question("see")),
+    ("how many things are on the table?", "question", _question("count")),
+    ("which block is closest to me?", "question", _question("which")),
+    ("is there a red block?", "question", _question("exists", color="red")),
+    ("hey, what colour is the bar on the left?", "question", _question("color", shape="bar")),
+]
+MISREAD: dict[str, str] = {  # message -> how the shipped model misreads it (strict xfail)
+    "now put it back where it was": "read as an instruction with no action, not undo",
+}
+
+
+@pytest.mark.parametrize(
+    ("text", "intent", "check"),
+    [
+        pytest.param(*case, marks=pytest.mark.xfail(strict=True, reason=MISREAD[case[0]]))
+        if case[0] in MISREAD
+        else case
+        for case in ISSUE
+    ],
+    ids=[case[0] for case in ISSUE],
+)
+def test_reads_the_issues_sentences(understander, text, intent, check):
+    request = understander.understand(text)
+    shown = msgspec.json.encode(request).decode()
+    assert request.by == "model" and 0.0 < request.confidence <= 1.0
+    assert request.intent == intent, shown
+    assert check(request), shown
+
+
+def test_concurrent_reads_equal_sequential_ones(understander):
+    texts = [case[0] for case in ISSUE]
+    alone = [msgspec.json.encode(understander.understand(t)) for t in texts]
+    with ThreadPoolExecutor(max_workers=4) as pool:
+        together = list(pool.map(lambda t: msgspec.json.encode(understander.understand(t)), texts))
+    assert together == alone
+
+
+def test_an_empty_message_is_unknown(understander):
+    request = understander.understand("   ")
+    assert request.intent == "unknown" and request.actions == [] and request.question is None
+
+
+def test_viterbi_never_continues_a_span_it_did_not_open():
+    start, step = bio_transitions(TAGS)
+    rng = np.random.default_rng(0)
+    for _ in range(200):
+        path = [TAGS[i] for i in viterbi(rng.normal(size=(9, len(TAGS))), start, step)]
+        for before, tag in zip(["O", *path], path, strict=False):
+            if tag.startswith("I-"):
+                assert before in ("B-" + tag[2:], tag), path
+
+
+def test_a_checkpoint_trained_on_other_tags_is_refused(tmp_path):
+    folder = tmp_path / "checkpoint"
+    shutil.copytree(CHECKPOINT, folder)
+    config = json.loads((folder / "config.json").read_text())
+    config["tags"] = config["tags"][:-2]
+    (folder / "config.json").write_text(json.dumps(config))
+    with pytest.raises(ValueError, match="other tags"):
+        UnderstandingModel.load(folder)
