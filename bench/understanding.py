@@ -158,7 +158,8 @@ def run(config: UnderstandingBenchConfig, progress: Progress) -> UnderstandingBe
 
 def _beside(label: str, value: float | None, baseline: float | None) -> Row:
     if value is None or baseline is None:
-        return Row(label, "-" if value is None else value, "-" if baseline is None else baseline)
+        shown = ("-" if value is None else value), ("-" if baseline is None else baseline)
+        return Row(label, *shown, digits=3)
     return Row(label, value, baseline, ratio(value, baseline) if baseline else None, digits=3)
 
 
