@@ -22,6 +22,7 @@ DIM = 384
 CACHE_SIZE = 50_000
 BATCH = 64
 MAX_TOKENS = 256  # the model's max_seq_length: words past it get zero states
+LAST_LAYER = (-1,)  # token_states' default: the transformer's output
 # Short texts encode fastest on one thread: on a busy 2-core machine one encode took 12 ms
 # with 1 torch thread and 456 ms with 2. torch's setting is per process.
 THREADS = 1
@@ -66,15 +67,22 @@ class TextModel:
                 return np.zeros((0, DIM), np.float32)
             return np.stack([self._cache[t] for t in texts])
 
-    def token_states(self, texts: Sequence[Sequence[str]]) -> list[np.ndarray]:
-        """Each text, already split into words -> (n_words, 384) float32: the last hidden state
-        at the word's first wordpiece. Not cached (every message is new); batched by length."""
+    def token_states(
+        self, texts: Sequence[Sequence[str]], layers: Sequence[int] = LAST_LAYER
+    ) -> list[np.ndarray]:
+        """Each text, already split into words -> (n_words, 384 * len(layers)) float32: the
+        hidden states of ``layers`` (0 the embeddings, 6 or -1 the last) at the word's first
+        wordpiece, side by side. Not cached (every message is new); batched by length."""
         import torch
+
+        depth = self._transformer.auto_model.config.num_hidden_layers
+        if not layers or any(not -depth - 1 <= k <= depth for k in layers):
+            raise ValueError(f"bad layers {tuple(layers)!r}: each within [{-depth - 1}, {depth}]")
 
         for i, words in enumerate(texts):
             if isinstance(words, str):
                 raise TypeError(f"texts[{i}] is the string {words!r}: pass a list of words")
-        out: list[np.ndarray] = [np.zeros((0, DIM), np.float32)] * len(texts)
+        out: list[np.ndarray] = [np.zeros((0, DIM * len(layers)), np.float32)] * len(texts)
         order = sorted(range(len(texts)), key=lambda i: len(texts[i]))
         tokenizer, bert = self._transformer.tokenizer, self._transformer.auto_model
         with self._lock, torch.inference_mode():
@@ -86,7 +94,8 @@ class TextModel:
                     [list(texts[i]) for i in batch], is_split_into_words=True, padding=True,
                     truncation=True, max_length=MAX_TOKENS, return_tensors="pt",
                 )  # fmt: skip
-                hidden = bert(**encoded).last_hidden_state.float().numpy()
+                every = bert(**encoded, output_hidden_states=True).hidden_states
+                hidden = torch.cat([every[k] for k in layers], dim=-1).float().numpy()
                 for row, i in enumerate(batch):
                     out[i] = _first_wordpieces(hidden[row], encoded.word_ids(row), len(texts[i]))
         return out
@@ -118,7 +127,7 @@ def shared_model() -> TextModel:
 def _first_wordpieces(hidden: np.ndarray, word_ids: list[int | None], n_words: int) -> np.ndarray:
     """(n_words, DIM): the state at each word's first wordpiece; zeros for a word that has
     none (truncated, or nothing the tokenizer keeps)."""
-    states = np.zeros((n_words, DIM), np.float32)
+    states = np.zeros((n_words, hidden.shape[-1]), np.float32)
     seen: set[int] = set()
     for position, word in enumerate(word_ids):
         if word is not None and word not in seen:

@@ -380,6 +380,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--lr", type=float, help="peak learning rate")
     p.add_argument("--word-dropout", type=float, help="share of training words zeroed")
     p.add_argument("--dropout", type=float, help="the heads' dropout")
+    p.add_argument(
+        "--layers", help="encoder layers the heads read, e.g. 3,6 (default -1: the last)"
+    )
     p.add_argument("--out", help="cache and log folder (default runs/understanding)")
     p.add_argument("--checkpoint", help="where the weights go (default: the shipped folder)")
     p.set_defaults(func=cmd_train_understanding)

@@ -39,7 +39,8 @@ class ModelConfig:
     """The heads' sizes and the label inventories they were trained on (so a checkpoint
     refuses to load against a changed tag set instead of answering with shifted labels)."""
 
-    dim: int = 384  # the encoder's state width
+    layers: tuple[int, ...] = (-1,)  # the encoder layers read, side by side (-1: its output)
+    dim: int = 384  # the width of one layer's state
     tagger_hidden: int = 128  # the projection and each GRU direction
     head_hidden: int = 256  # the intent and question-kind MLPs
     dropout: float = 0.1
@@ -53,6 +54,8 @@ class ModelConfig:
                 raise ValueError(f"bad {name} {getattr(self, name)!r}: at least 1")
         if not 0.0 <= self.dropout < 1.0:
             raise ValueError(f"bad dropout {self.dropout!r}: within [0, 1)")
+        if not self.layers:
+            raise ValueError("bad layers (): read at least one encoder layer")
         if OUTSIDE not in self.tags:
             raise ValueError(f"tags {self.tags[:5]}... lack {OUTSIDE!r}")
 
@@ -77,12 +80,11 @@ class UnderstandingModel(nn.Module):
         super().__init__()
         self.config = config
         h = config.tagger_hidden
-        self.project = nn.Sequential(
-            nn.Linear(config.dim, h), nn.GELU(), nn.Dropout(config.dropout)
-        )
+        width = config.dim * len(config.layers)
+        self.project = nn.Sequential(nn.Linear(width, h), nn.GELU(), nn.Dropout(config.dropout))
         self.gru = nn.GRU(h, h, batch_first=True, bidirectional=True)
         self.tag_head = nn.Linear(h + 2 * h, len(config.tags))
-        pooled = 2 * config.dim + 2 * (2 * h)  # mean and max of the states and of the GRU's
+        pooled = 2 * width + 2 * (2 * h)  # mean and max of the states and of the GRU's
 
         def mlp(n_out: int) -> nn.Sequential:
             return nn.Sequential(

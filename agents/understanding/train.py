@@ -102,11 +102,12 @@ class Log:
 
 
 def encode_cached(
-    encoder: TextModel, golds: list[Gold], out: Path, name: str, log: Callable[[str], None]
-) -> list[np.ndarray]:
+    encoder: TextModel, golds: list[Gold], out: Path, name: str, log: Callable[[str], None],
+    layers: tuple[int, ...] = (-1,),
+) -> list[np.ndarray]:  # fmt: skip
     """Each message's word states, read from ``out`` when these exact messages were encoded
     before by this encoder, else encoded and written there (fp16)."""
-    key = hashlib.sha256(encoder.version.encode())
+    key = hashlib.sha256(f"{encoder.version} layers {layers}".encode())
     for g in golds:
         key.update("\x1f".join(g.words).encode() + b"\x1e")
     path = out / f"states-{name}-{key.hexdigest()[:12]}.npz"
@@ -117,11 +118,12 @@ def encode_cached(
     else:
         chunks: list[np.ndarray] = []
         for start in range(0, len(golds), ENCODE_CHUNK):
-            part = encoder.token_states([g.words for g in golds[start : start + ENCODE_CHUNK]])
+            chunk = golds[start : start + ENCODE_CHUNK]
+            part = encoder.token_states([g.words for g in chunk], layers)
             chunks += [s.astype(np.float16) for s in part]
             log(f"{name}: encoded {min(start + ENCODE_CHUNK, len(golds))}/{len(golds)}")
         offsets = np.cumsum([0, *(len(c) for c in chunks)])
-        flat = np.concatenate(chunks) if chunks else np.zeros((0, 384), np.float16)
+        flat = np.concatenate(chunks)
         out.mkdir(parents=True, exist_ok=True)
         np.savez(path, states=flat, offsets=offsets)
         log(f"{name}: cached {flat.shape[0]} word states ({flat.nbytes / 1e6:.0f} MB) to {path}")
@@ -163,7 +165,8 @@ def main(config: TrainConfig, log: Log | None = None) -> Report:
     log(f"generated {', '.join(f'{k} {len(v)}' for k, v in sets.items())}")
     encoder = TextModel(threads=config.threads)
     torch.set_num_threads(config.threads)
-    states = {k: encode_cached(encoder, v, config.out, k, log) for k, v in sets.items()}
+    layers = config.model.layers
+    states = {k: encode_cached(encoder, v, config.out, k, log, layers) for k, v in sets.items()}
 
     model = UnderstandingModel(config.model)
     parameters = sum(p.numel() for p in model.parameters())
@@ -215,7 +218,7 @@ def main(config: TrainConfig, log: Log | None = None) -> Report:
     log(f"chosen epoch {best[1]} (dev request exact match {best[0]:.4f})")
 
     people_golds = people()
-    people_states = encoder.token_states([g.words for g in people_golds])
+    people_states = encoder.token_states([g.words for g in people_golds], layers)
     report = Report(
         epoch=best[1],
         train_utterances=len(sets["train"]),
@@ -244,7 +247,7 @@ def main(config: TrainConfig, log: Log | None = None) -> Report:
 
 
 FLAGS = ("train", "dev", "test", "epochs", "batch", "threads", "seed", "lr", "word_dropout",
-         "out", "checkpoint", "dropout")  # fmt: skip
+         "out", "checkpoint", "dropout", "layers")  # fmt: skip
 FLOAT_FLAGS = frozenset({"lr", "word_dropout", "dropout"})
 PATH_FLAGS = frozenset({"out", "checkpoint"})
 
@@ -255,8 +258,11 @@ def config_from(args: argparse.Namespace) -> TrainConfig:
     given = {k: getattr(args, k) for k in FLAGS if getattr(args, k, None) is not None}
     for k in PATH_FLAGS & set(given):
         given[k] = Path(given[k])
-    if "dropout" in given:
-        given["model"] = ModelConfig(dropout=given.pop("dropout"))
+    model = {k: given.pop(k) for k in ("dropout", "layers") if k in given}
+    if "layers" in model:
+        model["layers"] = tuple(int(k) for k in str(model["layers"]).split(","))
+    if model:
+        given["model"] = ModelConfig(**model)
     try:
         return TrainConfig(**given)
     except ValueError as error:
@@ -267,8 +273,8 @@ if __name__ == "__main__":
     cli = argparse.ArgumentParser(
         prog="python -m agents.understanding.train", description=__doc__.split("\n\n")[0]
     )
-    defaults = {**asdict(TrainConfig()), "dropout": ModelConfig().dropout}
+    defaults = {**asdict(TrainConfig()), **asdict(ModelConfig())}
     for flag in FLAGS:
-        kind = float if flag in FLOAT_FLAGS else str if flag in PATH_FLAGS else int
+        kind = float if flag in FLOAT_FLAGS else str if flag in PATH_FLAGS | {"layers"} else int
         cli.add_argument(f"--{flag.replace('_', '-')}", type=kind, help=f"default {defaults[flag]}")
     main(config_from(cli.parse_args()))

@@ -40,7 +40,7 @@ class Understander:
 
     def read(self, messages: list[list[str]]) -> list[Prediction]:
         """The heads' reading of each message, given as its words (a batch encodes once)."""
-        states = self.encoder.token_states(messages)
+        states = self.encoder.token_states(messages, self.model.config.layers)
         with self._lock:
             return self.model.predict(states)
 
