@@ -31,6 +31,7 @@ CONFIG_FILE = "config.json"
 WEIGHTS_FILE = "model.safetensors"
 OUTSIDE = "O"
 BEGIN, INSIDE = "B-", "I-"
+SAVED_DTYPE = torch.float16  # halves the shipped file; the heads run in float32
 IMPOSSIBLE = -1e9  # the log-score of a transition the BIO scheme forbids
 
 
@@ -173,7 +174,7 @@ class UnderstandingModel(nn.Module):
     def save(self, folder: Path) -> None:
         folder.mkdir(parents=True, exist_ok=True)
         (folder / CONFIG_FILE).write_text(json.dumps(asdict(self.config), indent=1) + "\n")
-        weights = {k: v.detach().contiguous() for k, v in self.state_dict().items()}
+        weights = {k: v.detach().to(SAVED_DTYPE).contiguous() for k, v in self.state_dict().items()}
         save_file(weights, str(folder / WEIGHTS_FILE))
 
     @classmethod
@@ -188,7 +189,8 @@ class UnderstandingModel(nn.Module):
                     f"checkpoint {folder} was trained on other {name}: differs in {changed[:8]}"
                 )
         model = cls(config)
-        model.load_state_dict(load_file(str(folder / WEIGHTS_FILE)))
+        weights = load_file(str(folder / WEIGHTS_FILE))
+        model.load_state_dict({k: v.float() for k, v in weights.items()})
         return model.eval()
 
 
