@@ -10,8 +10,6 @@ import pytest
 
 from agents.questions import CANNOT_TELL, answer
 from bus.sim_messages import ResetRequest, Scene, SceneObject
-from model_host.datagen import qa_prompt
-from model_host.planner import DEFAULT_CHECKPOINT, LoadedModel
 from sim_host.env import TabletopEnv
 from tasks.base import BLOCK_COLORS
 
@@ -45,12 +43,6 @@ def obs():
         yield env.reset_request(ResetRequest(scene=Scene(objects=objects)))
     finally:
         env.close()
-
-
-@pytest.fixture(scope="module")
-def model():
-    loaded = LoadedModel(DEFAULT_CHECKPOINT)
-    return lambda question, o: loaded.complete(qa_prompt(question), o)
 
 
 def _questions() -> list[str]:

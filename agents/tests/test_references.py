@@ -9,8 +9,6 @@ from agents.questions import CANNOT_TELL, answer_question
 from agents.references import resolve
 from bus.request_messages import ObjectRef, Question, Relation
 from bus.sim_messages import ResetRequest, Scene, SceneObject
-from model_host.datagen import qa_prompt
-from model_host.planner import DEFAULT_CHECKPOINT, LoadedModel
 from sim_host.env import TabletopEnv
 
 RED, BLUE, GREEN, SMALL_RED, BOWL, YELLOW = 1, 2, 3, 4, 5, 6
@@ -35,12 +33,6 @@ def obs():
         yield env.reset_request(ResetRequest(scene=Scene(objects=objects)))
     finally:
         env.close()
-
-
-@pytest.fixture(scope="module")
-def model():
-    loaded = LoadedModel(DEFAULT_CHECKPOINT)
-    return lambda question, o: loaded.complete(qa_prompt(question), o)
 
 
 def ids(found) -> list[int]:
