@@ -16,7 +16,7 @@ import msgspec
 from agents.grounding import describe, ground
 from agents.references import resolve
 from bus.request_messages import ObjectRef, Question
-from bus.sim_messages import Observation
+from bus.sim_messages import ObjectState, Observation
 from tasks import world_view as W
 
 COLOUR_Q = re.compile(r"^what colou?r is (?P<x>.+?)\??$")
@@ -62,49 +62,68 @@ def scene_text(obs: Observation) -> str:
     return "I see (from the simulator's observation):\n" + "\n".join(items)
 
 
-def answer(text: str, obs: Observation, model: Callable[[str, Observation], str]) -> Answer:
-    low = text.strip().lower()
-    if SEE_Q.match(low):
-        return Answer(scene_text(obs), False)
-    if HOLDING_Q.match(low):
-        held = W.held(obs)
-        return Answer(
-            f"I'm holding {describe(W.by_id(obs, held))}." if held else "I'm not holding anything.",
-            False,
-        )
-    for pattern, template in (
-        (COLOUR_Q, "What colour is {e}?"),
-        (PICKABLE_Q, "Is it possible to pick {e} here?"),
-        (WHERE_Q, ""),
-    ):
-        m = pattern.match(low)
-        if not m:
-            continue
-        g = ground(m["x"], obs)
-        if g.ambiguous:
-            options = " or ".join(describe(o) for o in g.matches)
-            return Answer("", False, clarify=f"Which one do you mean: {options}?")
-        if g.unique is None:
-            return Answer(f"I can't see {m['x']} on the table.", False)
-        o = g.unique
-        if not template:
-            where = nearest_region(obs, o.position)
-            x, y, _ = o.position
-            return Answer(
-                f"{describe(o)} is near the {where} (x {x:+.2f} m, y {y:+.2f} m), "
-                "from the simulator's observation.",
-                False,
-            )
-        question = template.format(e=o.entity)
-        return Answer(model(question, obs), True, question)
-    return Answer(CANNOT_TELL, False)
-
-
-# --- a structured question (bus.request_messages.Question), as the understanding step writes it
+QUESTION_PATTERNS = (  # the question kinds the rules read, in the order they are tried
+    (SEE_Q, "see"),
+    (HOLDING_Q, "holding"),
+    (COLOUR_Q, "color"),
+    (PICKABLE_Q, "pickable"),
+    (WHERE_Q, "where"),
+)
 MODEL_FAMILIES = {  # question kinds the model was trained on, and how its family asks them
     "color": "What colour is {e}?",
     "pickable": "Is it possible to pick {e} here?",
 }
+
+
+def read_question(text: str) -> tuple[str, str] | None:
+    """The rules' reading of a question: its kind and the phrase it is about ("" when it
+    names nothing), or None for a question none of the patterns reads."""
+    low = text.strip().lower()
+    for pattern, kind in QUESTION_PATTERNS:
+        if m := pattern.match(low):
+            return kind, m.groupdict().get("x") or ""
+    return None
+
+
+def _holding(obs: Observation) -> Answer:
+    held = W.held(obs)
+    return Answer(
+        f"I'm holding {describe(W.by_id(obs, held))}." if held else "I'm not holding anything.",
+        False,
+    )
+
+
+def _where(obs: Observation, o: ObjectState) -> Answer:
+    x, y, _ = o.position
+    return Answer(
+        f"{describe(o)} is near the {nearest_region(obs, o.position)} (x {x:+.2f} m, "
+        f"y {y:+.2f} m), from the simulator's observation.",
+        False,
+    )
+
+
+def answer(text: str, obs: Observation, model: Callable[[str, Observation], str]) -> Answer:
+    read = read_question(text)
+    if read is None:
+        return Answer(CANNOT_TELL, False)
+    kind, phrase = read
+    if kind == "see":
+        return Answer(scene_text(obs), False)
+    if kind == "holding":
+        return _holding(obs)
+    g = ground(phrase, obs)
+    if g.ambiguous:
+        options = " or ".join(describe(o) for o in g.matches)
+        return Answer("", False, clarify=f"Which one do you mean: {options}?")
+    if g.unique is None:
+        return Answer(f"I can't see {phrase} on the table.", False)
+    if kind == "where":
+        return _where(obs, g.unique)
+    question = MODEL_FAMILIES[kind].format(e=g.unique.entity)
+    return Answer(model(question, obs), True, question)
+
+
+# --- a structured question (bus.request_messages.Question), as the understanding step writes it
 
 
 def _listed(objects) -> str:
@@ -120,11 +139,7 @@ def answer_question(
     if q.kind == "see":
         return Answer(scene_text(obs), False)
     if q.kind == "holding":
-        held = W.held(obs)
-        return Answer(
-            f"I'm holding {describe(W.by_id(obs, held))}." if held else "I'm not holding anything.",
-            False,
-        )
+        return _holding(obs)
     if q.kind == "other" or (q.object is None and q.kind not in ("count", "nearest")):
         return Answer(CANNOT_TELL, False)
     ref = q.object or ObjectRef(said="anything")
@@ -150,12 +165,7 @@ def answer_question(
     if q.kind in ("which", "nearest"):
         return Answer(f"{describe(o)[:1].upper()}{describe(o)[1:]}.", False)
     if q.kind == "where":
-        x, y, _ = o.position
-        return Answer(
-            f"{describe(o)} is near the {nearest_region(obs, o.position)} (x {x:+.2f} m, "
-            f"y {y:+.2f} m), from the simulator's observation.",
-            False,
-        )
+        return _where(obs, o)
     if q.kind == "on":
         above = W.on_top_of(obs, o.id)
         return Answer(f"On {describe(o)}: {_listed(above)}." if above

@@ -14,12 +14,12 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 
+from bus.request_messages import RELATIONS
 from bus.sim_messages import ObjectState, Observation
 from sim_host.regions import on_table
 from tasks import thresholds as T
 from tasks import world_view as W
 
-RELATIONS = ("left_of", "right_of", "behind", "in_front_of", "next_to", "between", "on", "under")
 DIRECTIONS: dict[str, tuple[float, float]] = {  # unit step away from the anchor, per relation
     "left_of": (-1.0, 0.0),
     "right_of": (1.0, 0.0),

@@ -130,13 +130,6 @@ RULES_VERB = {
     "stack": "stack", "place": "place", "put_in": "place", "grasp": "pick", "tidy": "tidy",
     "sort": "sort", "place_preferred": "place",
 }  # fmt: skip
-RULES_QUESTIONS = (  # agents.questions' patterns, in the order it tries them
-    (rules_questions.SEE_Q, "see"),
-    (rules_questions.HOLDING_Q, "holding"),
-    (rules_questions.COLOUR_Q, "color"),
-    (rules_questions.PICKABLE_Q, "pickable"),
-    (rules_questions.WHERE_Q, "where"),
-)
 
 
 def _phrase(role: str, phrase: str) -> ObjectRef | None:
@@ -157,13 +150,11 @@ def _rules_action(parsed: RulesRequest) -> Action:
 
 
 def _rules_question(text: str) -> Question:
-    low = text.strip().lower()
-    for pattern, kind in RULES_QUESTIONS:
-        m = pattern.match(low)
-        if m:
-            phrase = m.groupdict().get("x") or ""
-            return Question(kind=kind, object=_phrase("QOBJ", phrase))  # type: ignore[arg-type]
-    return Question(kind="other")
+    read = rules_questions.read_question(text)
+    if read is None:
+        return Question(kind="other")
+    kind, phrase = read
+    return Question(kind=kind, object=_phrase("QOBJ", phrase))  # type: ignore[arg-type]
 
 
 def rules_request(text: str) -> Request:
