@@ -394,20 +394,30 @@ def _it(rng: random.Random, det: str, role: str) -> tuple[list[str], ObjectRef]:
     return ["it"], ObjectRef(pronoun="it")
 
 
-def _ordinal(rng: random.Random, det: str, role: str) -> tuple[list[str], ObjectRef]:
+def _described_noun(
+    rng: random.Random, p_color: float, p_shape: float
+) -> tuple[str | None, str | None, list[str], list[str]]:
+    """A colour word (with p_color), a shape word (with p_shape, else "one") and the
+    article, for a reference an ordinal or superlative then picks among: (colour, shape,
+    noun words, article words)."""
     lex = lexicon()
-    color = None
+    color = shape = None
     noun_words: list[str] = []
-    if rng.random() < 0.5:
+    if rng.random() < p_color:
         color, word = _pick_value(rng, lex.colors)
         noun_words += words(word)
-    shape = None
-    if rng.random() < 0.7:
+    if rng.random() < p_shape:
         shape, word = _pick_value(rng, lex.shapes)
         noun_words += words(word)
     else:
         noun_words.append("one")
     article = ["the"] if rng.random() > P_DROP_ARTICLE else []
+    return color, shape, noun_words, article
+
+
+def _ordinal(rng: random.Random, det: str, role: str) -> tuple[list[str], ObjectRef]:
+    lex = lexicon()
+    color, shape, noun_words, article = _described_noun(rng, p_color=0.5, p_shape=0.7)
     if rng.random() < 0.35:
         axis, word = _pick_value(rng, lex.extremes)
         if " " in word:  # "the block on the left"
@@ -428,18 +438,7 @@ def _ordinal(rng: random.Random, det: str, role: str) -> tuple[list[str], Object
 def _superlative(rng: random.Random, det: str, role: str) -> tuple[list[str], ObjectRef]:
     lex = lexicon()
     superlative, word = _pick_value(rng, lex.superlatives)
-    color = None
-    noun_words: list[str] = []
-    if rng.random() < 0.4:
-        color, cword = _pick_value(rng, lex.colors)
-        noun_words += words(cword)
-    shape = None
-    if rng.random() < 0.75:
-        shape, sword = _pick_value(rng, lex.shapes)
-        noun_words += words(sword)
-    else:
-        noun_words.append("one")
-    article = ["the"] if rng.random() > P_DROP_ARTICLE else []
+    color, shape, noun_words, article = _described_noun(rng, p_color=0.4, p_shape=0.75)
     if superlative in ("biggest", "smallest") or (" " not in word and rng.random() < 0.5):
         body = [*article, word, *noun_words]  # "the biggest red block", "the nearest cube"
     else:
