@@ -25,9 +25,9 @@ PICKABLE_Q = re.compile(
     r"( here| now| right now)?\??$"
 )
 SEE_Q = re.compile(
-    r"^what( do you see|( is|'s) on the table| objects are there| is there)"
-    r"|^describe the (scene|table)"
+    r"^what (do you see|is on the table|objects are there|is there)|^describe the (scene|table)"
 )
+WH_IS_RE = re.compile(r"\b(what|where|who|which|how)'s\b")  # "where's" reads as "where is"
 WHERE_Q = re.compile(r"^where is (?P<x>.+?)\??$")
 HOLDING_Q = re.compile(r"^what are you holding|^are you holding")
 CANNOT_TELL = (
@@ -78,7 +78,7 @@ MODEL_FAMILIES = {  # question kinds the model was trained on, and how its famil
 def read_question(text: str) -> tuple[str, str] | None:
     """The rules' reading of a question: its kind and the phrase it is about ("" when it
     names nothing), or None for a question none of the patterns reads."""
-    low = text.strip().lower()
+    low = WH_IS_RE.sub(r"\1 is", text.strip().lower().replace("\u2019", "'"))
     for pattern, kind in QUESTION_PATTERNS:
         if m := pattern.match(low):
             return kind, m.groupdict().get("x") or ""

@@ -75,4 +75,5 @@ def test_the_model_answers_its_own_family_and_the_observation_the_rest(obs, mode
     assert not where.by_model and "from the simulator's observation" in where.text
     assert answer("what are you holding?", obs, model).text == "I'm not holding anything."
     assert answer("what's on the table?", obs, model).text.startswith("I see (from the simulator")
+    assert answer("where's the green bar?", obs, model).text.startswith("the big green bar")
     assert answer("what colour is the purple ball?", obs, model).text.startswith("I can't see")
