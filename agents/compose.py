@@ -1,24 +1,31 @@
-"""Personalisation: a parsed request + the live scene + the person's profile → the
-instructions the model plans, each with the goal the physics must show at its end and the
-preferences behind it. Instructions use the model's trained wording (tasks.prompts).
+"""Personalisation: a understood request (bus.request_messages.Request) + the live scene +
+the person's profile → the instructions the model plans, each with the goal the physics
+must show at its end and the preferences behind it. Instructions use the model's trained
+wording (tasks.prompts). Each of the request's actions becomes one or more sub-tasks, in
+the order said; "it" in a later action is the object an earlier one moved.
 """
 
 from __future__ import annotations
 
-import re
 from collections.abc import Callable
 from dataclasses import dataclass, field
 
-from agents.grounding import Grounding, describe, ground
+import msgspec
+
+from agents.grounding import describe
 from agents.preferences import Profile
-from agents.requests import Clause, Request
+from agents.references import resolve
+from agents.understanding.lexicon import object_ref
+from agents.understanding.tags import words
 from bus import preference_values as pv
 from bus.profile_messages import Preference, Scenario
+from bus.request_messages import Action, Clause, ObjectRef, Request, Target
 from bus.sim_messages import ObjectState, Observation
 from tasks import thresholds as T
 from tasks import world_view as W
 from tasks.goals import (
     CORNERS,
+    RELATION_WORDS,
     CenterClear,
     Constraint,
     Goal,
@@ -45,7 +52,9 @@ REGION_WORDS = {
 }
 DEFAULT_BUDGET = 10
 STACK_FAMILY = StackGoal.family
-FAVOURITE_RE = re.compile(r"\bmy (favourite|favorite|fave)( one| block| thing| object)?\b")
+PERSON_REGION = "bottom"  # "give it to me": the person sits at the table's -y edge
+MAX_HEIGHT = 2  # what "never stack more than two high" allows
+UNDO_MOVED_M = 0.03  # an object further than this from where it was has been moved
 
 # Infer(scenario) → receptacle name per unseen object (the profiles inference API)
 Infer = Callable[[Scenario], list[list[str]]]
@@ -63,11 +72,23 @@ class SubTask:
     because: list[Preference] = field(default_factory=list)
 
 
+@dataclass(frozen=True)
+class Placed:
+    """Where a job put its object, for a follow-up that leaves the place out ("now the green
+    one too", "do the same with the green one")."""
+
+    verb: str
+    region: str | None = None
+    object: int | None = None  # the object (or receptacle) it went on or into
+
+
 @dataclass
 class Composition:
     subtasks: list[SubTask]
     used: list[Preference] = field(default_factory=list)
     notes: list[str] = field(default_factory=list)  # what could not be personalised, and why
+    subject: int | None = None  # the last object moved: what "it" means next
+    placed: Placed | None = None  # where the last action put it
 
 
 @dataclass
@@ -75,7 +96,7 @@ class Clarify:
     """Two or more objects fit: ask which one."""
 
     question: str
-    role: str  # "subject" | "target"
+    role: str  # which reference of the request: "0.subject", "1.target", ...
     candidates: list[ObjectState]
 
 
@@ -84,14 +105,31 @@ class Cannot:
     reason: str
 
 
-def _clarify(g: Grounding, role: str) -> Clarify:
-    listed = ", ".join(describe(o) for o in g.matches[:-1]) + f" or {describe(g.matches[-1])}"
-    return Clarify(f'Which one do you mean by "{g.phrase}": {listed}?', role, list(g.matches))
+@dataclass(frozen=True)
+class Context:
+    """What the dialogue knows before this message: the object "it" means, where the last
+    job put things, and the answers to clarifying questions about this request."""
+
+    last: int | None = None
+    placed: Placed | None = None
+    chosen: dict[str, int] = field(default_factory=dict)
 
 
-def _favourite_phrase(phrase: str, profile: Profile) -> tuple[str, Preference | None] | Cannot:
-    if not FAVOURITE_RE.search(phrase):
-        return phrase, None
+def described(role: str, text: str) -> ObjectRef:
+    """A description in words (a preference's "black block", "blue bin") as a reference."""
+    return object_ref(role, words(text))
+
+
+def _listed(objects: list[ObjectState]) -> str:
+    return ", ".join(describe(o) for o in objects[:-1]) + f" or {describe(objects[-1])}"
+
+
+def _with_favourite(
+    ref: ObjectRef, profile: Profile
+) -> tuple[ObjectRef, Preference | None] | Cannot:
+    """ "my favourite block" with the profile's favourite filled in."""
+    if not ref.favourite:
+        return ref, None
     fav = profile.favourite()
     if fav is None:
         return Cannot(
@@ -99,38 +137,48 @@ def _favourite_phrase(phrase: str, profile: Profile) -> tuple[str, Preference | 
         )
     match fav.value:
         case pv.Favourite(object=str(name)):
-            return FAVOURITE_RE.sub(f"the {name}", phrase), fav
-        case pv.Favourite(attribute=attribute, value=str(value)):
-            noun = "block" if attribute == "color" else ""
-            return FAVOURITE_RE.sub(f"the {value} {noun}".strip(), phrase), fav
+            return msgspec.structs.replace(ref, name=name, favourite=False), fav
+        case pv.Favourite(attribute="color", value=str(value)):
+            return msgspec.structs.replace(ref, color=value, favourite=False), fav
+        case pv.Favourite(attribute="shape", value=str(value)):
+            return msgspec.structs.replace(ref, shape=value, favourite=False), fav
     return Cannot(f'I don\'t understand which favourite "{fav.words}" names.')
 
 
-def resolve(
-    phrase: str,
-    obs: Observation,
-    profile: Profile,
-    role: str,
-    last: int | None,
-    chosen: dict[str, int],
-) -> tuple[ObjectState, Preference | None] | Clarify | Cannot:
-    """One object for ``phrase``; ``chosen`` holds answers to earlier clarifying questions."""
+def _objects(
+    ref: ObjectRef, obs: Observation, profile: Profile, role: str, last: int | None,
+    chosen: dict[str, int], movable: bool,
+) -> tuple[list[ObjectState], Preference | None] | Clarify | Cannot:  # fmt: skip
+    """Every object ``ref`` describes: one, or all of a group ("all the red blocks")."""
     if role in chosen:
-        return W.by_id(obs, chosen[role]), None
-    resolved = _favourite_phrase(phrase, profile)
-    if isinstance(resolved, Cannot):
-        return resolved
-    text, fav = resolved
-    g = ground(text, obs, last)
-    if g.ambiguous:
-        return _clarify(g, role)
-    if g.unique is None:
-        return Cannot(
-            f"I can't see {text} on the table."
-            if g.words
-            else f'I don\'t know which object "{text}" means.'
-        )
-    return g.unique, fav
+        return [W.by_id(obs, chosen[role])], None
+    read = _with_favourite(ref, profile)
+    if isinstance(read, Cannot):
+        return read
+    ref, fav = read
+    found = resolve(ref, obs, last)
+    if found.unresolved:
+        return Cannot(found.unresolved)
+    matches = list(found.matches)
+    if movable and any(o.kind != "receptacle" for o in matches):
+        matches = [o for o in matches if o.kind != "receptacle"]  # a bin is not moved
+    if not matches:
+        return Cannot(f"I can't see {ref.said or 'that'} on the table.")
+    if len(matches) > 1 and not ref.every:
+        said = ref.said or "that"
+        return Clarify(f'Which one do you mean by "{said}": {_listed(matches)}?', role, matches)
+    return matches, fav
+
+
+def _one(
+    ref: ObjectRef, obs: Observation, profile: Profile, role: str, last: int | None,
+    chosen: dict[str, int], movable: bool = False,
+) -> tuple[ObjectState, Preference | None] | Clarify | Cannot:  # fmt: skip
+    found = _objects(msgspec.structs.replace(ref, every=False), obs, profile, role, last,
+                     chosen, movable)  # fmt: skip
+    if not isinstance(found, tuple):
+        return found
+    return found[0][0], found[1]
 
 
 def _constraints(
@@ -142,37 +190,50 @@ def _constraints(
     for p in profile.constraints():
         match p.value:
             case pv.Constraint(rule=pv.NoTouch(object=name)):
-                wanted.append((Clause("no_touch", name), p))
+                wanted.append((Clause(kind="no_touch", object=described("AVOID", name)), p))
             case pv.Constraint(rule=pv.MaxHeight()):
-                wanted.append((Clause("max_height"), p))
+                wanted.append((Clause(kind="max_height"), p))
             case pv.Constraint(rule=pv.KeepClear(region="center")):
-                wanted.append((Clause("keep_clear"), p))
-    predicates, words, used, notes = [], [], [], []
+                wanted.append((Clause(kind="keep_clear"), p))
+    predicates, wording, used, notes = [], [], [], []
     for clause, pref in wanted:
         if clause.kind == "no_touch":
-            g = ground(clause.object, obs)
-            target = g.unique
+            said = clause.object.said if clause.object else "that"
+            found = resolve(clause.object, obs) if clause.object else None
+            target = found.unique if found else None
             if target is None or target.id in exclude:
                 if pref is None:
-                    notes.append(f'I can\'t tell which object "{clause.object}" means.')
+                    notes.append(f'I can\'t tell which object "{said}" means.')
                 continue
             predicates.append(NoTouch(target.id))
-            words.append(CONSTRAINT_CLAUSES["c1"]["train"][0].format(c=target.color))
+            wording.append(CONSTRAINT_CLAUSES["c1"]["train"][0].format(c=target.color))
         elif clause.kind == "max_height":
             predicates.append(MaxHeight())
-            words.append(CONSTRAINT_CLAUSES["c2"]["train"][0])
+            wording.append(CONSTRAINT_CLAUSES["c2"]["train"][0])
         else:
             predicates.append(CenterClear())
-            words.append(CONSTRAINT_CLAUSES["c3"]["train"][0])
+            wording.append(CONSTRAINT_CLAUSES["c3"]["train"][0])
         if pref is not None:
             used.append(pref)
-    return predicates, words, used, notes
+    return predicates, wording, used, notes
 
 
-def _with_clauses(base: str, words: list[str]) -> str:
+def _with_clauses(base: str, wording: list[str]) -> str:
     """The model was trained on one clause per stack instruction: the first one is worded,
     every one is checked on the physics."""
-    return f"{base.rstrip('.?')} {words[0]}." if words else base
+    return f"{base.rstrip('.?')} {wording[0]}." if wording else base
+
+
+@dataclass
+class _Job:
+    """The composition being built, action by action."""
+
+    tasks: list[SubTask] = field(default_factory=list)
+    used: list[Preference] = field(default_factory=list)
+    notes: list[str] = field(default_factory=list)
+    involved: set[int] = field(default_factory=set)
+    last: int | None = None
+    placed: Placed | None = None
 
 
 def compose(
@@ -180,84 +241,262 @@ def compose(
     obs: Observation,
     profile: Profile,
     infer: Infer,
-    last: int | None = None,
-    chosen: dict[str, int] | None = None,
+    context: Context | None = None,
 ) -> Composition | Clarify | Cannot:
-    chosen = chosen or {}
-    action = request.action
-    if action == "tidy":
-        return _tidy(obs, profile, infer)
-    if action == "sort":
-        sort = _sort(obs, profile)
-        if isinstance(sort, Cannot):
-            return sort
-        tasks, used = sort
-        return _finish(tasks, used, request, obs, profile, {o.id for o in W.blocks(obs)})
-    subject = resolve(request.subject, obs, profile, "subject", last, chosen)
-    if not isinstance(subject, tuple):
-        return subject
-    obj, fav = subject
-    used = [fav] if fav else []
-    if obj.kind == "receptacle" and action != "grasp":
-        return Cannot(f"{describe(obj)} is a receptacle; I move things into it, not it.")
-    if action == "grasp":
-        task = SubTask(
-            TEMPLATES["p1"]["train"][1].format(e=obj.entity),
-            GraspGoal(obj.id),
-            f"pick up {describe(obj)}",
-            T.GRASP_STEP_BUDGET,
-        )
-        return _finish([task], used, request, obs, profile, {obj.id})
-    if action == "stack":
-        target = resolve(request.target, obs, profile, "target", obj.id, chosen)
-        if not isinstance(target, tuple):
-            return target
-        bottom, fav2 = target
-        if bottom.id == obj.id:
-            return Cannot("I can't stack something on itself.")
-        used += [fav2] if fav2 else []
-        task = _stack(obj, bottom)
-        return _finish([task], used, request, obs, profile, {obj.id, bottom.id})
-    if action == "place":
-        return _finish([_place(obj, request.region)], used, request, obs, profile, {obj.id})
-    if action == "put_in":
-        target = resolve(request.target, obs, profile, "target", obj.id, chosen)
-        if not isinstance(target, tuple):
-            return target
-        bin_, _ = target
-        if bin_.kind != "receptacle":
-            return Cannot(f"{describe(bin_)} is not a bin or a tray.")
-        task = _into(obj, bin_)
-        return _finish([task], used, request, obs, profile, {obj.id})
-    # place_preferred: where the profile says this object goes
-    rule = profile.placement_for(obj)
-    if rule is None:
-        return Cannot(
-            f"You haven't told me where {describe(obj)} goes. Tell me, e.g. \"I like "
-            f'{obj.color} things in the top left corner".'
-        )
-    task = _by_rule(obj, rule, obs)
-    if isinstance(task, Cannot):
-        return task
-    return _finish([task], [*used, rule], request, obs, profile, {obj.id})
-
-
-def _finish(
-    tasks: list[SubTask],
-    used: list[Preference],
-    request: Request,
-    obs: Observation,
-    profile: Profile,
-    involved: set[int],
-) -> Composition:
-    predicates, words, from_profile, notes = _constraints(request.clauses, obs, profile, involved)
-    for task in tasks:
+    """The sub-tasks for every action of ``request``, or the one question to ask or the
+    reason it cannot be done (nothing runs unless every action composes)."""
+    context = context or Context()
+    if not request.actions:
+        return Cannot("I understood that as an instruction, but not what to do.")
+    job = _Job(last=context.last, placed=context.placed)
+    for index, action in enumerate(request.actions):
+        failed = _action(index, action, obs, profile, infer, context, job)
+        if failed is not None:
+            return failed
+    predicates, wording, from_profile, notes = _constraints(
+        request.clauses, obs, profile, job.involved
+    )
+    if any(isinstance(p, MaxHeight) for p in predicates):
+        tallest = _tallest(job.tasks)
+        if tallest > MAX_HEIGHT:
+            return Cannot(
+                f"That makes a stack {tallest} high, and you asked me never to stack more "
+                f"than {MAX_HEIGHT} high."
+            )
+    used = _unique([*job.used, *from_profile])
+    for task in job.tasks:
         task.constraints = predicates
         if task.goal.family == STACK_FAMILY:  # the family whose wording takes a clause
-            task.instruction = _with_clauses(task.instruction, words)
-            task.budget += 2 if words else 0
-        task.because = _unique([*task.because, *used, *from_profile])
-    return Composition(tasks, _unique([*used, *from_profile]), notes)
+            task.instruction = _with_clauses(task.instruction, wording)
+            task.budget += 2 if wording else 0
+        task.because = _unique([*task.because, *from_profile])
+    return Composition(job.tasks, used, [*job.notes, *notes], job.last, job.placed)
+
+
+def _action(
+    index: int, action: Action, obs: Observation, profile: Profile, infer: Infer,
+    context: Context, job: _Job,
+) -> Clarify | Cannot | None:  # fmt: skip
+    """Adds one action's sub-tasks to ``job``; the question or refusal, if it cannot."""
+    verb = action.verb
+    if verb in ("tidy", "sort"):
+        made = _tidy(obs, profile, infer) if verb == "tidy" else _sort(obs, profile)
+        if isinstance(made, Cannot):
+            return made
+        job.tasks += made.subtasks
+        job.used += made.used
+        job.notes += made.notes
+        job.last, job.placed = None, None
+        job.involved |= {o.id for o in obs.objects}
+        return None
+    subjects = _subjects(index, action, obs, profile, context, job)
+    if not isinstance(subjects, tuple):
+        return subjects
+    objs, fav = subjects
+    job.used += [fav] if fav else []
+    if verb == "tower":
+        return _tower(objs, job)
+    if verb == "pick":
+        if len(objs) > 1:
+            return Cannot(f"I can hold one thing at a time, and {len(objs)} fit.")
+        (obj,) = objs
+        job.tasks.append(SubTask(
+            TEMPLATES["p1"]["train"][1].format(e=obj.entity), GraspGoal(obj.id),
+            f"pick up {describe(obj)}", T.GRASP_STEP_BUDGET,
+        ))  # fmt: skip
+        job.involved.add(obj.id)
+        job.last = obj.id
+        return None
+    target = _target(index, action, objs, obs, profile, context, job)
+    if target is None or isinstance(target, (Clarify, Cannot)):
+        return target
+    return None
+
+
+def _subjects(
+    index: int, action: Action, obs: Observation, profile: Profile, context: Context, job: _Job
+) -> tuple[list[ObjectState], Preference | None] | Clarify | Cannot:
+    """The objects an action moves: its subject, "the same as before" when it names none
+    (the object an earlier action or turn moved), all blocks for a tower of everything."""
+    ref = action.subject
+    if ref is None and action.verb == "tower":
+        blocks = W.blocks(obs)
+        return (blocks, None) if blocks else Cannot("I can't see any blocks on the table.")
+    if ref is None:
+        if job.last is None:
+            return Cannot("I don't know which object you mean; say which one.")
+        return [W.by_id(obs, job.last)], None
+    role = f"{index}.subject"
+    found = _objects(ref, obs, profile, role, job.last, context.chosen, movable=True)
+    if not isinstance(found, tuple):
+        return found
+    objs, fav = found
+    if objs[0].kind == "receptacle":
+        return Cannot(f"{describe(objs[0])} is a receptacle; I move things into it, not it.")
+    return objs, fav
+
+
+def _tower(objs: list[ObjectState], job: _Job) -> Cannot | None:
+    """One tower of ``objs``: the block nearest the others is the base, the rest go on it
+    one by one, nearest first (the least travel with a block in hand)."""
+    blocks = [o for o in objs if o.kind == "block"]
+    if len(blocks) < 2:
+        return Cannot("A tower needs at least two blocks, and I see fewer that fit.")
+    base = min(blocks, key=lambda b: sum(W.distance_xy(b.position, o.position) for o in blocks))
+    rest = sorted((b for b in blocks if b.id != base.id),
+                  key=lambda b: W.distance_xy(b.position, base.position))  # fmt: skip
+    below = base
+    for block in rest:
+        job.tasks.append(_stack(block, below))
+        below = block
+    job.involved |= {b.id for b in blocks}
+    job.last = below.id
+    job.placed = Placed("stack", object=below.id)
+    return None
+
+
+def _target(
+    index: int, action: Action, objs: list[ObjectState], obs: Observation, profile: Profile,
+    context: Context, job: _Job,
+) -> Clarify | Cannot | None:  # fmt: skip
+    """Puts ``objs`` where the action says: a region, on or into an object, to the person,
+    where the profile says they go, or where the action before put things."""
+    target = action.target
+    if action.verb == "give" and (target is None or target.person):
+        target = Target(region=PERSON_REGION)
+    if target is not None and target.relation is not None:
+        rel = target.relation
+        return Cannot(
+            f"I understood: put {_said(action.subject)} {RELATION_WORDS[rel.kind]} "
+            f"{rel.anchor.said or 'the other object'}. I can't place things relative to other "
+            "objects yet: the model has not learned to plan a place at a point. I can put "
+            "things on or into another object, or in a corner, an edge or the centre."
+        )
+    if target is None:
+        return _unsaid_target(action, objs, obs, profile, context, job)
+    if target.region is not None:
+        return _to_region(objs, target.region, job)
+    if target.object is None:
+        return Cannot(f"I don't know where to put {_said(action.subject)}.")
+    found = _one(target.object, obs, profile, f"{index}.target", job.last, context.chosen)
+    if not isinstance(found, tuple):
+        return found
+    dest, fav = found
+    job.used += [fav] if fav else []
+    return _onto(objs, dest, job)
+
+
+def _said(ref: ObjectRef | None) -> str:
+    return ref.said if ref is not None and ref.said else "it"
+
+
+def _unsaid_target(
+    action: Action, objs: list[ObjectState], obs: Observation, profile: Profile,
+    context: Context, job: _Job,
+) -> Clarify | Cannot | None:  # fmt: skip
+    """No place said: where an earlier action of this message put things; for place, where
+    the profile says it goes ("where I like it"); else where the last job put things."""
+    placed = job.placed if job.tasks else None
+    if placed is None and action.verb == "place" and len(objs) == 1:
+        rule = profile.placement_for(objs[0])
+        if rule is not None:
+            task = _by_rule(objs[0], rule, obs)
+            if isinstance(task, Cannot):
+                return task
+            job.tasks.append(task)
+            job.used.append(rule)
+            job.involved.add(objs[0].id)
+            job.last = objs[0].id
+            job.placed = Placed("place", region=_region_of(rule))
+            return None
+    placed = placed or context.placed
+    if placed is not None and placed.object in {o.id for o in obs.objects}:
+        return _onto(objs, W.by_id(obs, placed.object), job)
+    if placed is not None and placed.region is not None:
+        return _to_region(objs, placed.region, job)
+    if action.verb == "place" and len(objs) == 1:
+        obj = objs[0]
+        return Cannot(
+            f"You haven't told me where {describe(obj)} goes. Say where, or tell me, e.g. "
+            f'"I like {obj.color} things in the top left corner".'
+        )
+    return Cannot(f"Where should I put {_said(action.subject)}?")
+
+
+def _to_region(objs: list[ObjectState], region: str, job: _Job) -> None:
+    """The first object in the region, the others stacked on it (a region's point holds one
+    block: the sim finds no room for a second within reach of it)."""
+    first, *rest = objs
+    job.tasks.append(_place(first, region))
+    below = first
+    for obj in rest:
+        job.tasks.append(_stack(obj, below, REGION_WORDS.get(region, region)))
+        below = obj
+    job.involved |= {o.id for o in objs}
+    job.last = below.id
+    job.placed = Placed("place", region=region)
+    return None
+
+
+def _onto(objs: list[ObjectState], dest: ObjectState, job: _Job) -> Cannot | None:
+    """Into a receptacle (all of them at once: one tidy instruction) or stacked on an object."""
+    if dest.id in {o.id for o in objs}:
+        return Cannot("I can't put something on itself.")
+    if dest.kind == "receptacle":
+        job.tasks.append(_into(objs, dest))
+    else:
+        below = dest
+        for obj in objs:
+            job.tasks.append(_stack(obj, below))
+            below = obj
+    job.involved |= {o.id for o in objs} | {dest.id}
+    job.last = objs[-1].id
+    job.placed = Placed("stack" if dest.kind != "receptacle" else "place", object=dest.id)
+    return None
+
+
+def _tallest(tasks: list[SubTask]) -> int:
+    """The height of the tallest stack the sub-tasks build (1: nothing stacked)."""
+    below = {t.goal.top: t.goal.bottom for t in tasks if isinstance(t.goal, StackGoal)}
+
+    def height(i: int) -> int:
+        return 1 + height(below[i]) if i in below else 1
+
+    return max((height(i) for i in below), default=1)
+
+
+def undo(initial: Observation, now: Observation) -> Composition | Cannot:
+    """Put back what the last job moved: on the object it was on, or in the named spot
+    (corner, edge, centre) it was in. An object that was anywhere else cannot be put back
+    yet (placing at an exact point is not a skill the model has): the notes say so."""
+    tasks, notes = [], []
+    current = {o.id: o for o in now.objects}
+    # what stood on the table goes back first, so what stood on it has its base again
+    for before in sorted(initial.objects, key=lambda o: (o.resting_on is not None, o.id)):
+        after = current.get(before.id)
+        if after is None or before.kind == "receptacle":
+            continue
+        if W.distance_xy(before.position, after.position) <= UNDO_MOVED_M and not after.in_gripper:
+            continue
+        if before.resting_on is not None and before.resting_on in current:
+            tasks.append(_stack(after, current[before.resting_on]))
+            continue
+        spots = [r for r in initial.regions if PlaceGoal(before.id, r).holds(initial)]
+        if spots:
+            spot = min(spots, key=lambda r: W.distance_xy(before.position, initial.regions[r]))
+            tasks.append(_place(after, spot))
+            continue
+        x, y = before.position[:2]
+        notes.append(
+            f"I can't put {describe(after)} back exactly where it was (x {x:+.2f}, y "
+            f"{y:+.2f} m): it wasn't on anything or at a spot I can place at (a corner, an "
+            "edge, the centre), and placing at an exact point is not something I've learned."
+        )
+    if not tasks:
+        if notes:
+            return Cannot(" ".join(notes))
+        return Cannot("Nothing has moved since the last job; there is nothing to put back.")
+    return Composition(tasks, [], notes)
 
 
 def _place(obj: ObjectState, region: str) -> SubTask:
@@ -274,7 +513,7 @@ def _stack(obj: ObjectState, bottom: ObjectState, where: str = "") -> SubTask:
     return SubTask(text, StackGoal(obj.id, bottom.id), summary, T.STACK_STEP_BUDGET)
 
 
-def _sort(obs: Observation, profile: Profile) -> tuple[list[SubTask], list[Preference]] | Cannot:
+def _sort(obs: Observation, profile: Profile) -> Composition | Cannot:
     """Sorting by colour into corners as one instruction per block: the first block of a
     colour is placed in its corner, the others stacked on it (a corner holds one block:
     the sim finds no room for a second within reach of the point). The model places in a
@@ -319,24 +558,25 @@ def _sort(obs: Observation, profile: Profile) -> tuple[list[SubTask], list[Prefe
         task.because = [because[o.color]] if o.color in because else []
         piles[o.color] = o
         tasks.append(task)
-    return tasks, _unique(list(because.values()))
+    return Composition(tasks, _unique(list(because.values())))
 
 
-def _into(obj: ObjectState, bin_: ObjectState) -> SubTask:
-    group = PLURAL.get(obj.category, obj.name)
-    rules = f"{group} go in the {bin_.color} {bin_.shape}"
+def _into(objs: list[ObjectState], bin_: ObjectState) -> SubTask:
+    """One tidy instruction puts every object in the bin ("fruit go in the blue bin")."""
+    groups = list(dict.fromkeys(PLURAL.get(o.category, o.name) for o in objs))
+    rules = ", ".join(f"{g} go in the {bin_.color} {bin_.shape}" for g in groups)
     text = TEMPLATES["ty"]["train"][0].format(rules=rules)
     return SubTask(
         text,
-        TidyGoal({obj.id: bin_.id}, {}),
-        f"put {describe(obj)} in {describe(bin_)}",
-        T.TIDY_STEP_BUDGET_PER_OBJECT + 2,
+        TidyGoal({o.id: bin_.id for o in objs}, {}),
+        f"put {', '.join(describe(o) for o in objs)} in {describe(bin_)}",
+        T.TIDY_STEP_BUDGET_PER_OBJECT * len(objs) + 2,
     )
 
 
 def _receptacle(name: str, obs: Observation) -> ObjectState | None:
-    g = ground(name, obs)
-    return g.unique if g.unique is not None and g.unique.kind == "receptacle" else None
+    found = resolve(described("DEST", name), obs).unique
+    return found if found is not None and found.kind == "receptacle" else None
 
 
 def _region_of(rule: Preference) -> str | None:
@@ -358,7 +598,7 @@ def _by_rule(obj: ObjectState, rule: Preference, obs: Observation) -> SubTask | 
             return Cannot(
                 f"You want {describe(obj)} in the {name}, but I can't see one on the table."
             )
-        task = _into(obj, bin_)
+        task = _into([obj], bin_)
     else:
         return Cannot(f'I don\'t understand where "{rule.words}" puts things.')
     task.because = [rule]

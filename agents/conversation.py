@@ -13,29 +13,32 @@ from dataclasses import dataclass, field
 import msgspec
 
 from agents import explain
-from agents.compose import Cannot, Clarify, Composition, compose
+from agents.compose import Cannot, Clarify, Composition, Context, Placed, compose, undo
 from agents.executor import EpisodeRecord, Executor
 from agents.grounding import ground
-from agents.intents import Understood, understand
+from agents.intents import understand as rules_understand
 from agents.preferences import Profile
-from agents.questions import answer
-from agents.requests import Request
+from agents.questions import answer, answer_question
+from agents.understanding.reader import Reader
 from agents.waiting import PARTS, WaitFor, call_waiting
 from bus.assistant_messages import AssistantEvent, ChatMessage, Citation, TurnSummary
 from bus.model_client import ModelClient
 from bus.profile_messages import Preference, SceneItem
 from bus.profiles_client import ProfilesClient
+from bus.request_messages import Request
 from bus.rpc import RequestFailed, ServiceUnavailable
 from bus.sim_client import SIM_SERVICE, SimClient
 from bus.sim_messages import ObjectState, Observation
 
 RETRIEVE_LIMIT = 20
-REDO_ACTIONS = frozenset({"place_preferred", "tidy"})  # jobs a changed placement rule redoes
 POLICY_KINDS = frozenset({"confirmation", "style", "name", "favourite", "constraint"})
 HELP = """I can move things on the table and remember how you like them.
 
 - **Instructions**: "put the red block on the blue one", "pick up the apple",
-  "put the green cube in the top left corner", "tidy up", "sort the blocks by colour into corners"
+  "put the green cube in the top left corner", "tidy up", "sort the blocks by colour into corners",
+  "stack all the blocks into one tower", "grab the red one and put it in the bin, then
+  move the blue one to the top right"
+- **Follow-ups**: "now the green one too", "put the other one on it", "undo that"
 - **Preferences**: "I like red things in the top left corner", "fruit goes in the blue bin",
   "my favourite colour is green", "never stack more than two high", "always ask before you move"
 - **Then**: "put the red block where I like it", "put my favourite block on the yellow one"
@@ -51,7 +54,7 @@ class Pending:
     request: Request | None = None
     role: str = ""
     candidates: list[ObjectState] = field(default_factory=list)
-    chosen: dict[str, int] = field(default_factory=dict)
+    context: Context = field(default_factory=Context)
     composition: Composition | None = None
     profile: Profile | None = None  # the policies the job was composed under
 
@@ -62,7 +65,7 @@ class Episode:
     composition: Composition
     record: EpisodeRecord
     explanation: str
-    chosen: dict[str, int]  # the answers to clarifying questions it needed
+    context: Context  # what the dialogue knew, and the answers to clarifying questions
 
 
 class Turn:
@@ -108,8 +111,10 @@ class Conversation:
         publish: Callable[[AssistantEvent], None],
         wait_for: WaitFor,
         starting: Callable[[], tuple[list[str], float]],
+        reader: Reader,
     ) -> None:
         self.user = user
+        self.reader = reader  # the process's one understanding model
         self.session = session
         self.publish = publish
         self.wait_for = wait_for
@@ -119,7 +124,9 @@ class Conversation:
         self.cancel = threading.Event()
         self.pending: Pending | None = None
         self.last_episode: Episode | None = None
-        self.last_object: int | None = None
+        self.last_object: int | None = None  # what "it" means
+        self.placed: Placed | None = None  # where the last job put things ("there too")
+        self.last_verb: str | None = None  # for a follow-up without one ("the green one too")
         self.interrupted = False
 
     # --- the turn ---------------------------------------------------------------------------
@@ -162,11 +169,16 @@ class Conversation:
             self.wait_for(role, max(0.0, deadline - time.monotonic()))
 
     def _dispatch(self, turn: Turn, message: ChatMessage) -> None:
-        understood = understand(message.text)
-        intent = understood.intent
+        if not message.text.strip():
+            turn.summary.intent = "empty"
+            turn.say('Say something, or "help" to see what I can do.')
+            return
+        request = self.reader.read(message.text, self.last_verb)  # the one reading
+        turn.summary.understood_by = request.by
+        intent = request.intent
         pending = self.pending
         answering = pending and pending.kind == "clarification" and intent not in ("cancel", "help")
-        if answering and self._answer_clarification(turn, message, understood, pending):
+        if answering and self._answer_clarification(turn, message, request, pending):
             return
         if pending and intent in ("confirm", "deny"):
             self.pending = None
@@ -178,24 +190,18 @@ class Conversation:
                 self._forget(turn)
             elif pending.composition is not None and pending.request is not None:
                 self._execute(
-                    turn,
-                    message,
-                    pending.request,
-                    pending.composition,
-                    pending.profile,
-                    pending.chosen,
-                )
+                    turn, message, pending.request, pending.composition, pending.profile,
+                    pending.context,
+                )  # fmt: skip
             return
         self.pending = None
-        if intent == "maybe_preference":
-            intent = self._preference_or_unknown(turn, message)
-            if intent in ("preference", "unknown"):
-                return
+        if intent in ("preference", "unknown"):
+            self._preference_or_unknown(turn, message, intent)
+            return
         turn.summary.intent = intent
         turn.emit("intent", text=intent)
         handler = {
             "help": lambda: turn.say(HELP),
-            "empty": lambda: turn.say('Say something, or "help" to see what I can do.'),
             "cancel": lambda: turn.say(
                 "Stopped."
                 if self.interrupted
@@ -211,9 +217,10 @@ class Conversation:
             "export": lambda: self._export(turn),
             "profile": lambda: self._profile(turn),
             "why": lambda: self._why(turn),
-            "question": lambda: self._question(turn, message, understood.text),
+            "question": lambda: self._question(turn, message, request),
             "correction": lambda: self._correction(turn, message),
-            "instruction": lambda: self._instruction(turn, message, understood.request),
+            "instruction": lambda: self._instruction(turn, message, request),
+            "undo": lambda: self._undo(turn, message),
         }[intent]
         handler()
 
@@ -257,18 +264,24 @@ class Conversation:
             name = ""
         return f'Hello{", " + name if name else ""}! Tell me what to do, or say "help".'
 
-    def _preference_or_unknown(self, turn: Turn, message: ChatMessage) -> str:
+    def _preference_or_unknown(self, turn: Turn, message: ChatMessage, intent: str) -> None:
+        """What to remember is the profiles service's extraction; a message read as unknown
+        goes there too, so a preference worded in a way the reader missed is not lost."""
         dry = self.profiles.apply(message.text, dry_run=True)
         if not dry.operations:
             turn.summary.intent = "unknown"
             turn.emit("intent", text="unknown")
-            turn.say(
-                "Sorry, I didn't understand that. I can move things (\"put the red block on "
-                'the blue one"), remember what you like ("I like red things in the top '
-                'left corner") and answer questions ("what do you see?"). Say "help" '
-                "for more."
+            lead = (
+                "That sounds like something to remember, but I couldn't tell what from it."
+                if intent == "preference"
+                else "Sorry, I didn't understand that."
             )
-            return "unknown"
+            turn.say(
+                f'{lead} I can move things ("put the red block on the blue one"), remember '
+                'what you like ("I like red things in the top left corner") and answer '
+                'questions ("what do you see?"). Say "help" for more.'
+            )
+            return
         turn.summary.intent = "preference"
         turn.emit("intent", text="preference")
         applied = self.profiles.apply(
@@ -276,7 +289,6 @@ class Conversation:
         )
         turn.summary.preferences_used = [citation(p) for p in applied.changed if p.valid_to is None]
         turn.say(explain.noted(applied.operations))
-        return "preference"
 
     def _ask_forget(self, turn: Turn) -> None:
         self.pending = Pending("forget")
@@ -318,9 +330,12 @@ class Conversation:
         turn.emit("explanation", text=text)
         turn.say(text)
 
-    def _question(self, turn: Turn, message: ChatMessage, text: str) -> None:
+    def _question(self, turn: Turn, message: ChatMessage, request: Request) -> None:
         obs = self._sim(message).state()  # a question does not wait for a sim that is down
-        result = answer(text, obs, self.model.answer)
+        if request.by == "model" and request.question is not None:
+            result = answer_question(request.question, obs, self.model.answer, self.last_object)
+        else:  # the rules' reading: their own question patterns, after any greeting
+            result = answer(rules_understand(message.text).text, obs, self.model.answer)
         turn.summary.scene = obs
         if result.clarify:
             turn.say(result.clarify)
@@ -332,11 +347,14 @@ class Conversation:
             turn.say(result.text)
 
     def _answer_clarification(
-        self, turn: Turn, message: ChatMessage, understood: Understood, pending: Pending
+        self, turn: Turn, message: ChatMessage, request: Request, pending: Pending
     ) -> bool:
-        """True when the message answered the question (False for a new instruction)."""
-        if understood.request is not None:
-            self.pending = None
+        """True when the message answered the question (False for a new request: one that
+        says where to put something, or a job of its own)."""
+        says_more = any(
+            a.target is not None or a.verb in ("tidy", "sort", "tower") for a in request.actions
+        )
+        if says_more or request.intent not in ("instruction", "unknown", "question"):
             return False
         obs = self._sim(message).state()
         g = ground(message.text, obs, among=pending.candidates)
@@ -346,19 +364,23 @@ class Conversation:
         turn.summary.intent = "clarification"
         turn.emit("intent", text="clarification")
         assert pending.request is not None
-        pending.chosen[pending.role] = g.unique.id
-        self._plan_and_run(turn, message, pending.request, obs, pending.chosen)
+        chosen = {**pending.context.chosen, pending.role: g.unique.id}
+        context = msgspec.structs.replace(pending.context, chosen=chosen)
+        self._plan_and_run(turn, message, pending.request, obs, context)
         return True
 
-    def _instruction(self, turn: Turn, message: ChatMessage, request: Request | None) -> None:
-        if request is None:
+    def _context(self) -> Context:
+        return Context(last=self.last_object, placed=self.placed)
+
+    def _instruction(self, turn: Turn, message: ChatMessage, request: Request) -> None:
+        if not request.actions:
             turn.say(
                 "I can see that's an instruction, but not what to do. Try \"put the red "
                 'block on the blue one" or "tidy up"; "help" has more.'
             )
             return
         obs = self._scene(turn, message)
-        self._plan_and_run(turn, message, request, obs, {})
+        self._plan_and_run(turn, message, request, obs, self._context())
 
     def _correction(self, turn: Turn, message: ChatMessage) -> None:
         dry = self.profiles.apply(message.text, dry_run=True)
@@ -374,11 +396,26 @@ class Conversation:
         )
         turn.say(explain.noted(applied.operations))
         episode = self.last_episode
-        if episode is None or episode.request.action not in REDO_ACTIONS:
+        if episode is None or not _redone_by_a_rule(episode):
             return
         turn.say("Redoing the last job the way you want it.")
         obs = self._scene(turn, message)
-        self._plan_and_run(turn, message, episode.request, obs, dict(episode.chosen))
+        self._plan_and_run(turn, message, episode.request, obs, episode.context)
+
+    def _undo(self, turn: Turn, message: ChatMessage) -> None:
+        """Put back what the last job moved, judged on the physics like any job."""
+        episode = self.last_episode
+        if episode is None:
+            turn.say("I haven't moved anything for you yet in this conversation.")
+            return
+        obs = self._scene(turn, message)
+        result = undo(episode.record.initial, obs)
+        turn.summary.scene = obs
+        if isinstance(result, Cannot):
+            turn.say(result.reason)
+            return
+        undoing = Request(text=message.text, intent="undo")
+        self._execute(turn, message, undoing, result, None, Context())
 
     # --- planning and execution -------------------------------------------------------------
     def _plan_and_run(
@@ -387,17 +424,17 @@ class Conversation:
         message: ChatMessage,
         request: Request,
         obs: Observation,
-        chosen: dict[str, int],
+        context: Context,
     ) -> None:
         profile = self._profile_now(request.text, obs, turn)
-        result = compose(request, obs, profile, self.profiles.infer, self.last_object, chosen)
+        result = compose(request, obs, profile, self.profiles.infer, context)
         turn.summary.scene = obs
         if isinstance(result, Cannot):
             turn.say(result.reason)
             return
         if isinstance(result, Clarify):
             self.pending = Pending(
-                "clarification", request, result.role, result.candidates, dict(chosen)
+                "clarification", request, result.role, result.candidates, context
             )
             turn.summary.awaiting = "clarification"
             turn.say(result.question)
@@ -406,13 +443,13 @@ class Conversation:
         turn.summary.instruction = "; ".join(t.instruction for t in result.subtasks)
         if profile.confirmation() == "always":
             self.pending = Pending(
-                "confirmation", request, composition=result, chosen=dict(chosen), profile=profile
+                "confirmation", request, composition=result, context=context, profile=profile
             )
             turn.summary.awaiting = "confirmation"
             turn.emit("explanation", text=explain.intent_text(result))
             turn.say(f"{explain.intent_text(result)} Shall I go ahead? (yes / no)")
             return
-        self._execute(turn, message, request, result, profile, chosen)
+        self._execute(turn, message, request, result, profile, context)
 
     def _execute(
         self,
@@ -420,8 +457,8 @@ class Conversation:
         message: ChatMessage,
         request: Request,
         composition: Composition,
-        profile: Profile | None = None,
-        chosen: dict[str, int] | None = None,
+        profile: Profile | None,
+        context: Context,
     ) -> None:
         summary = turn.summary
         summary.instruction = "; ".join(t.instruction for t in composition.subtasks)
@@ -439,10 +476,18 @@ class Conversation:
         turn.emit("explanation", text=text)
         verbosity = (profile or Profile()).verbosity()
         turn.say(explain.reply(composition, record, verbosity))
-        self.last_episode = Episode(request, composition, record, text, dict(chosen or {}))
-        touched = [t.goal for t in composition.subtasks]
-        ids = [getattr(g, "target", getattr(g, "top", None)) for g in touched]
-        self.last_object = next((i for i in ids if i is not None), self.last_object)
+        self.last_episode = Episode(request, composition, record, text, context)
+        if composition.subject is not None:
+            self.last_object = composition.subject
+        self.placed = composition.placed or self.placed
+        if request.actions:
+            self.last_verb = request.actions[-1].verb
+
+
+def _redone_by_a_rule(episode: Episode) -> bool:
+    """A job a changed placement rule redoes: one placed by a rule, or a tidy."""
+    by_rule = any(p.kind == "placement" for p in episode.composition.used)
+    return by_rule or any(a.verb == "tidy" for a in episode.request.actions)
 
 
 def _part(error: RequestFailed) -> str:

@@ -39,6 +39,8 @@ class Found:
 
 
 def _fits(ref: ObjectRef, o: ObjectState) -> bool:
+    if ref.entity is not None and o.id != ref.entity:
+        return False
     if ref.color is not None and o.color != ref.color:
         return False
     if ref.shape is not None and (o.kind != "block" or ref.shape not in ("block", o.shape)):
@@ -100,7 +102,8 @@ def _describes(ref: ObjectRef) -> bool:
     """The reference says more than a pronoun ("that red one")."""
     return any(
         v is not None for v in (ref.color, ref.shape, ref.size, ref.name, ref.category,
-                                ref.receptacle, ref.relation, ref.ordinal, ref.superlative)
+                                ref.receptacle, ref.relation, ref.ordinal, ref.superlative,
+                                ref.entity)
     )  # fmt: skip
 
 

@@ -21,6 +21,7 @@ import zenoh
 
 from agents.conversation import Conversation
 from agents.intents import classify
+from agents.understanding.reader import Reader
 from bus import keys
 from bus.assistant_messages import AssistantEvent, ChatMessage
 from bus.liveliness import LiveService, watch_alive
@@ -105,6 +106,7 @@ class UserWorker:
 
 
 def main(bus: BusConfig, config: AssistantConfig) -> None:
+    reader = Reader()  # the understanding model and its encoder, loaded before serving
     with ServiceNode(ROLE, bus) as node:
         session = node.session
         presence = Presence()
@@ -158,8 +160,12 @@ def main(bus: BusConfig, config: AssistantConfig) -> None:
             worker = workers.get(user)
             if worker is None:
                 worker = workers[user] = UserWorker(
-                    Conversation(user, session, publish, presence.wait_for, presence.starting)
+                    Conversation(
+                        user, session, publish, presence.wait_for, presence.starting, reader
+                    )
                 )
+            # a "stop" during a job is seen here, at once, by the rules' fast check; the
+            # turn itself is read once, by the worker
             if worker.busy.is_set() and classify(message.text) == "cancel":
                 worker.conversation.cancel.set()
             worker.inbox.put(message)

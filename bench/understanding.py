@@ -28,9 +28,9 @@ from agents.understanding.evaluate import (
     model_readings,
     people,
     rules_readings,
-    rules_request,
     score,
 )
+from agents.understanding.rules import rules_request
 from agents.understanding.understander import FALLBACK_BELOW, Understander
 from bench.harness import Progress, Row, percentiles, ratio
 

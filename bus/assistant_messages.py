@@ -81,6 +81,7 @@ class TurnSummary(Message):
     explanation: str = ""
     awaiting: Awaiting = ""  # the assistant asked a question and waits for the answer
     elapsed_s: float = 0.0
+    understood_by: str = ""  # who read the message: "model", or "rules" (the fallback)
 
 
 class AssistantEvent(Message):

@@ -1,5 +1,6 @@
-"""Intents, instruction parsing, grounding and personalisation on observations from the
-real simulator (no services: these are the assistant's pure parts)."""
+"""Reading, grounding and personalisation on observations from the real simulator (no
+services: these are the assistant's pure parts). Requests are read by the shipped
+understanding model (the reader the assistant uses); the rules' own tests are the fallback's."""
 
 from __future__ import annotations
 
@@ -131,7 +132,7 @@ def test_grounding_finds_one_asks_between_several_and_reads_left(env):
     assert ground("<obj_3>", obs).unique.id == 3
 
 
-def test_a_placement_rule_and_a_constraint_become_the_instruction(env):
+def test_a_placement_rule_and_a_constraint_become_the_instruction(env, reader):
     obs = observe(
         env, block("red", 0.12, -0.05), block("blue", -0.1, -0.08), block("black", 0.02, 0.1)
     )
@@ -141,7 +142,9 @@ def test_a_placement_rule_and_a_constraint_become_the_instruction(env):
         Placement(subject=Subject(color="red"), target=Target(region="top_left")),
         "I like red things in the top left corner",
     )
-    result = compose(parse("put the red block where I like it"), obs, Profile([rule]), no_inference)
+    result = compose(
+        reader.read("put the red block where I like it"), obs, Profile([rule]), no_inference
+    )
     assert isinstance(result, Composition)
     (task,) = result.subtasks
     assert task.instruction == "Put <obj_1> in the top left corner."
@@ -154,7 +157,7 @@ def test_a_placement_rule_and_a_constraint_become_the_instruction(env):
         "never touch the black block",
     )
     stacked = compose(
-        parse("put the red block on the blue one"), obs, Profile([careful]), no_inference
+        reader.read("put the red block on the blue one"), obs, Profile([careful]), no_inference
     )
     assert (
         stacked.subtasks[0].instruction
@@ -163,21 +166,24 @@ def test_a_placement_rule_and_a_constraint_become_the_instruction(env):
     assert stacked.subtasks[0].goal == StackGoal(1, 2) and stacked.used == [careful]
 
 
-def test_missing_knowledge_and_ambiguity_are_said_not_guessed(env):
+def test_missing_knowledge_and_ambiguity_are_said_not_guessed(env, reader):
     obs = observe(env, block("red", -0.15, 0.0), block("red", 0.15, 0.0), block("blue", 0.0, -0.12))
     assert isinstance(
-        compose(parse("put the red block on the blue one"), obs, Profile(), no_inference), Clarify
+        compose(reader.read("put the red block on the blue one"), obs, Profile(), no_inference),
+        Clarify,
     )
-    nothing = compose(parse("put the blue block where I like it"), obs, Profile(), no_inference)
+    nothing = compose(
+        reader.read("put the blue block where I like it"), obs, Profile(), no_inference
+    )
     assert isinstance(nothing, Cannot) and "haven't told me" in nothing.reason
-    fav = compose(parse("pick up my favourite block"), obs, Profile(), no_inference)
+    fav = compose(reader.read("pick up my favourite block"), obs, Profile(), no_inference)
     assert isinstance(fav, Cannot) and "favourite" in fav.reason
     green = pref(3, "favourite", Favourite(attribute="color", value="blue"), "blue is my favourite")
-    picked = compose(parse("pick up my favourite block"), obs, Profile([green]), no_inference)
+    picked = compose(reader.read("pick up my favourite block"), obs, Profile([green]), no_inference)
     assert picked.subtasks[0].instruction == "Grasp <obj_3>." and picked.used == [green]
 
 
-def test_sorting_is_one_corner_per_colour_the_rest_stacked_and_keeps_a_liked_corner(env):
+def test_sorting_is_one_corner_per_colour_the_rest_stacked_and_keeps_a_liked_corner(env, reader):
     obs = observe(
         env,
         block("red", -0.15, 0.05),
@@ -192,7 +198,7 @@ def test_sorting_is_one_corner_per_colour_the_rest_stacked_and_keeps_a_liked_cor
         "red things go in the top right corner",
     )
     result = compose(
-        parse("sort the blocks by colour into corners"), obs, Profile([reds]), no_inference
+        reader.read("sort the blocks by colour into corners"), obs, Profile([reds]), no_inference
     )
     assert isinstance(result, Composition)
     goals = [t.goal for t in result.subtasks]
@@ -207,6 +213,6 @@ def test_sorting_is_one_corner_per_colour_the_rest_stacked_and_keeps_a_liked_cor
     assert result.used == [reds]
     done = observe(env, block("red", -0.32, -0.22), block("blue", 0.32, 0.22))
     already = compose(
-        parse("sort the blocks by colour into corners"), done, Profile(), no_inference
+        reader.read("sort the blocks by colour into corners"), done, Profile(), no_inference
     )
     assert isinstance(already, Cannot) and "already sorted" in already.reason

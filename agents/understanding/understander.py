@@ -44,18 +44,24 @@ class Understander:
         with self._lock:
             return self.model.predict(states)
 
-    def understand(self, text: str) -> Request:
-        """The Request ``text`` asks; ``confidence`` is the intent's probability."""
+    def understand(self, text: str, previous_verb: str | None = None) -> Request:
+        """The Request ``text`` asks; ``confidence`` is the intent's probability.
+        ``previous_verb`` is the verb of the turn before, for a follow-up that leaves it
+        out ("now the green one too")."""
         said = words(text)
         prediction = self.read([said])[0]
-        return to_request(text, said, prediction)
+        return to_request(text, said, prediction, previous_verb)
 
     def trusted(self, request: Request) -> bool:
         """Whether the model's reading stands alone (else the rules are asked too)."""
         return request.confidence >= FALLBACK_BELOW
 
 
-def to_request(text: str, said: list[str], prediction: Prediction) -> Request:
+def to_request(
+    text: str, said: list[str], prediction: Prediction, previous_verb: str | None = None
+) -> Request:
     """A Prediction decoded into the Request, with the model's confidence and name on it."""
-    request = decode(said, prediction.tags, prediction.intent, prediction.question_kind, text)
+    request = decode(
+        said, prediction.tags, prediction.intent, prediction.question_kind, text, previous_verb
+    )
     return msgspec.structs.replace(request, confidence=prediction.intent_probability, by="model")
