@@ -53,7 +53,6 @@ REGION_WORDS = {
 DEFAULT_BUDGET = 10
 STACK_FAMILY = StackGoal.family
 PERSON_REGION = "bottom"  # "give it to me": the person sits at the table's -y edge
-MAX_HEIGHT = 2  # what "never stack more than two high" allows
 UNDO_MOVED_M = 0.03  # an object further than this from where it was has been moved
 
 # Infer(scenario) → receptacle name per unseen object (the profiles inference API)
@@ -256,14 +255,14 @@ def compose(
     predicates, wording, from_profile, notes = _constraints(
         request.clauses, obs, profile, job.involved
     )
-    if any(isinstance(p, MaxHeight) for p in predicates):
-        tallest = _tallest(job.tasks)
-        if tallest > MAX_HEIGHT:
-            return Cannot(
-                f"That makes a stack {tallest} high, and you asked me never to stack more "
-                f"than {MAX_HEIGHT} high."
-            )
+    limits = [p.height for p in predicates if isinstance(p, MaxHeight)]
+    if limits and (tallest := _tallest(job.tasks)) > min(limits):
+        return Cannot(
+            f"That makes a stack {tallest} high, and you asked me never to stack more than "
+            f"{min(limits)} high."
+        )
     used = _unique([*job.used, *from_profile])
+    job.tasks = _without_needless_picks(job.tasks)
     for task in job.tasks:
         task.constraints = predicates
         if task.goal.family == STACK_FAMILY:  # the family whose wording takes a clause
@@ -383,7 +382,7 @@ def _target(
         return found
     dest, fav = found
     job.used += [fav] if fav else []
-    return _onto(objs, dest, job)
+    return _onto(objs, dest, obs, job)
 
 
 def _said(ref: ObjectRef | None) -> str:
@@ -411,7 +410,7 @@ def _unsaid_target(
             return None
     placed = placed or context.placed
     if placed is not None and placed.object in {o.id for o in obs.objects}:
-        return _onto(objs, W.by_id(obs, placed.object), job)
+        return _onto(objs, W.by_id(obs, placed.object), obs, job)
     if placed is not None and placed.region is not None:
         return _to_region(objs, placed.region, job)
     if action.verb == "place" and len(objs) == 1:
@@ -438,14 +437,15 @@ def _to_region(objs: list[ObjectState], region: str, job: _Job) -> None:
     return None
 
 
-def _onto(objs: list[ObjectState], dest: ObjectState, job: _Job) -> Cannot | None:
-    """Into a receptacle (all of them at once: one tidy instruction) or stacked on an object."""
+def _onto(objs: list[ObjectState], dest: ObjectState, obs: Observation, job: _Job) -> Cannot | None:
+    """Into a receptacle (all of them at once: one tidy instruction) or stacked on an object
+    (on the top of what already stands on it, on the table or by an earlier action)."""
     if dest.id in {o.id for o in objs}:
         return Cannot("I can't put something on itself.")
     if dest.kind == "receptacle":
         job.tasks.append(_into(objs, dest))
     else:
-        below = dest
+        below = _top(dest, obs, job, {o.id for o in objs})
         for obj in objs:
             job.tasks.append(_stack(obj, below))
             below = obj
@@ -453,6 +453,46 @@ def _onto(objs: list[ObjectState], dest: ObjectState, job: _Job) -> Cannot | Non
     job.last = objs[-1].id
     job.placed = Placed("stack" if dest.kind != "receptacle" else "place", object=dest.id)
     return None
+
+
+def _top(dest: ObjectState, obs: Observation, job: _Job, moving: set[int]) -> ObjectState:
+    """The top of the stack on ``dest`` once the job's earlier sub-tasks are done: a thing
+    put on ``dest`` goes on whatever stands there and stays there."""
+    planned = {t.goal.bottom: t.goal.top for t in job.tasks if isinstance(t.goal, StackGoal)}
+    leaving = moving | _moved_by(job.tasks)
+    top = dest
+    for _ in range(len(obs.objects)):  # a stack is at most every object high
+        above = planned.get(top.id)
+        if above is None:
+            staying = [o.id for o in W.on_top_of(obs, top.id) if o.id not in leaving]
+            if not staying:
+                return top
+            above = staying[0]
+        top = W.by_id(obs, above)
+    return top
+
+
+def _moved_by(tasks: list[SubTask]) -> set[int]:
+    moved: set[int] = set()
+    for t in tasks:
+        match t.goal:
+            case GraspGoal(target=i) | PlaceGoal(target=i) | StackGoal(top=i):
+                moved.add(i)
+            case TidyGoal(placement=placement):
+                moved |= set(placement)
+    return moved
+
+
+def _without_needless_picks(tasks: list[SubTask]) -> list[SubTask]:
+    """ "grab X and put it on Y" is putting X on Y: a pick that a later sub-task's move of
+    the same object starts anyway is dropped (holding it, the model would pick again)."""
+    kept = []
+    for i, task in enumerate(tasks):
+        later = _moved_by(tasks[i + 1 :])
+        if isinstance(task.goal, GraspGoal) and task.goal.target in later:
+            continue
+        kept.append(task)
+    return kept
 
 
 def _tallest(tasks: list[SubTask]) -> int:

@@ -16,9 +16,8 @@ from agents import explain
 from agents.compose import Cannot, Clarify, Composition, Context, Placed, compose, undo
 from agents.executor import EpisodeRecord, Executor
 from agents.grounding import ground
-from agents.intents import understand as rules_understand
 from agents.preferences import Profile
-from agents.questions import answer, answer_question
+from agents.questions import answer_request
 from agents.understanding.reader import Reader
 from agents.waiting import PARTS, WaitFor, call_waiting
 from bus.assistant_messages import AssistantEvent, ChatMessage, Citation, TurnSummary
@@ -195,6 +194,8 @@ class Conversation:
                 )  # fmt: skip
             return
         self.pending = None
+        if intent == "correction" and self.last_episode is None:
+            intent = "preference"  # nothing was done to correct: it says how things should be
         if intent in ("preference", "unknown"):
             self._preference_or_unknown(turn, message, intent)
             return
@@ -332,10 +333,7 @@ class Conversation:
 
     def _question(self, turn: Turn, message: ChatMessage, request: Request) -> None:
         obs = self._sim(message).state()  # a question does not wait for a sim that is down
-        if request.by == "model" and request.question is not None:
-            result = answer_question(request.question, obs, self.model.answer, self.last_object)
-        else:  # the rules' reading: their own question patterns, after any greeting
-            result = answer(rules_understand(message.text).text, obs, self.model.answer)
+        result = answer_request(request, obs, self.model.answer, self.last_object)
         turn.summary.scene = obs
         if result.clarify:
             turn.say(result.clarify)

@@ -14,8 +14,9 @@ from dataclasses import dataclass
 import msgspec
 
 from agents.grounding import describe, ground
+from agents.intents import understand as rules_understand
 from agents.references import resolve
-from bus.request_messages import ObjectRef, Question
+from bus.request_messages import ObjectRef, Question, Request
 from bus.sim_messages import ObjectState, Observation
 from tasks import world_view as W
 
@@ -176,3 +177,14 @@ def answer_question(
         return Answer(f"{describe(o)} is on {describe(W.by_id(obs, o.resting_on))}.", False)
     question = MODEL_FAMILIES[q.kind].format(e=o.entity)
     return Answer(model(question, obs), True, question)
+
+
+def answer_request(
+    request: Request, obs: Observation, model: Callable[[str, Observation], str], last: int | None
+) -> Answer:
+    """The assistant's answer to a message read as a question: the understanding model's
+    structured question, or, for the rules' reading (the fallback), their own patterns
+    over the message without a greeting that led into it."""
+    if request.by == "model" and request.question is not None:
+        return answer_question(request.question, obs, model, last)
+    return answer(rules_understand(request.text).text, obs, model)

@@ -8,7 +8,7 @@ import time
 
 import pytest
 
-from agents.compose import Cannot, Clarify, Composition, compose
+from agents.compose import Cannot, Clarify, Composition, Context, Placed, compose, undo
 from agents.grounding import ground
 from agents.intents import classify, understand
 from agents.preferences import Profile, cite
@@ -16,6 +16,7 @@ from agents.requests import parse
 from bus.preference_values import (
     Constraint,
     Favourite,
+    MaxHeight,
     NoTouch,
     Placement,
     PreferenceValue,
@@ -25,7 +26,7 @@ from bus.preference_values import (
 from bus.profile_messages import Preference
 from bus.sim_messages import ResetRequest, Scene, SceneObject
 from sim_host.env import TabletopEnv
-from tasks.goals import PlaceGoal, StackGoal
+from tasks.goals import GraspGoal, PlaceGoal, StackGoal
 
 
 @pytest.fixture(scope="module")
@@ -216,3 +217,89 @@ def test_sorting_is_one_corner_per_colour_the_rest_stacked_and_keeps_a_liked_cor
         reader.read("sort the blocks by colour into corners"), done, Profile(), no_inference
     )
     assert isinstance(already, Cannot) and "already sorted" in already.reason
+
+
+# --- issue 13's abilities, composed from the understanding model's reading -----------------
+
+
+def test_several_actions_run_in_order_and_it_is_the_object_moved_before(env, reader):
+    obs = observe(
+        env, block("red", 0.12, -0.05), block("blue", -0.1, -0.08), block("green", 0.02, 0.1, "bar")
+    )
+    text = (
+        "grab the red block and plonk it on the blue one, then move the green bar to the top right"
+    )
+    result = compose(reader.read(text), obs, Profile(), no_inference)
+    assert isinstance(result, Composition), result
+    # the pick is part of the stack: holding the block, the model would only pick it again
+    assert [t.goal for t in result.subtasks] == [StackGoal(1, 2), PlaceGoal(3, "top_right")]
+    assert result.subject == 3 and result.placed == Placed("place", region="top_right")
+
+
+def test_a_tower_of_everything_and_a_max_height_rule_that_forbids_it(env, reader):
+    obs = observe(
+        env, block("red", 0.12, -0.05), block("blue", -0.1, -0.08), block("green", 0.02, 0.1)
+    )
+    result = compose(
+        reader.read("stack all the blocks into one tower"), obs, Profile(), no_inference
+    )
+    assert isinstance(result, Composition), result
+    goals = [t.goal for t in result.subtasks]
+    assert all(isinstance(g, StackGoal) for g in goals) and len(goals) == 2
+    assert goals[1].bottom == goals[0].top  # one tower, not two stacks
+    assert {goals[0].bottom, goals[0].top, goals[1].top} == {1, 2, 3}
+    low = pref(
+        4, "constraint", Constraint(rule=MaxHeight(levels=2)), "never stack more than two high"
+    )
+    refused = compose(reader.read("stack all the blocks into one tower"), obs, Profile([low]),
+                      no_inference)  # fmt: skip
+    assert isinstance(refused, Cannot) and "3 high" in refused.reason
+
+
+def test_a_follow_up_takes_the_last_jobs_verb_and_place_and_goes_on_top(env, reader):
+    obs = observe(
+        env, block("red", 0.12, -0.05), block("blue", -0.1, -0.08), block("green", 0.02, 0.1)
+    )
+    before = Context(last=1, placed=Placed("stack", object=2))
+    follow = reader.read("do the same with the green one", previous_verb="stack")
+    result = compose(follow, obs, Profile(), no_inference, before)
+    assert isinstance(result, Composition), result
+    assert [t.goal for t in result.subtasks] == [StackGoal(3, 2)]
+    other = compose(reader.read("put the other one on it"), obs, Profile(), no_inference,
+                    Context(last=2))  # fmt: skip
+    assert isinstance(other, Clarify)  # red and green are both "other" than the blue block
+
+
+def test_ordinals_and_relations_pick_the_object(env, reader):
+    obs = observe(
+        env,
+        block("red", -0.2, 0.0),
+        block("red", 0.0, 0.0),
+        block("red", 0.2, 0.0),
+        block("blue", 0.0, 0.15, "cylinder"),
+    )
+    second = compose(reader.read("put the second red block from the left on the blue cylinder"),
+                     obs, Profile(), no_inference)  # fmt: skip
+    assert [t.goal for t in second.subtasks] == [StackGoal(2, 4)]
+    rightmost = compose(reader.read("pick up the rightmost red block"), obs, Profile(),
+                        no_inference)  # fmt: skip
+    assert [t.goal for t in rightmost.subtasks] == [GraspGoal(3)]
+
+
+def test_a_place_relative_to_an_object_is_refused_not_done_wrong(env, reader):
+    obs = observe(env, block("red", 0.12, -0.05), block("blue", -0.1, -0.08))
+    result = compose(reader.read("put the red cube next to the blue one"), obs, Profile(),
+                     no_inference)  # fmt: skip
+    assert isinstance(result, Cannot) and "relative to other objects" in result.reason
+
+
+def test_undo_puts_back_on_the_spot_or_object_it_was_and_says_what_it_cannot(env):
+    x, y = -0.32, 0.22  # the top left corner's point
+    before = observe(env, block("red", x, y), block("blue", 0.1, -0.1), block("green", 0.15, 0.1))
+    after = observe(env, block("red", 0.0, 0.0), block("blue", 0.1, -0.1), block("green", 0.2, 0.1))
+    result = undo(before, after)
+    assert isinstance(result, Composition)
+    assert [t.goal for t in result.subtasks] == [PlaceGoal(1, "top_left")]
+    (note,) = result.notes
+    assert "green" in note and "can't put" in note
+    assert isinstance(undo(after, after), Cannot)
