@@ -35,6 +35,7 @@ from tasks.goals import (
     PlaceGoal,
     StackGoal,
     TidyGoal,
+    TowerGoal,
     in_corner,
     squatting,
 )
@@ -52,6 +53,7 @@ REGION_WORDS = {
 }
 DEFAULT_BUDGET = 10
 STACK_FAMILY = StackGoal.family
+STACKING = (StackGoal, TowerGoal)  # goals that put one object on another
 PERSON_REGION = "bottom"  # "give it to me": the person sits at the table's -y edge
 UNDO_MOVED_M = 0.03  # an object further than this from where it was has been moved
 
@@ -248,10 +250,19 @@ def compose(
     if not request.actions:
         return Cannot("I understood that as an instruction, but not what to do.")
     job = _Job(last=context.last, placed=context.placed)
+    groups: list[list[SubTask]] = []  # each action's sub-tasks
     for index, action in enumerate(request.actions):
+        before = len(job.tasks)
         failed = _action(index, action, obs, profile, infer, context, job)
         if failed is not None:
             return failed
+        groups.append(job.tasks[before:])
+    job.tasks, reordered = _stacks_last(_without_needless_picks(groups))
+    if reordered:
+        job.notes.append(
+            "I did the stacking last, after the rest: the model plans far less reliably "
+            "once something on the table is stacked, and the end result is the same."
+        )
     predicates, wording, from_profile, notes = _constraints(
         request.clauses, obs, profile, job.involved
     )
@@ -262,7 +273,6 @@ def compose(
             f"{min(limits)} high."
         )
     used = _unique([*job.used, *from_profile])
-    job.tasks = _without_needless_picks(job.tasks)
     for task in job.tasks:
         task.constraints = predicates
         if task.goal.family == STACK_FAMILY:  # the family whose wording takes a clause
@@ -294,7 +304,7 @@ def _action(
     objs, fav = subjects
     job.used += [fav] if fav else []
     if verb == "tower":
-        return _tower(objs, job)
+        return _tower(objs, obs, job)
     if verb == "pick":
         if len(objs) > 1:
             return Cannot(f"I can hold one thing at a time, and {len(objs)} fit.")
@@ -335,7 +345,7 @@ def _subjects(
     return objs, fav
 
 
-def _tower(objs: list[ObjectState], job: _Job) -> Cannot | None:
+def _tower(objs: list[ObjectState], obs: Observation, job: _Job) -> Cannot | None:
     """One tower of ``objs``: the block nearest the others is the base, the rest go on it
     one by one, nearest first (the least travel with a block in hand)."""
     blocks = [o for o in objs if o.kind == "block"]
@@ -346,7 +356,7 @@ def _tower(objs: list[ObjectState], job: _Job) -> Cannot | None:
                   key=lambda b: W.distance_xy(b.position, base.position))  # fmt: skip
     below = base
     for block in rest:
-        job.tasks.append(_stack(block, below))
+        job.tasks.append(_stack(block, below, under=_under(below.id, obs, job)))
         below = block
     job.involved |= {b.id for b in blocks}
     job.last = below.id
@@ -374,7 +384,7 @@ def _target(
     if target is None:
         return _unsaid_target(action, objs, obs, profile, context, job)
     if target.region is not None:
-        return _to_region(objs, target.region, job)
+        return _to_region(objs, target.region, obs, job)
     if target.object is None:
         return Cannot(f"I don't know where to put {_said(action.subject)}.")
     found = _one(target.object, obs, profile, f"{index}.target", job.last, context.chosen)
@@ -412,7 +422,7 @@ def _unsaid_target(
     if placed is not None and placed.object in {o.id for o in obs.objects}:
         return _onto(objs, W.by_id(obs, placed.object), obs, job)
     if placed is not None and placed.region is not None:
-        return _to_region(objs, placed.region, job)
+        return _to_region(objs, placed.region, obs, job)
     if action.verb == "place" and len(objs) == 1:
         obj = objs[0]
         return Cannot(
@@ -422,14 +432,15 @@ def _unsaid_target(
     return Cannot(f"Where should I put {_said(action.subject)}?")
 
 
-def _to_region(objs: list[ObjectState], region: str, job: _Job) -> None:
+def _to_region(objs: list[ObjectState], region: str, obs: Observation, job: _Job) -> None:
     """The first object in the region, the others stacked on it (a region's point holds one
     block: the sim finds no room for a second within reach of it)."""
     first, *rest = objs
     job.tasks.append(_place(first, region))
     below = first
     for obj in rest:
-        job.tasks.append(_stack(obj, below, REGION_WORDS.get(region, region)))
+        job.tasks.append(_stack(obj, below, REGION_WORDS.get(region, region),
+                                _under(below.id, obs, job)))  # fmt: skip
         below = obj
     job.involved |= {o.id for o in objs}
     job.last = below.id
@@ -447,7 +458,7 @@ def _onto(objs: list[ObjectState], dest: ObjectState, obs: Observation, job: _Jo
     else:
         below = _top(dest, obs, job, {o.id for o in objs})
         for obj in objs:
-            job.tasks.append(_stack(obj, below))
+            job.tasks.append(_stack(obj, below, under=_under(below.id, obs, job)))
             below = obj
     job.involved |= {o.id for o in objs} | {dest.id}
     job.last = objs[-1].id
@@ -458,7 +469,7 @@ def _onto(objs: list[ObjectState], dest: ObjectState, obs: Observation, job: _Jo
 def _top(dest: ObjectState, obs: Observation, job: _Job, moving: set[int]) -> ObjectState:
     """The top of the stack on ``dest`` once the job's earlier sub-tasks are done: a thing
     put on ``dest`` goes on whatever stands there and stays there."""
-    planned = {t.goal.bottom: t.goal.top for t in job.tasks if isinstance(t.goal, StackGoal)}
+    planned = {t.goal.bottom: t.goal.top for t in job.tasks if isinstance(t.goal, STACKING)}
     leaving = moving | _moved_by(job.tasks)
     top = dest
     for _ in range(len(obs.objects)):  # a stack is at most every object high
@@ -476,33 +487,57 @@ def _moved_by(tasks: list[SubTask]) -> set[int]:
     moved: set[int] = set()
     for t in tasks:
         match t.goal:
-            case GraspGoal(target=i) | PlaceGoal(target=i) | StackGoal(top=i):
+            case GraspGoal(target=i) | PlaceGoal(target=i) | StackGoal(top=i) | TowerGoal(top=i):
                 moved.add(i)
             case TidyGoal(placement=placement):
                 moved |= set(placement)
     return moved
 
 
-def _without_needless_picks(tasks: list[SubTask]) -> list[SubTask]:
-    """ "grab X and put it on Y" is putting X on Y: a pick that a later sub-task's move of
+def _objects_of(tasks: list[SubTask]) -> set[int]:
+    ids = _moved_by(tasks)
+    ids |= {t.goal.bottom for t in tasks if isinstance(t.goal, STACKING)}
+    return ids | {
+        b for t in tasks if isinstance(t.goal, TidyGoal) for b in t.goal.placement.values()
+    }
+
+
+def _stacks_last(groups: list[list[SubTask]]) -> tuple[list[SubTask], bool]:
+    """The actions' sub-tasks in the order said, except that actions which share no object
+    and build stacks go after those that do not: the shipped model plans badly in a scene
+    that already holds a stack (it picks the stacked block; docs/MODEL.md), so a move said
+    after a stack would fail where the same move said first succeeds."""
+    flat = [t for g in groups for t in g]
+    touched = [_objects_of(g) for g in groups]
+    independent = all(not (a & b) for i, a in enumerate(touched) for b in touched[i + 1 :])
+    if len(groups) < 2 or not independent:
+        return flat, False
+    stacks = [any(isinstance(t.goal, STACKING) for t in g) for g in groups]
+    order = sorted(range(len(groups)), key=lambda i: stacks[i])  # stable: said order kept
+    return [t for i in order for t in groups[i]], order != list(range(len(groups)))
+
+
+def _without_needless_picks(groups: list[list[SubTask]]) -> list[list[SubTask]]:
+    """ "grab X and put it on Y" is putting X on Y: a pick that a later action's move of
     the same object starts anyway is dropped (holding it, the model would pick again)."""
     kept = []
-    for i, task in enumerate(tasks):
-        later = _moved_by(tasks[i + 1 :])
-        if isinstance(task.goal, GraspGoal) and task.goal.target in later:
-            continue
-        kept.append(task)
+    for i, group in enumerate(groups):
+        later = _moved_by([t for g in groups[i + 1 :] for t in g])
+        group = [t for t in group if not (isinstance(t.goal, GraspGoal) and t.goal.target in later)]
+        if group:
+            kept.append(group)
     return kept
 
 
 def _tallest(tasks: list[SubTask]) -> int:
     """The height of the tallest stack the sub-tasks build (1: nothing stacked)."""
-    below = {t.goal.top: t.goal.bottom for t in tasks if isinstance(t.goal, StackGoal)}
+    below = {t.goal.top: t.goal.bottom for t in tasks if isinstance(t.goal, STACKING)}
 
     def height(i: int) -> int:
         return 1 + height(below[i]) if i in below else 1
 
-    return max((height(i) for i in below), default=1)
+    towers = [len(t.goal.ids) for t in tasks if isinstance(t.goal, TowerGoal)]
+    return max([1, *towers, *(height(i) for i in below)])
 
 
 def undo(initial: Observation, now: Observation) -> Composition | Cannot:
@@ -547,10 +582,32 @@ def _place(obj: ObjectState, region: str) -> SubTask:
     )
 
 
-def _stack(obj: ObjectState, bottom: ObjectState, where: str = "") -> SubTask:
+def _stack(
+    obj: ObjectState, bottom: ObjectState, where: str = "", under: tuple[int, ...] = ()
+) -> SubTask:
+    """``obj`` on ``bottom``; ``under`` is what ``bottom`` stands on (bottom first), which
+    must still stand when it is done."""
     text = TEMPLATES["p2"]["train"][1].format(a=obj.entity, b=bottom.entity)
     summary = f"stack {describe(obj)} on {describe(bottom)}" + (f" in the {where}" if where else "")
-    return SubTask(text, StackGoal(obj.id, bottom.id), summary, T.STACK_STEP_BUDGET)
+    goal = TowerGoal((*under, bottom.id, obj.id)) if under else StackGoal(obj.id, bottom.id)
+    return SubTask(text, goal, summary, T.STACK_STEP_BUDGET)
+
+
+def _under(bottom: int, obs: Observation, job: _Job) -> tuple[int, ...]:
+    """What ``bottom`` will stand on once the job's earlier sub-tasks are done, bottom first."""
+    planned = {t.goal.top: t.goal.bottom for t in job.tasks if isinstance(t.goal, STACKING)}
+    moved = _moved_by(job.tasks)
+    chain: list[int] = []
+    at = bottom
+    for _ in range(len(obs.objects)):
+        below = planned.get(at)
+        if below is None and at not in moved:
+            below = W.by_id(obs, at).resting_on
+        if below is None:
+            break
+        chain.insert(0, below)
+        at = below
+    return tuple(chain)
 
 
 def _sort(obs: Observation, profile: Profile) -> Composition | Cannot:

@@ -102,6 +102,33 @@ class StackGoal(Goal):
 
 
 @dataclass
+class TowerGoal(Goal):
+    """``ids`` stand one on the next, bottom first: a stack put on a stack holds only while
+    what was below it still stands (the top block landing on a toppled tower is no tower)."""
+
+    family: ClassVar[str] = "p2"
+    ids: tuple[int, ...]
+
+    def __post_init__(self) -> None:
+        if len(self.ids) < 2:
+            raise ValueError(f"a tower needs two or more objects, got {self.ids}")
+
+    @property
+    def top(self) -> int:
+        return self.ids[-1]
+
+    @property
+    def bottom(self) -> int:
+        return self.ids[-2]
+
+    def check(self, obs: Observation) -> Verdict:
+        for below, above in zip(self.ids, self.ids[1:], strict=False):
+            if not (verdict := StackGoal(above, below).check(obs)).ok:
+                return verdict
+        return HOLDS
+
+
+@dataclass
 class PlaceGoal(Goal):
     family: ClassVar[str] = "l1"
     target: int

@@ -23,7 +23,7 @@ from bus.sim_client import SimClient
 from bus.sim_messages import Disturbance, Observation, ResetRequest, Scene, SceneObject
 from tabletalk.local_graph import free_endpoint
 from tasks import world_view as W
-from tasks.goals import PlaceGoal, SortGoal, StackGoal
+from tasks.goals import PlaceGoal, SortGoal, StackGoal, TowerGoal
 from tests.conftest import Processes, wait_listening, wait_until
 
 READY_S = 90
@@ -393,3 +393,132 @@ def test_a_message_said_while_the_stack_starts_waits_for_the_profiles_service(tm
         assert "I like red things in the top left corner" in shown.stdout
     finally:
         procs.close()
+
+
+# --- issue 13: people's ways of asking, judged on the physics --------------------------------
+
+CORNER_RED = Scene(  # the red block starts in the top left corner (a spot undo can name)
+    objects=[
+        block("red", -0.32, 0.22),
+        block("blue", -0.1, -0.08),
+        block("green", 0.12, 0.05, "cylinder"),
+    ]
+)
+THREE_REDS = Scene(
+    objects=[
+        block("red", -0.2, 0.08),
+        block("red", 0.0, 0.08),
+        block("red", 0.2, 0.08),
+        block("blue", 0.05, -0.12),
+    ]
+)
+
+
+def test_two_actions_in_one_message_both_hold_in_the_physics(session):
+    obs = reset(session, ONE_RED)
+    red, blue, green = (by_color(obs, c) for c in ("red", "blue", "green"))
+    with ChatClient(session, "ana") as chat:
+        summary = chat.ask(
+            "stick the red one onto the blue one please, then move the green cylinder to the "
+            "top right",
+            TURN_S,
+        )
+    assert summary.understood_by == "model" and summary.instruction.count(";") == 1
+    final = SimClient(session, "sim").state()
+    assert StackGoal(red, blue).holds(final), summary.reply
+    assert PlaceGoal(green, "top_right").holds(final), summary.reply
+    assert summary.success is True
+
+
+def test_it_across_turns_is_the_object_the_last_job_moved(session):
+    obs = reset(session, ONE_RED)
+    red, blue = by_color(obs, "red"), by_color(obs, "blue")
+    with ChatClient(session, "ben") as chat:
+        held = chat.ask("lift the red block", TURN_S)
+        assert held.success is True, held.reply
+        on = chat.ask("now put it on the blue one", TURN_S)
+    assert on.instruction == f"Stack <obj_{red}> on <obj_{blue}>.", on.reply
+    assert StackGoal(red, blue).holds(SimClient(session, "sim").state()), on.reply
+
+
+ON_A_STACK = (
+    "the shipped model, asked to stack onto a block that stands on another, first moves that "
+    "block to the table (no planning family starts from a scene with a stack); the goal sees "
+    "it and the reply says so. Model work: issue 14"
+)
+
+
+@pytest.mark.xfail(strict=True, reason=ON_A_STACK)
+def test_the_same_again_with_another_block_goes_on_top(session):
+    obs = reset(session, ONE_RED)
+    red, blue, green = (by_color(obs, c) for c in ("red", "blue", "green"))
+    with ChatClient(session, "bea") as chat:
+        chat.ask("put the red block on the blue one", TURN_S)
+        again = chat.ask("do the same with the green one", TURN_S)
+    # the same place as before: on the blue block, so on top of the red one standing there
+    assert again.instruction == f"Stack <obj_{green}> on <obj_{red}>.", again.reply
+    assert "not on" in again.reply or again.success is True, again.reply  # said, not hidden
+    final = SimClient(session, "sim").state()
+    assert TowerGoal((blue, red, green)).holds(final), again.reply
+
+
+@pytest.mark.xfail(strict=True, reason=ON_A_STACK)
+def test_stack_everything_into_one_tower(session):
+    obs = reset(session, ONE_RED)
+    ids = {o.id for o in obs.objects}
+    with ChatClient(session, "cat") as chat:
+        summary = chat.ask("stack all the blocks into one tower", TURN_S)
+    assert summary.success is True or "not on" in summary.reply, summary.reply
+    final = SimClient(session, "sim").state()
+    below = {o.id: o.resting_on for o in final.objects}
+    assert len([i for i in ids if below[i] is None]) == 1, (below, summary.reply)
+    assert summary.success is True
+
+
+def test_undo_puts_the_block_back_in_the_corner_it_came_from(session):
+    obs = reset(session, CORNER_RED)
+    red, blue = by_color(obs, "red"), by_color(obs, "blue")
+    with ChatClient(session, "dan") as chat:
+        chat.ask("put the red block on the blue one", TURN_S)
+        assert StackGoal(red, blue).holds(SimClient(session, "sim").state())
+        summary = chat.ask("undo that", TURN_S)
+    assert summary.intent == "undo", summary.reply
+    final = SimClient(session, "sim").state()
+    assert PlaceGoal(red, "top_left").holds(final) and not StackGoal(red, blue).holds(final)
+
+
+def test_an_ordinal_reference_picks_that_block(session):
+    obs = reset(session, THREE_REDS)
+    reds = sorted((o for o in obs.objects if o.color == "red"), key=lambda o: o.position[0])
+    blue = by_color(obs, "blue")
+    with ChatClient(session, "eli") as chat:
+        summary = chat.ask("put the second red block from the left on the blue one", TURN_S)
+    assert StackGoal(reds[1].id, blue).holds(SimClient(session, "sim").state()), summary.reply
+
+
+def test_a_place_relative_to_another_object_is_refused_and_nothing_moves(session):
+    obs = reset(session, ONE_RED)
+    with ChatClient(session, "fin") as chat:
+        summary = chat.ask("put the red cube next to the blue one", TURN_S)
+    assert summary.executed == [] and "relative to other objects" in summary.reply
+    final = SimClient(session, "sim").state()
+    for o in obs.objects:
+        assert W.distance_xy(o.position, W.by_id(final, o.id).position) < 0.01
+
+
+def test_scene_questions_are_answered_from_the_observation(session):
+    obs = reset(session, ONE_RED)
+    nearest = min(obs.objects, key=lambda o: W.distance_xy(o.position, obs.regions["bottom"]))
+    with ChatClient(session, "gil") as chat:
+        count = chat.ask("how many blocks are on the table?", TURN_S)
+        there = chat.ask("is there a red block?", TURN_S)
+        absent = chat.ask("is there a purple ball?", TURN_S)
+        closest = chat.ask("which block is closest to me?", TURN_S)
+        holding = chat.ask("what are you holding?", TURN_S)
+        other = chat.ask("is the red block heavier than the blue one?", TURN_S)
+    assert count.reply.startswith('I see 3 that fit "blocks'), count.reply
+    assert there.reply.startswith("Yes: the big red cube"), there.reply
+    assert absent.reply.startswith("No, I don't see"), absent.reply
+    assert nearest.entity in closest.reply, closest.reply
+    assert holding.reply == "I'm not holding anything."
+    assert other.reply.startswith("I can't tell"), other.reply

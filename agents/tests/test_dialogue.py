@@ -26,7 +26,7 @@ from bus.preference_values import (
 from bus.profile_messages import Preference
 from bus.sim_messages import ResetRequest, Scene, SceneObject
 from sim_host.env import TabletopEnv
-from tasks.goals import GraspGoal, PlaceGoal, StackGoal
+from tasks.goals import GraspGoal, PlaceGoal, StackGoal, TowerGoal
 
 
 @pytest.fixture(scope="module")
@@ -231,8 +231,20 @@ def test_several_actions_run_in_order_and_it_is_the_object_moved_before(env, rea
     )
     result = compose(reader.read(text), obs, Profile(), no_inference)
     assert isinstance(result, Composition), result
-    # the pick is part of the stack: holding the block, the model would only pick it again
-    assert [t.goal for t in result.subtasks] == [StackGoal(1, 2), PlaceGoal(3, "top_right")]
+    # the pick is part of the stack (holding the block, the model would only pick it again),
+    # and the stack goes last: the two share no object, and the model plans badly once a
+    # stack stands on the table
+    assert [t.goal for t in result.subtasks] == [PlaceGoal(3, "top_right"), StackGoal(1, 2)]
+    assert any("stacking last" in n for n in result.notes)
+    said_order = compose(
+        reader.read(
+            "put the green bar on the blue one and then put the red block on the green bar"
+        ),
+        obs,
+        Profile(),
+        no_inference,
+    )
+    assert [t.goal for t in said_order.subtasks] == [StackGoal(3, 2), TowerGoal((2, 3, 1))]
     assert result.subject == 3 and result.placed == Placed("place", region="top_right")
 
 
@@ -244,10 +256,12 @@ def test_a_tower_of_everything_and_a_max_height_rule_that_forbids_it(env, reader
         reader.read("stack all the blocks into one tower"), obs, Profile(), no_inference
     )
     assert isinstance(result, Composition), result
-    goals = [t.goal for t in result.subtasks]
-    assert all(isinstance(g, StackGoal) for g in goals) and len(goals) == 2
-    assert goals[1].bottom == goals[0].top  # one tower, not two stacks
-    assert {goals[0].bottom, goals[0].top, goals[1].top} == {1, 2, 3}
+    first, second = [t.goal for t in result.subtasks]
+    # one tower, not two stacks: the second block's goal holds only on the first standing
+    assert isinstance(first, StackGoal) and second == TowerGoal(
+        (first.bottom, first.top, second.top)
+    )
+    assert set(second.ids) == {1, 2, 3}
     low = pref(
         4, "constraint", Constraint(rule=MaxHeight(levels=2)), "never stack more than two high"
     )
