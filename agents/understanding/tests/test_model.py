@@ -127,9 +127,9 @@ ISSUE = [
     ("is there a red block?", "question", _question("exists", color="red")),
     ("hey, what colour is the bar on the left?", "question", _question("color", shape="bar")),
 ]
-MISREAD: dict[str, str] = {  # message -> how the shipped model misreads it (strict xfail)
-    "now put it back where it was": "read as an instruction with no action, not undo",
-}
+# message -> how the shipped model misreads it (strict xfail); none since the checkpoint
+# trained with the undo.back / undo.last families reads "now put it back where it was" as undo
+MISREAD: dict[str, str] = {}
 
 
 @pytest.mark.parametrize(
