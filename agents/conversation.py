@@ -4,6 +4,7 @@ go ahead?), the last episode (for "why?" and corrections) and the last object na
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import threading
 import time
@@ -363,7 +364,7 @@ class Conversation:
         turn.emit("intent", text="clarification")
         assert pending.request is not None
         chosen = {**pending.context.chosen, pending.role: g.unique.id}
-        context = msgspec.structs.replace(pending.context, chosen=chosen)
+        context = dataclasses.replace(pending.context, chosen=chosen)
         self._plan_and_run(turn, message, pending.request, obs, context)
         return True
 
