@@ -554,12 +554,17 @@ def undo(initial: Observation, now: Observation) -> Composition | Cannot:
         if W.distance_xy(before.position, after.position) <= UNDO_MOVED_M and not after.in_gripper:
             continue
         if before.resting_on is not None and before.resting_on in current:
-            tasks.append(_stack(after, current[before.resting_on]))
+            task = _stack(after, current[before.resting_on])
+            task.summary = f"put {describe(after)} back on {describe(current[before.resting_on])}"
+            tasks.append(task)
             continue
         spots = [r for r in initial.regions if PlaceGoal(before.id, r).holds(initial)]
         if spots:
             spot = min(spots, key=lambda r: W.distance_xy(before.position, initial.regions[r]))
-            tasks.append(_place(after, spot))
+            task = _place(after, spot)
+            where = REGION_WORDS.get(spot, spot)
+            task.summary = f"put {describe(after)} back in the {where}, where it was"
+            tasks.append(task)
             continue
         x, y = before.position[:2]
         notes.append(
