@@ -5,6 +5,7 @@ share of what the assistant understood is a number the assistant reports, not a 
 
 from __future__ import annotations
 
+import logging
 import threading
 
 import msgspec
@@ -12,6 +13,8 @@ import msgspec
 from agents.understanding.rules import rules_request
 from agents.understanding.understander import Understander
 from bus.request_messages import Request
+
+log = logging.getLogger(__name__)
 
 
 class Reader:
@@ -33,6 +36,10 @@ class Reader:
             self.fallbacks += 0 if trusted else 1
         if trusted:
             return request
+        log.info(
+            "read by the rules (the model's intent %s at p=%.2f); rules' share so far %.3f",
+            request.intent, request.confidence, self.fallback_rate,
+        )  # fmt: skip
         return msgspec.structs.replace(rules_request(text), confidence=request.confidence)
 
     @property
