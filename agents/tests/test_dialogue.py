@@ -317,3 +317,10 @@ def test_undo_puts_back_on_the_spot_or_object_it_was_and_says_what_it_cannot(env
     (note,) = result.notes
     assert "green" in note and "can't put" in note
     assert isinstance(undo(after, after), Cannot)
+
+
+def test_give_puts_the_object_at_the_persons_edge_of_the_table(env, reader):
+    obs = observe(env, block("red", 0.12, 0.1), block("blue", -0.1, -0.08))
+    result = compose(reader.read("hand me the red block"), obs, Profile(), no_inference)
+    assert [t.goal for t in result.subtasks] == [PlaceGoal(1, "bottom")]  # the person is at -y
+    assert result.subtasks[0].instruction == "Put <obj_1> in the bottom edge of the table."
