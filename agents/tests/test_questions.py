@@ -8,7 +8,7 @@ import itertools
 
 import pytest
 
-from agents.questions import CANNOT_TELL, answer
+from agents.questions import CANNOT_TELL, answer, answer_request
 from bus.sim_messages import ResetRequest, Scene, SceneObject
 from sim_host.env import TabletopEnv
 from tasks.base import BLOCK_COLORS
@@ -77,3 +77,41 @@ def test_the_model_answers_its_own_family_and_the_observation_the_rest(obs, mode
     assert answer("what's on the table?", obs, model).text.startswith("I see (from the simulator")
     assert answer("where's the green bar?", obs, model).text.startswith("the big green bar")
     assert answer("what colour is the purple ball?", obs, model).text.startswith("I can't see")
+
+
+def test_the_assistants_reading_gives_no_bare_answer_outside_the_models_families(
+    obs, model, reader
+):
+    """The same questions as the assistant handles them: read once by the understanding
+    model (the rules where it is unsure), then answered. Only colour and pickability go to
+    the model; none of these is either, so no answer may come from it or be bare."""
+    questions = _questions()
+    assert len(questions) >= 50
+    bare, not_questions = [], []
+    for q in questions:
+        request = reader.read(q)
+        if request.intent != "question":
+            not_questions.append((q, request.intent))
+            continue
+        result = answer_request(request, obs, model, None)
+        if result.by_model or result.text.strip(" .!").lower() in BARE:
+            bare.append((q, result.text))
+    assert bare == []
+    assert not_questions == []
+
+
+@pytest.mark.parametrize(
+    ("question", "starts"),
+    [
+        ("how many blocks are on the table?", 'I see 3 that fit "blocks'),
+        ("is there a red block?", "Yes: the big red cube"),
+        ("is there a purple ball?", "No, I don't see"),
+        ("which block is closest to me?", "The big green bar"),
+        ("what is on the red cube?", "Nothing is on the big red cube"),
+        ("what are you holding?", "I'm not holding anything."),
+        ("what's on the table?", "I see (from the simulator"),
+    ],
+)
+def test_the_assistants_reading_answers_from_the_observation(obs, model, reader, question, starts):
+    result = answer_request(reader.read(question), obs, model, None)
+    assert result.text.startswith(starts) and not result.by_model, result.text
