@@ -197,7 +197,9 @@ class Conversation:
         self.pending = None
         if intent == "correction" and self.last_episode is None:
             intent = "preference"  # nothing was done to correct: it says how things should be
-        if intent in ("preference", "unknown"):
+        if intent in ("preference", "unknown") or (intent == "instruction" and not request.actions):
+            # an instruction with nothing to do ("never stack more than two high") may be a
+            # standing rule: the profiles' extraction has the say, as for an unknown
             self._preference_or_unknown(turn, message, intent)
             return
         turn.summary.intent = intent
@@ -273,11 +275,11 @@ class Conversation:
         if not dry.operations:
             turn.summary.intent = "unknown"
             turn.emit("intent", text="unknown")
-            lead = (
-                "That sounds like something to remember, but I couldn't tell what from it."
-                if intent == "preference"
-                else "Sorry, I didn't understand that."
-            )
+            lead = {
+                "preference": "That sounds like something to remember, but I couldn't tell "
+                "what from it.",
+                "instruction": "I can see that's an instruction, but not what to do.",
+            }.get(intent, "Sorry, I didn't understand that.")
             turn.say(
                 f'{lead} I can move things ("put the red block on the blue one"), remember '
                 'what you like ("I like red things in the top left corner") and answer '
@@ -372,12 +374,6 @@ class Conversation:
         return Context(last=self.last_object, placed=self.placed)
 
     def _instruction(self, turn: Turn, message: ChatMessage, request: Request) -> None:
-        if not request.actions:
-            turn.say(
-                "I can see that's an instruction, but not what to do. Try \"put the red "
-                'block on the blue one" or "tidy up"; "help" has more.'
-            )
-            return
         obs = self._scene(turn, message)
         self._plan_and_run(turn, message, request, obs, self._context())
 
