@@ -12,9 +12,9 @@ from dataclasses import dataclass, field
 
 import msgspec
 
-from agents.grounding import describe
+from agents.grounding import describe, listed
 from agents.preferences import Profile
-from agents.references import resolve
+from agents.references import PERSON_REGION, resolve
 from agents.understanding.lexicon import object_ref
 from agents.understanding.tags import words
 from bus import preference_values as pv
@@ -54,7 +54,6 @@ REGION_WORDS = {
 DEFAULT_BUDGET = 10
 STACK_FAMILY = StackGoal.family
 STACKING = (StackGoal, TowerGoal)  # goals that put one object on another
-PERSON_REGION = "bottom"  # "give it to me": the person sits at the table's -y edge
 UNDO_MOVED_M = 0.03  # an object further than this from where it was has been moved
 
 # Infer(scenario) → receptacle name per unseen object (the profiles inference API)
@@ -121,10 +120,6 @@ def described(role: str, text: str) -> ObjectRef:
     return object_ref(role, words(text))
 
 
-def _listed(objects: list[ObjectState]) -> str:
-    return ", ".join(describe(o) for o in objects[:-1]) + f" or {describe(objects[-1])}"
-
-
 def _with_favourite(
     ref: ObjectRef, profile: Profile
 ) -> tuple[ObjectRef, Preference | None] | Cannot:
@@ -167,7 +162,8 @@ def _objects(
         return Cannot(f"I can't see {ref.said or 'that'} on the table.")
     if len(matches) > 1 and not ref.every:
         said = ref.said or "that"
-        return Clarify(f'Which one do you mean by "{said}": {_listed(matches)}?', role, matches)
+        options = listed(matches, "or")
+        return Clarify(f'Which one do you mean by "{said}": {options}?', role, matches)
     return matches, fav
 
 

@@ -9,8 +9,10 @@ assistant asks, never guesses. "left"/"right"/"top"/"bottom" words pick among ca
 from __future__ import annotations
 
 import re
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 
+from agents.references import Matches
 from bus import vocab
 from bus.sim_messages import ObjectState, Observation
 
@@ -43,20 +45,12 @@ ORDINALS = {"first": 0, "second": 1, "third": 2, "fourth": 3, "last": -1}
 
 
 @dataclass(frozen=True)
-class Grounding:
+class Grounding(Matches):
     """What a phrase refers to: exactly one object, several (ambiguous) or none."""
 
     phrase: str
     matches: tuple[ObjectState, ...] = ()
     words: tuple[str, ...] = ()  # the describing words that were understood
-
-    @property
-    def unique(self) -> ObjectState | None:
-        return self.matches[0] if len(self.matches) == 1 else None
-
-    @property
-    def ambiguous(self) -> bool:
-        return len(self.matches) > 1
 
 
 @dataclass
@@ -100,6 +94,12 @@ def describe(o: ObjectState) -> str:
     if o.kind == "receptacle":
         return f"the {o.color} {o.shape} ({o.entity})"
     return f"the {o.name} ({o.entity})"
+
+
+def listed(objects: Sequence[ObjectState], last: str = "and") -> str:
+    """ "the red cube (<obj_1>), the blue cube (<obj_2>) and the bowl (<obj_3>)"."""
+    names = [describe(o) for o in objects]
+    return names[0] if len(names) == 1 else ", ".join(names[:-1]) + f" {last} {names[-1]}"
 
 
 def _names(obs: Observation) -> set[str]:

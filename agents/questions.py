@@ -13,7 +13,7 @@ from dataclasses import dataclass
 
 import msgspec
 
-from agents.grounding import describe, ground
+from agents.grounding import describe, ground, listed
 from agents.intents import understand as rules_understand
 from agents.references import resolve
 from bus.request_messages import ObjectRef, Question, Request
@@ -127,11 +127,6 @@ def answer(text: str, obs: Observation, model: Callable[[str, Observation], str]
 # --- a structured question (bus.request_messages.Question), as the understanding step writes it
 
 
-def _listed(objects) -> str:
-    names = [describe(o) for o in objects]
-    return names[0] if len(names) == 1 else ", ".join(names[:-1]) + f" and {names[-1]}"
-
-
 def answer_question(
     q: Question, obs: Observation, model: Callable[[str, Observation], str], last: int | None
 ) -> Answer:
@@ -153,15 +148,15 @@ def answer_question(
     if q.kind == "count":
         n = len(found.matches)
         return Answer(f"I see {n} that fit{'s' if n == 1 else ''} \"{said}\"" +
-                      (f": {_listed(found.matches)}." if n else "."), False)  # fmt: skip
+                      (f": {listed(found.matches)}." if n else "."), False)  # fmt: skip
     if q.kind == "exists":
         if not found.matches:
             return Answer(f"No, I don't see {said} on the table.", False)
-        return Answer(f"Yes: {_listed(found.matches)}.", False)
+        return Answer(f"Yes: {listed(found.matches)}.", False)
     if not found.matches:
         return Answer(f"I can't see {said} on the table.", False)
     if found.ambiguous:
-        return Answer("", False, clarify=f"Which one do you mean: {_listed(found.matches)}?")
+        return Answer("", False, clarify=f"Which one do you mean: {listed(found.matches)}?")
     o = found.matches[0]
     if q.kind in ("which", "nearest"):
         return Answer(f"{describe(o)[:1].upper()}{describe(o)[1:]}.", False)
@@ -169,7 +164,7 @@ def answer_question(
         return _where(obs, o)
     if q.kind == "on":
         above = W.on_top_of(obs, o.id)
-        return Answer(f"On {describe(o)}: {_listed(above)}." if above
+        return Answer(f"On {describe(o)}: {listed(above)}." if above
                       else f"Nothing is on {describe(o)}.", False)  # fmt: skip
     if q.kind == "under":
         if o.resting_on is None:

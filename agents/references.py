@@ -22,12 +22,10 @@ PERSON_REGION = "bottom"  # the person's edge of the table
 SIZE_ORDER = {"small": 0, "medium": 1, "large": 2}
 
 
-@dataclass(frozen=True)
-class Found:
-    """The objects a reference fits; ``unresolved`` says why none could be, in words."""
+class Matches:
+    """What a description fits: one object (``unique``), several (``ambiguous``) or none."""
 
-    matches: tuple[ObjectState, ...] = ()
-    unresolved: str = ""
+    matches: tuple[ObjectState, ...]
 
     @property
     def unique(self) -> ObjectState | None:
@@ -36,6 +34,14 @@ class Found:
     @property
     def ambiguous(self) -> bool:
         return len(self.matches) > 1
+
+
+@dataclass(frozen=True)
+class Found(Matches):
+    """The objects a reference fits; ``unresolved`` says why none could be, in words."""
+
+    matches: tuple[ObjectState, ...] = ()
+    unresolved: str = ""
 
 
 def _fits(ref: ObjectRef, o: ObjectState) -> bool:

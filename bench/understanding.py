@@ -127,20 +127,10 @@ def run(config: UnderstandingBenchConfig, progress: Progress) -> UnderstandingBe
     p50, p99 = percentiles(model_ms, 0.5, 0.99)
     rules_p50, rules_p99 = percentiles(rules_ms, 0.5, 0.99)
     return UnderstandingBench(
-        n=test_scores.n,
-        intent_accuracy=test_scores.intent_accuracy,
-        slot_exact_match=test_scores.slot_exact_match,
-        request_exact_match=test_scores.request_exact_match,
-        request_exact_match_said=test_scores.request_exact_match_said,
-        by_intent=test_scores.by_intent,
+        **msgspec.structs.asdict(test_scores),
         people_split=people_scores,
         baseline_rules=RulesBaseline(
-            n=rules_test.n,
-            intent_accuracy=rules_test.intent_accuracy,
-            slot_exact_match=rules_test.slot_exact_match,
-            request_exact_match=rules_test.request_exact_match,
-            request_exact_match_said=rules_test.request_exact_match_said,
-            by_intent=rules_test.by_intent,
+            **msgspec.structs.asdict(rules_test),
             people_split=rules_people,
             p50_ms=rules_p50,
             p99_ms=rules_p99,
