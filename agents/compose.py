@@ -501,8 +501,9 @@ def _objects_of(tasks: list[SubTask]) -> set[int]:
 def _stacks_last(groups: list[list[SubTask]]) -> tuple[list[SubTask], bool]:
     """The actions' sub-tasks in the order said, except that actions which share no object
     and build stacks go after those that do not: the shipped model plans badly in a scene
-    that already holds a stack (it picks the stacked block; docs/MODEL.md), so a move said
-    after a stack would fail where the same move said first succeeds."""
+    that already holds a stack (asked to put another block in a corner, it moved the stacked
+    one, as seen in issue 13's end-to-end runs), so a move said after a stack would fail
+    where the same move said first succeeds."""
     flat = [t for g in groups for t in g]
     touched = [_objects_of(g) for g in groups]
     independent = all(not (a & b) for i, a in enumerate(touched) for b in touched[i + 1 :])

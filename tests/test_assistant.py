@@ -443,8 +443,9 @@ def test_it_across_turns_is_the_object_the_last_job_moved(session):
 
 ON_A_STACK = (
     "the shipped model, asked to stack onto a block that stands on another, first moves that "
-    "block to the table (no planning family starts from a scene with a stack); the goal sees "
-    "it and the reply says so. Model work: issue 14"
+    "block to the table: p2 trains with a third block covering the top or bottom one, to be "
+    "cleared first, but never with the bottom one standing on another, so it clears it like a "
+    "cover; the goal sees it and the reply says so. Model work: issue 14"
 )
 
 
