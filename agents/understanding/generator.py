@@ -86,7 +86,9 @@ KEYBOARD_NEIGHBOURS = {
 
 class Family(msgspec.Struct, forbid_unknown_fields=True):
     """One way of saying something; ``group`` is what it says (families of a group are
-    spread over the splits); ``verb`` is the action's verb when no verb word is said."""
+    spread over the splits); ``verb`` is the action's verb when no verb word is said.
+    ``train_only``: written after the split was fixed by an author shown only the train
+    families, so it trains and leaves the held-out dev and test families as they were."""
 
     id: str
     group: str
@@ -94,6 +96,7 @@ class Family(msgspec.Struct, forbid_unknown_fields=True):
     templates: list[str]
     question: str | None = None
     verb: str | None = None
+    train_only: bool = False
 
 
 class TemplateFile(msgspec.Struct, forbid_unknown_fields=True):
@@ -129,11 +132,15 @@ def _stable_hash(text: str) -> str:
 def family_splits() -> dict[str, Split]:
     """Within each group, families ordered by a hash of their id: the first goes to test
     (groups of two or more), the second to dev (groups of MIN_GROUP_FOR_DEV or more), the
-    rest to train, so every group keeps at least two families to train on where it can."""
+    rest to train, so every group keeps at least two families to train on where it can.
+    A ``train_only`` family trains and takes no part in that order."""
     groups: dict[str, list[str]] = {}
-    for fam in families():
-        groups.setdefault(fam.group, []).append(fam.id)
     splits: dict[str, Split] = {}
+    for fam in families():
+        if fam.train_only:
+            splits[fam.id] = "train"
+        else:
+            groups.setdefault(fam.group, []).append(fam.id)
     for ids in groups.values():
         ordered = sorted(ids, key=_stable_hash)
         for i, fid in enumerate(ordered):

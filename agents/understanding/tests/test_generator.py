@@ -70,6 +70,15 @@ def test_splits_keep_families_apart(sample: list[Example]) -> None:
     assert {family_splits()[e.family] for e in test_only} == {"test"}
 
 
+def test_train_only_families_train_and_leave_the_held_out_split_alone() -> None:
+    late = [f for f in families() if f.train_only]
+    assert late and {family_splits()[f.id] for f in late} == {"train"}
+    held_out = {fid for fid, split in family_splits().items() if split != "train"}
+    assert not held_out & {f.id for f in late}
+    groups = {f.group for f in families() if not f.train_only}
+    assert {f.group for f in late} <= groups, "a train-only family names a group of its own"
+
+
 def test_every_kind_is_said(sample: list[Example]) -> None:
     intents = {e.intent for e in sample}
     questions = {e.question_kind for e in sample if e.question_kind}
