@@ -14,6 +14,7 @@ import os
 import threading
 from collections import OrderedDict
 from collections.abc import Sequence
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -26,6 +27,15 @@ LAST_LAYER = (-1,)  # token_states' default: the transformer's output
 # Short texts encode fastest on one thread: on a busy 2-core machine one encode took 12 ms
 # with 1 torch thread and 456 ms with 2. torch's setting is per process.
 THREADS = 1
+
+
+@dataclass(frozen=True)
+class WordPieces:
+    """One text's wordpiece states (n_pieces, DIM) and, per word, the index of its first
+    wordpiece (-1 for a word the tokenizer kept nothing of)."""
+
+    states: np.ndarray
+    first: np.ndarray
 
 
 class TextModel:
@@ -100,6 +110,42 @@ class TextModel:
                     out[i] = _first_wordpieces(hidden[row], encoded.word_ids(row), len(texts[i]))
         return out
 
+    def wordpiece_states(self, texts: Sequence[Sequence[str]], layer: int) -> list[WordPieces]:
+        """Each text, already split into words -> its wordpieces' hidden states after the
+        encoder's first ``layer`` layers (the layers above are not run: a reader that tunes
+        its own copy of them reads from here) and each word's first wordpiece."""
+        import torch
+
+        bert = self._transformer.auto_model
+        depth = bert.config.num_hidden_layers
+        if not 0 <= layer <= depth:
+            raise ValueError(f"bad layer {layer!r}: within [0, {depth}]")
+        empty = WordPieces(np.zeros((0, DIM), np.float32), np.zeros(0, np.int64))
+        out = [empty] * len(texts)
+        order = sorted(range(len(texts)), key=lambda i: len(texts[i]))
+        with self._lock, torch.inference_mode():
+            for start in range(0, len(order), BATCH):
+                batch = [i for i in order[start : start + BATCH] if texts[i]]
+                if not batch:
+                    continue
+                encoded = self._transformer.tokenizer(
+                    [list(texts[i]) for i in batch], is_split_into_words=True, padding=True,
+                    truncation=True, max_length=MAX_TOKENS, return_tensors="pt",
+                )  # fmt: skip
+                real = encoded["attention_mask"].bool()
+                hidden = bert.embeddings(
+                    input_ids=encoded["input_ids"], token_type_ids=encoded["token_type_ids"]
+                )
+                mask = None if bool(real.all()) else real[:, None, None, :]
+                for block in bert.encoder.layer[:layer]:
+                    hidden = block(hidden, mask)
+                states = hidden.float().numpy()
+                for row, i in enumerate(batch):
+                    n = int(real[row].sum())
+                    first = _first_wordpiece_index(encoded.word_ids(row), len(texts[i]))
+                    out[i] = WordPieces(states[row, :n].copy(), first)
+        return out
+
     def clear_cache(self) -> None:
         """Forget cached embeddings (benchmarks time real encodes this way)."""
         with self._lock:
@@ -124,13 +170,20 @@ def shared_model() -> TextModel:
         return _shared
 
 
+def _first_wordpiece_index(word_ids: list[int | None], n_words: int) -> np.ndarray:
+    """(n_words,): each word's first wordpiece position, -1 for a word that has none
+    (truncated, or nothing the tokenizer keeps)."""
+    first = np.full(n_words, -1, np.int64)
+    for position, word in reversed(list(enumerate(word_ids))):
+        if word is not None:
+            first[word] = position
+    return first
+
+
 def _first_wordpieces(hidden: np.ndarray, word_ids: list[int | None], n_words: int) -> np.ndarray:
     """(n_words, DIM): the state at each word's first wordpiece; zeros for a word that has
     none (truncated, or nothing the tokenizer keeps)."""
+    first = _first_wordpiece_index(word_ids, n_words)
     states = np.zeros((n_words, hidden.shape[-1]), np.float32)
-    seen: set[int] = set()
-    for position, word in enumerate(word_ids):
-        if word is not None and word not in seen:
-            seen.add(word)
-            states[word] = hidden[position]
+    states[first >= 0] = hidden[first[first >= 0]]
     return states

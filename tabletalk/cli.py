@@ -383,6 +383,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument(
         "--layers", help="encoder layers the heads read, e.g. 3,6 (default -1: the last)"
     )
+    p.add_argument(
+        "--tune-top", type=int,
+        help="train a copy of the encoder's top N layers too (--layers must then be 6-N,6)",
+    )  # fmt: skip
+    p.add_argument("--top-lr", type=float, help="a tuned top's peak learning rate (default 1e-4)")
     p.add_argument("--out", help="cache and log folder (default runs/understanding)")
     p.add_argument("--checkpoint", help="where the weights go (default: the shipped folder)")
     p.set_defaults(func=cmd_train_understanding)

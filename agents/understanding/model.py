@@ -26,6 +26,7 @@ from torch.nn import functional as F
 
 from agents.understanding.tags import TAGS
 from bus.request_messages import INTENTS, QUESTION_KINDS
+from language.encoder import WordPieces
 
 CONFIG_FILE = "config.json"
 WEIGHTS_FILE = "model.safetensors"
@@ -41,6 +42,10 @@ class ModelConfig:
     refuses to load against a changed tag set instead of answering with shifted labels)."""
 
     layers: tuple[int, ...] = (-1,)  # the encoder layers read, side by side (-1: its output)
+    tune_top: int = 0  # the encoder's top layers copied here and trained (0: all frozen)
+    depth: int = 6  # the encoder's layers (all-MiniLM-L6-v2)
+    heads: int = 12  # its attention heads, and its feed-forward width below
+    ffn: int = 1536
     dim: int = 384  # the width of one layer's state
     tagger_hidden: int = 128  # the projection and each GRU direction
     head_hidden: int = 256  # the intent and question-kind MLPs
@@ -59,6 +64,18 @@ class ModelConfig:
             raise ValueError("bad layers (): read at least one encoder layer")
         if OUTSIDE not in self.tags:
             raise ValueError(f"tags {self.tags[:5]}... lack {OUTSIDE!r}")
+        if not 0 <= self.tune_top <= self.depth:
+            raise ValueError(f"bad tune_top {self.tune_top!r}: within [0, {self.depth}]")
+        if self.tune_top and self.layers != (self.frozen_layer, self.depth):
+            raise ValueError(
+                f"bad layers {self.layers!r} with tune_top {self.tune_top}: a tuned top reads "
+                f"({self.frozen_layer}, {self.depth}), the frozen layer under it and its own output"
+            )
+
+    @property
+    def frozen_layer(self) -> int:
+        """The encoder layer a tuned top reads (the encoder's own layers above are not run)."""
+        return self.depth - self.tune_top
 
     @classmethod
     def from_json(cls, text: str) -> ModelConfig:
@@ -76,10 +93,59 @@ class Prediction:
     tags: list[str]
 
 
+class Block(nn.Module):
+    """One post-LayerNorm BERT layer, the encoder's own shape, so a copy of its top layers
+    can be tuned here while the shared encoder stays frozen for everything else."""
+
+    LN_EPS = 1e-12  # BERT's
+
+    def __init__(self, config: ModelConfig) -> None:
+        super().__init__()
+        d = config.dim
+        self.n_head = config.heads
+        self.qkv = nn.Linear(d, 3 * d)
+        self.proj = nn.Linear(d, d)
+        self.ln_1 = nn.LayerNorm(d, eps=self.LN_EPS)
+        self.up = nn.Linear(d, config.ffn)
+        self.down = nn.Linear(config.ffn, d)
+        self.ln_2 = nn.LayerNorm(d, eps=self.LN_EPS)
+        self.dropout = nn.Dropout(config.dropout)
+
+    def forward(self, x: torch.Tensor, real: torch.Tensor) -> torch.Tensor:
+        """x (B, L, dim), real (B, L) True at wordpieces (False on padding)."""
+        b, n, d = x.shape
+        q, k, v = (
+            t.view(b, n, self.n_head, d // self.n_head).transpose(1, 2)
+            for t in self.qkv(x).split(d, dim=-1)
+        )
+        y = F.scaled_dot_product_attention(
+            q, k, v, attn_mask=real[:, None, None, :],
+            dropout_p=self.dropout.p if self.training else 0.0,
+        )  # fmt: skip
+        x = self.ln_1(x + self.dropout(self.proj(y.transpose(1, 2).reshape(b, n, d))))
+        return self.ln_2(x + self.dropout(self.down(F.gelu(self.up(x)))))
+
+    @torch.no_grad()
+    def copy_from(self, layer: nn.Module) -> None:
+        """Start as the encoder's layer ``layer`` (a transformers BertLayer)."""
+        a = layer.attention
+        self.qkv.weight.copy_(
+            torch.cat([a.self.query.weight, a.self.key.weight, a.self.value.weight])
+        )
+        self.qkv.bias.copy_(torch.cat([a.self.query.bias, a.self.key.bias, a.self.value.bias]))
+        pairs = ((self.proj, a.output.dense), (self.ln_1, a.output.LayerNorm),
+                 (self.up, layer.intermediate.dense), (self.down, layer.output.dense),
+                 (self.ln_2, layer.output.LayerNorm))  # fmt: skip
+        for mine, theirs in pairs:
+            mine.weight.copy_(theirs.weight)
+            mine.bias.copy_(theirs.bias)
+
+
 class UnderstandingModel(nn.Module):
     def __init__(self, config: ModelConfig) -> None:
         super().__init__()
         self.config = config
+        self.top = nn.ModuleList(Block(config) for _ in range(config.tune_top))
         h = config.tagger_hidden
         width = config.dim * len(config.layers)
         self.project = nn.Sequential(nn.Linear(width, h), nn.GELU(), nn.Dropout(config.dropout))
@@ -117,6 +183,34 @@ class UnderstandingModel(nn.Module):
         tag_logits = self.tag_head(torch.cat([projected, recurrent], dim=-1))
         pooled = torch.cat([_pool(states, mask), _pool(recurrent, mask)], dim=-1)
         return self.intent_head(pooled), self.question_head(pooled), tag_logits
+
+    def word_features(
+        self, pieces: torch.Tensor, real: torch.Tensor, first: torch.Tensor
+    ) -> torch.Tensor:
+        """A tuned top's input, the frozen layer's wordpiece states (B, L, dim) with ``real``
+        (B, L), and each word's first wordpiece ``first`` (B, T; -1 for none or padding) ->
+        the words' states (B, T, 2 * dim): the frozen layer's and the top's, side by side."""
+        out = pieces
+        for block in self.top:
+            out = block(out, real)
+        index = first.clamp(min=0)[..., None].expand(-1, -1, pieces.shape[-1])
+        words = torch.cat([pieces.gather(1, index), out.gather(1, index)], dim=-1)
+        return words * (first >= 0)[..., None].to(words.dtype)
+
+    @torch.inference_mode()
+    def read_pieces(self, pieces: list[WordPieces], batch: int = 256) -> list[np.ndarray]:
+        """Each message's WordPieces (from the encoder's frozen layer) -> its words' states,
+        what ``predict`` reads."""
+        was_training = self.training
+        self.eval()
+        out: list[np.ndarray] = []
+        for start in range(0, len(pieces), batch):
+            chunk = pieces[start : start + batch]
+            padded, real, first = pad_pieces(chunk)
+            words = self.word_features(padded, real, first).numpy()
+            out += [words[i, : len(p.first)] for i, p in enumerate(chunk)]
+        self.train(was_training)
+        return out
 
     def losses(
         self, states: torch.Tensor, lengths: torch.Tensor, intents: torch.Tensor,
@@ -200,6 +294,21 @@ def _pool(x: torch.Tensor, mask: torch.Tensor) -> torch.Tensor:
     mean = (x * m).sum(1) / m.sum(1).clamp(min=1.0)
     top = x.masked_fill(~mask[..., None], torch.finfo(x.dtype).min).amax(1)
     return torch.cat([mean, top], dim=-1)
+
+
+def pad_pieces(pieces: list[WordPieces]) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+    """WordPieces -> zero-padded states (B, L, dim), ``real`` (B, L) and ``first`` (B, T),
+    -1 past each message's words."""
+    longest = max(1, max(len(p.states) for p in pieces))
+    words = max(1, max(len(p.first) for p in pieces))
+    states = torch.zeros(len(pieces), longest, pieces[0].states.shape[1])
+    real = torch.zeros(len(pieces), longest, dtype=torch.bool)
+    first = torch.full((len(pieces), words), -1, dtype=torch.long)
+    for i, p in enumerate(pieces):
+        states[i, : len(p.states)] = torch.from_numpy(np.asarray(p.states, dtype=np.float32))
+        real[i, : max(1, len(p.states))] = True  # an empty message attends to its one zero
+        first[i, : len(p.first)] = torch.from_numpy(p.first)
+    return states, real, first
 
 
 def pad(states: list[np.ndarray]) -> tuple[torch.Tensor, torch.Tensor]:

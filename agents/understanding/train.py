@@ -32,10 +32,10 @@ from agents.understanding.evaluate import (
     rules_readings,
     score,
 )
-from agents.understanding.model import ModelConfig, UnderstandingModel, pad
+from agents.understanding.model import ModelConfig, UnderstandingModel, pad, pad_pieces
 from agents.understanding.tags import TAG_INDEX
 from agents.understanding.understander import CHECKPOINT
-from language.encoder import TextModel
+from language.encoder import TextModel, WordPieces
 
 RUNS = Path("runs/understanding")
 LOG_FILE = "train.log"
@@ -53,6 +53,7 @@ class TrainConfig:
     lr: float = 2e-3
     weight_decay: float = 0.01
     word_dropout: float = 0.1  # share of training words whose state is zeroed (read context)
+    top_lr: float = 1e-4  # a tuned top's peak learning rate (pretrained: moved gently)
     threads: int = 2  # torch threads for encoding and training
     seed: int = 0
     out: Path = RUNS
@@ -65,8 +66,9 @@ class TrainConfig:
                 raise ValueError(f"bad {name} {getattr(self, name)!r}: at least 1")
         if not 0.0 <= self.word_dropout < 1.0:
             raise ValueError(f"bad word_dropout {self.word_dropout!r}: within [0, 1)")
-        if not self.lr > 0:
-            raise ValueError(f"bad lr {self.lr!r}: must be positive")
+        for name in ("lr", "top_lr"):
+            if not getattr(self, name) > 0:
+                raise ValueError(f"bad {name} {getattr(self, name)!r}: must be positive")
 
 
 class Report(msgspec.Struct):
@@ -130,6 +132,56 @@ def encode_cached(
     return [flat[offsets[i] : offsets[i + 1]] for i in range(len(golds))]
 
 
+def encode_pieces_cached(
+    encoder: TextModel, golds: list[Gold], out: Path, name: str, log: Callable[[str], None],
+    layer: int,
+) -> list[WordPieces]:  # fmt: skip
+    """Each message's wordpiece states after the encoder's first ``layer`` layers (what a
+    tuned top reads), cached in ``out`` like ``encode_cached``."""
+    key = hashlib.sha256(f"{encoder.version} pieces {layer}".encode())
+    for g in golds:
+        key.update("\x1f".join(g.words).encode() + b"\x1e")
+    path = out / f"pieces-{name}-{key.hexdigest()[:12]}.npz"
+    if path.exists():
+        cached = np.load(path)
+        log(f"{name}: {len(golds)} messages' wordpiece states from {path}")
+    else:
+        parts: list[WordPieces] = []
+        for start in range(0, len(golds), ENCODE_CHUNK):
+            chunk = golds[start : start + ENCODE_CHUNK]
+            parts += encoder.wordpiece_states([g.words for g in chunk], layer)
+            log(f"{name}: encoded {min(start + ENCODE_CHUNK, len(golds))}/{len(golds)}")
+        cached = {
+            "states": np.concatenate([p.states.astype(np.float16) for p in parts]),
+            "offsets": np.cumsum([0, *(len(p.states) for p in parts)]),
+            "first": np.concatenate([p.first for p in parts]),
+            "word_offsets": np.cumsum([0, *(len(p.first) for p in parts)]),
+        }
+        out.mkdir(parents=True, exist_ok=True)
+        np.savez(path, **cached)
+        log(f"{name}: cached {len(cached['states'])} wordpiece states to {path}")
+    states, offsets = cached["states"], cached["offsets"]
+    first, word_offsets = cached["first"], cached["word_offsets"]
+    return [
+        WordPieces(
+            states[offsets[i] : offsets[i + 1]], first[word_offsets[i] : word_offsets[i + 1]]
+        )
+        for i in range(len(golds))
+    ]
+
+
+def encoded(
+    encoder: TextModel, golds: list[Gold], config: TrainConfig, name: str,
+    log: Callable[[str], None],
+) -> list:  # fmt: skip
+    """What the model reads of each message: word states (frozen heads) or wordpiece
+    states under a tuned top."""
+    model = config.model
+    if model.tune_top:
+        return encode_pieces_cached(encoder, golds, config.out, name, log, model.frozen_layer)
+    return encode_cached(encoder, golds, config.out, name, log, model.layers)
+
+
 def targets(golds: list[Gold], config: ModelConfig) -> tuple[np.ndarray, np.ndarray, list]:
     """Label indices: intents, question kinds (-1 for a message that is not a question), tags."""
     intent_index = {k: i for i, k in enumerate(config.intents)}
@@ -143,11 +195,13 @@ def targets(golds: list[Gold], config: ModelConfig) -> tuple[np.ndarray, np.ndar
 
 
 def evaluate(
-    model: UnderstandingModel, golds: list[Gold], states: list[np.ndarray], batch: int = 512
+    model: UnderstandingModel, golds: list[Gold], inputs: list, batch: int = 512
 ) -> Scores:
+    """Scores of ``model`` on ``golds``, read from ``encoded``'s inputs."""
     predictions = []
     for start in range(0, len(golds), batch):
-        predictions += model.predict(states[start : start + batch])
+        chunk = inputs[start : start + batch]
+        predictions += model.predict(model.read_pieces(chunk) if model.top else chunk)
     return score(golds, model_readings(golds, predictions))
 
 
@@ -165,19 +219,25 @@ def main(config: TrainConfig, log: Log | None = None) -> Report:
     log(f"generated {', '.join(f'{k} {len(v)}' for k, v in sets.items())}")
     encoder = TextModel(threads=config.threads)
     torch.set_num_threads(config.threads)
-    layers = config.model.layers
-    states = {k: encode_cached(encoder, v, config.out, k, log, layers) for k, v in sets.items()}
+    states = {k: encoded(encoder, v, config, k, log) for k, v in sets.items()}
 
     model = UnderstandingModel(config.model)
+    bert_layers = encoder._transformer.auto_model.encoder.layer
+    for i, block in enumerate(model.top):  # a tuned top starts as the encoder's own layers
+        block.copy_from(bert_layers[config.model.frozen_layer + i])
     parameters = sum(p.numel() for p in model.parameters())
-    log(f"model: {parameters:,} parameters, {len(config.model.tags)} tags")
+    log(f"model: {parameters:,} parameters, {len(config.model.tags)} tags, "
+        f"{config.model.tune_top} encoder layers tuned")  # fmt: skip
     intents, kinds, tags = targets(sets["train"], config.model)
-    optimiser = torch.optim.AdamW(
-        model.parameters(), lr=config.lr, weight_decay=config.weight_decay
+    top = list(model.top.parameters())
+    rest = [p for n, p in model.named_parameters() if not n.startswith("top.")]
+    groups = [{"params": rest, "lr": config.lr}] + (
+        [{"params": top, "lr": config.top_lr}] if top else []
     )
+    optimiser = torch.optim.AdamW(groups, weight_decay=config.weight_decay)
     steps_per_epoch = -(-len(sets["train"]) // config.batch)
     schedule = torch.optim.lr_scheduler.OneCycleLR(
-        optimiser, max_lr=config.lr, total_steps=config.epochs * steps_per_epoch
+        optimiser, max_lr=[g["lr"] for g in groups], total_steps=config.epochs * steps_per_epoch
     )
     best: tuple[float, int, dict] | None = None
     for epoch in range(1, config.epochs + 1):
@@ -186,8 +246,15 @@ def main(config: TrainConfig, log: Log | None = None) -> Report:
         totals: dict[str, float] = {}
         for step in range(steps_per_epoch):
             index = order[step * config.batch : (step + 1) * config.batch]
-            batch, lengths = pad([states["train"][i].astype(np.float32) for i in index])
-            batch[torch.rand(batch.shape[:2]) < config.word_dropout] = 0.0
+            if model.top:
+                pieces, real, first = pad_pieces([states["train"][i] for i in index])
+                batch = model.word_features(pieces, real, first)
+                lengths = torch.tensor([len(states["train"][i].first) for i in index])
+            else:
+                batch, lengths = pad([states["train"][i].astype(np.float32) for i in index])
+            batch = batch.masked_fill(
+                (torch.rand(batch.shape[:2]) < config.word_dropout)[..., None], 0.0
+            )
             tag_batch = torch.full(batch.shape[:2], -1, dtype=torch.long)
             for row, i in enumerate(index):
                 tag_batch[row, : len(tags[i])] = torch.from_numpy(tags[i])
@@ -218,7 +285,11 @@ def main(config: TrainConfig, log: Log | None = None) -> Report:
     log(f"chosen epoch {best[1]} (dev request exact match {best[0]:.4f})")
 
     people_golds = people()
-    people_states = encoder.token_states([g.words for g in people_golds], layers)
+    people_states = (
+        encoder.wordpiece_states([g.words for g in people_golds], config.model.frozen_layer)
+        if model.top
+        else encoder.token_states([g.words for g in people_golds], config.model.layers)
+    )
     report = Report(
         epoch=best[1],
         train_utterances=len(sets["train"]),
@@ -247,8 +318,8 @@ def main(config: TrainConfig, log: Log | None = None) -> Report:
 
 
 FLAGS = ("train", "dev", "test", "epochs", "batch", "threads", "seed", "lr", "word_dropout",
-         "out", "checkpoint", "dropout", "layers")  # fmt: skip
-FLOAT_FLAGS = frozenset({"lr", "word_dropout", "dropout"})
+         "top_lr", "out", "checkpoint", "dropout", "layers", "tune_top")  # fmt: skip
+FLOAT_FLAGS = frozenset({"lr", "word_dropout", "dropout", "top_lr"})
 PATH_FLAGS = frozenset({"out", "checkpoint"})
 
 
@@ -258,7 +329,7 @@ def config_from(args: argparse.Namespace) -> TrainConfig:
     given = {k: getattr(args, k) for k in FLAGS if getattr(args, k, None) is not None}
     for k in PATH_FLAGS & set(given):
         given[k] = Path(given[k])
-    model = {k: given.pop(k) for k in ("dropout", "layers") if k in given}
+    model = {k: given.pop(k) for k in ("dropout", "layers", "tune_top") if k in given}
     if "layers" in model:
         model["layers"] = tuple(int(k) for k in str(model["layers"]).split(","))
     if model:

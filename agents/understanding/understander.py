@@ -40,9 +40,13 @@ class Understander:
 
     def read(self, messages: list[list[str]]) -> list[Prediction]:
         """The heads' reading of each message, given as its words (a batch encodes once)."""
-        states = self.encoder.token_states(messages, self.model.config.layers)
+        if not self.model.config.tune_top:
+            states = self.encoder.token_states(messages, self.model.config.layers)
+            with self._lock:
+                return self.model.predict(states)
+        pieces = self.encoder.wordpiece_states(messages, self.model.config.frozen_layer)
         with self._lock:
-            return self.model.predict(states)
+            return self.model.predict(self.model.read_pieces(pieces))
 
     def understand(self, text: str, previous_verb: str | None = None) -> Request:
         """The Request ``text`` asks; ``confidence`` is the intent's probability.

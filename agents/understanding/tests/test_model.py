@@ -14,7 +14,7 @@ import msgspec
 import numpy as np
 import pytest
 
-from agents.understanding.model import UnderstandingModel, bio_transitions, viterbi
+from agents.understanding.model import ModelConfig, UnderstandingModel, bio_transitions, viterbi
 from agents.understanding.tags import TAGS
 from agents.understanding.understander import CHECKPOINT, Understander
 from bus.request_messages import ObjectRef, Request
@@ -181,3 +181,24 @@ def test_a_checkpoint_trained_on_other_tags_is_refused(tmp_path):
     (folder / "config.json").write_text(json.dumps(config))
     with pytest.raises(ValueError, match="other tags"):
         UnderstandingModel.load(folder)
+
+
+def test_a_tuned_top_starts_as_the_encoders_own_layers(understander):
+    """The tuned path reads the frozen layer's wordpieces and runs its own copy of the layers
+    above: copied, untrained, it must give exactly the frozen path's word states, padded
+    batch included (so a tuned checkpoint differs from the encoder only by what it learned)."""
+    encoder = understander.encoder
+    bert_layers = encoder._transformer.auto_model.encoder.layer
+    model = UnderstandingModel(ModelConfig(layers=(4, 6), tune_top=2)).eval()
+    for i, block in enumerate(model.top):
+        block.copy_from(bert_layers[4 + i])
+    texts = [["put", "teh", "red", "blok", "on", "the", "blue", "one"], ["hi"], ["stack", "it"]]
+    tuned = model.read_pieces(encoder.wordpiece_states(texts, 4))
+    frozen = encoder.token_states(texts, (4, 6))
+    for a, b in zip(tuned, frozen, strict=True):
+        assert a.shape == b.shape and np.abs(a - b).max() < 1e-4
+
+
+def test_a_tuned_top_must_read_the_layer_under_it():
+    with pytest.raises(ValueError, match="tune_top 2"):
+        ModelConfig(layers=(3, 6), tune_top=2)
