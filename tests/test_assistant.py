@@ -497,6 +497,15 @@ def test_an_ordinal_reference_picks_that_block(session):
     assert StackGoal(reds[1].id, blue).holds(SimClient(session, "sim").state()), summary.reply
 
 
+def test_a_reference_by_relation_picks_that_block(session):
+    obs = reset(session, TWO_RED)
+    left = min((o for o in obs.objects if o.color == "red"), key=lambda o: o.position[0])
+    blue = by_color(obs, "blue")
+    with ChatClient(session, "eve") as chat:
+        summary = chat.ask("stack the red block left of the blue one on the blue one", TURN_S)
+    assert StackGoal(left.id, blue).holds(SimClient(session, "sim").state()), summary.reply
+
+
 def test_a_place_relative_to_another_object_is_refused_and_nothing_moves(session):
     obs = reset(session, ONE_RED)
     with ChatClient(session, "fin") as chat:
