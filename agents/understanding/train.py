@@ -41,6 +41,7 @@ RUNS = Path("runs/understanding")
 LOG_FILE = "train.log"
 REPORT_FILE = "report.json"
 ENCODE_CHUNK = 2048  # utterances per encoder call, so progress shows
+PROGRESS_EVERY = 200  # training steps between progress lines
 
 
 @dataclass(frozen=True)
@@ -240,6 +241,7 @@ def main(config: TrainConfig, log: Log | None = None) -> Report:
         optimiser, max_lr=[g["lr"] for g in groups], total_steps=config.epochs * steps_per_epoch
     )
     best: tuple[float, int, dict] | None = None
+    trained_from = time.perf_counter()
     for epoch in range(1, config.epochs + 1):
         model.train()
         order = rng.permutation(len(sets["train"]))
@@ -269,6 +271,12 @@ def main(config: TrainConfig, log: Log | None = None) -> Report:
             schedule.step()
             for k, v in losses.items():
                 totals[k] = totals.get(k, 0.0) + v.item() / steps_per_epoch
+            if (step + 1) % PROGRESS_EVERY == 0:
+                done = (epoch - 1) * steps_per_epoch + step + 1
+                spent = time.perf_counter() - trained_from
+                eta = spent / done * (config.epochs * steps_per_epoch - done)
+                log(f"epoch {epoch} step {step + 1}/{steps_per_epoch} loss "
+                    f"{losses['total'].item():.4f} (training ETA {eta / 60:.0f} min)")  # fmt: skip
         dev = evaluate(model, sets["dev"], states["dev"])
         log(
             f"epoch {epoch}/{config.epochs} loss {totals['total']:.4f} (intent "
