@@ -588,7 +588,10 @@ def _stack(
     obj: ObjectState, bottom: ObjectState, where: str = "", under: tuple[int, ...] = ()
 ) -> SubTask:
     """``obj`` on ``bottom``; ``under`` is what ``bottom`` stands on (bottom first), which
-    must still stand when it is done."""
+    must still stand when it is done, unless ``obj`` is in it: then ``obj`` comes out from
+    under ``bottom``, and that stack cannot stand (red on blue, with blue on the red)."""
+    if obj.id in under:
+        under = ()
     text = TEMPLATES["p2"]["train"][1].format(a=obj.entity, b=bottom.entity)
     summary = f"stack {describe(obj)} on {describe(bottom)}" + (f" in the {where}" if where else "")
     goal = TowerGoal((*under, bottom.id, obj.id)) if under else StackGoal(obj.id, bottom.id)

@@ -26,6 +26,7 @@ from bus.preference_values import (
 from bus.profile_messages import Preference
 from bus.sim_messages import ResetRequest, Scene, SceneObject
 from sim_host.env import TabletopEnv
+from tasks import world_view as W
 from tasks.goals import GraspGoal, PlaceGoal, StackGoal, TowerGoal
 
 
@@ -324,3 +325,15 @@ def test_give_puts_the_object_at_the_persons_edge_of_the_table(env, reader):
     result = compose(reader.read("hand me the red block"), obs, Profile(), no_inference)
     assert [t.goal for t in result.subtasks] == [PlaceGoal(1, "bottom")]  # the person is at -y
     assert result.subtasks[0].instruction == "Put <obj_1> in the bottom edge of the table."
+
+
+def test_stacking_a_block_on_the_one_standing_on_it_is_a_plain_stack(env, reader):
+    """Blue stands on red; "put the red cube on the blue cube" cannot keep blue on red (the
+    probe's goal asked for both and reported a stack that held on the table as not done)."""
+    red = block("red", 0.1, 0.0)
+    blue = SceneObject(kind="block", color="blue", shape="cube", size="large", on=0)
+    obs = observe(env, red, blue)
+    assert W.by_id(obs, 2).resting_on == 1
+    result = compose(reader.read("put the red cube on the blue cube"), obs, Profile(), no_inference)
+    assert isinstance(result, Composition), result
+    assert [t.goal for t in result.subtasks] == [StackGoal(1, 2)]
