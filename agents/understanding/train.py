@@ -104,16 +104,21 @@ class Log:
         self._file.flush()
 
 
+def _cache_path(encoder: TextModel, golds: list[Gold], out: Path, stem: str, what: str) -> Path:
+    """The cache file of these exact messages encoded by this encoder into ``what``."""
+    key = hashlib.sha256(f"{encoder.version} {what}".encode())
+    for g in golds:
+        key.update("\x1f".join(g.words).encode() + b"\x1e")
+    return out / f"{stem}-{key.hexdigest()[:12]}.npz"
+
+
 def encode_cached(
     encoder: TextModel, golds: list[Gold], out: Path, name: str, log: Callable[[str], None],
     layers: tuple[int, ...] = (-1,),
 ) -> list[np.ndarray]:  # fmt: skip
     """Each message's word states, read from ``out`` when these exact messages were encoded
     before by this encoder, else encoded and written there (fp16)."""
-    key = hashlib.sha256(f"{encoder.version} layers {layers}".encode())
-    for g in golds:
-        key.update("\x1f".join(g.words).encode() + b"\x1e")
-    path = out / f"states-{name}-{key.hexdigest()[:12]}.npz"
+    path = _cache_path(encoder, golds, out, f"states-{name}", f"layers {layers}")
     if path.exists():
         cached = np.load(path)
         flat, offsets = cached["states"], cached["offsets"]
@@ -139,10 +144,7 @@ def encode_pieces_cached(
 ) -> list[WordPieces]:  # fmt: skip
     """Each message's wordpiece states after the encoder's first ``layer`` layers (what a
     tuned top reads), cached in ``out`` like ``encode_cached``."""
-    key = hashlib.sha256(f"{encoder.version} pieces {layer}".encode())
-    for g in golds:
-        key.update("\x1f".join(g.words).encode() + b"\x1e")
-    path = out / f"pieces-{name}-{key.hexdigest()[:12]}.npz"
+    path = _cache_path(encoder, golds, out, f"pieces-{name}", f"pieces {layer}")
     if path.exists():
         cached = np.load(path)
         log(f"{name}: {len(golds)} messages' wordpiece states from {path}")
