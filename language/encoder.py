@@ -13,8 +13,9 @@ from __future__ import annotations
 import os
 import threading
 from collections import OrderedDict
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -93,17 +94,9 @@ class TextModel:
             if isinstance(words, str):
                 raise TypeError(f"texts[{i}] is the string {words!r}: pass a list of words")
         out: list[np.ndarray] = [np.zeros((0, DIM * len(layers)), np.float32)] * len(texts)
-        order = sorted(range(len(texts)), key=lambda i: len(texts[i]))
-        tokenizer, bert = self._transformer.tokenizer, self._transformer.auto_model
+        bert = self._transformer.auto_model
         with self._lock, torch.inference_mode():
-            for start in range(0, len(order), BATCH):
-                batch = [i for i in order[start : start + BATCH] if texts[i]]
-                if not batch:
-                    continue
-                encoded = tokenizer(
-                    [list(texts[i]) for i in batch], is_split_into_words=True, padding=True,
-                    truncation=True, max_length=MAX_TOKENS, return_tensors="pt",
-                )  # fmt: skip
+            for batch, encoded in self._tokenized(texts):
                 every = bert(**encoded, output_hidden_states=True).hidden_states
                 hidden = torch.cat([every[k] for k in layers], dim=-1).float().numpy()
                 for row, i in enumerate(batch):
@@ -122,16 +115,8 @@ class TextModel:
             raise ValueError(f"bad layer {layer!r}: within [0, {depth}]")
         empty = WordPieces(np.zeros((0, DIM), np.float32), np.zeros(0, np.int64))
         out = [empty] * len(texts)
-        order = sorted(range(len(texts)), key=lambda i: len(texts[i]))
         with self._lock, torch.inference_mode():
-            for start in range(0, len(order), BATCH):
-                batch = [i for i in order[start : start + BATCH] if texts[i]]
-                if not batch:
-                    continue
-                encoded = self._transformer.tokenizer(
-                    [list(texts[i]) for i in batch], is_split_into_words=True, padding=True,
-                    truncation=True, max_length=MAX_TOKENS, return_tensors="pt",
-                )  # fmt: skip
+            for batch, encoded in self._tokenized(texts):
                 real = encoded["attention_mask"].bool()
                 hidden = bert.embeddings(
                     input_ids=encoded["input_ids"], token_type_ids=encoded["token_type_ids"]
@@ -145,6 +130,18 @@ class TextModel:
                     first = _first_wordpiece_index(encoded.word_ids(row), len(texts[i]))
                     out[i] = WordPieces(states[row, :n].copy(), first)
         return out
+
+    def _tokenized(self, texts: Sequence[Sequence[str]]) -> Iterator[tuple[list[int], Any]]:
+        """The non-empty texts in batches of similar length: each batch's indices into
+        ``texts`` and its padded tokenizer output (word-split input)."""
+        order = sorted(range(len(texts)), key=lambda i: len(texts[i]))
+        for start in range(0, len(order), BATCH):
+            batch = [i for i in order[start : start + BATCH] if texts[i]]
+            if batch:
+                yield batch, self._transformer.tokenizer(
+                    [list(texts[i]) for i in batch], is_split_into_words=True, padding=True,
+                    truncation=True, max_length=MAX_TOKENS, return_tensors="pt",
+                )  # fmt: skip
 
     def clear_cache(self) -> None:
         """Forget cached embeddings (benchmarks time real encodes this way)."""
