@@ -31,7 +31,7 @@ from agents.understanding.evaluate import (
     score,
 )
 from agents.understanding.rules import rules_request
-from agents.understanding.understander import FALLBACK_BELOW, Understander
+from agents.understanding.understander import FALLBACK_BELOW, Understander, encoder_inputs
 from bench.harness import Progress, Row, percentiles, ratio
 
 WARMUP = 10  # understand() calls before timing (first calls allocate)
@@ -122,7 +122,10 @@ def run(config: UnderstandingBenchConfig, progress: Progress) -> UnderstandingBe
         understander.understand(text)
     progress(f"timing {len(texts)} messages one at a time")
     model_ms = _ms(understander.understand, texts)
-    encoder_ms = _ms(lambda ws: understander.encoder.token_states([ws]), [g.words for g in timed])
+    encoder_ms = _ms(
+        lambda ws: encoder_inputs(understander.encoder, understander.model.config, [ws]),
+        [g.words for g in timed],
+    )
     rules_ms = _ms(rules_request, texts)
     p50, p99 = percentiles(model_ms, 0.5, 0.99)
     rules_p50, rules_p99 = percentiles(rules_ms, 0.5, 0.99)

@@ -27,6 +27,7 @@ from torch.nn import functional as F
 from agents.understanding.tags import TAGS
 from bus.request_messages import INTENTS, QUESTION_KINDS
 from language.encoder import WordPieces
+from language.layer import Block
 
 CONFIG_FILE = "config.json"
 WEIGHTS_FILE = "model.safetensors"
@@ -93,59 +94,14 @@ class Prediction:
     tags: list[str]
 
 
-class Block(nn.Module):
-    """One post-LayerNorm BERT layer, the encoder's own shape, so a copy of its top layers
-    can be tuned here while the shared encoder stays frozen for everything else."""
-
-    LN_EPS = 1e-12  # BERT's
-
-    def __init__(self, config: ModelConfig) -> None:
-        super().__init__()
-        d = config.dim
-        self.n_head = config.heads
-        self.qkv = nn.Linear(d, 3 * d)
-        self.proj = nn.Linear(d, d)
-        self.ln_1 = nn.LayerNorm(d, eps=self.LN_EPS)
-        self.up = nn.Linear(d, config.ffn)
-        self.down = nn.Linear(config.ffn, d)
-        self.ln_2 = nn.LayerNorm(d, eps=self.LN_EPS)
-        self.dropout = nn.Dropout(config.dropout)
-
-    def forward(self, x: torch.Tensor, real: torch.Tensor) -> torch.Tensor:
-        """x (B, L, dim), real (B, L) True at wordpieces (False on padding)."""
-        b, n, d = x.shape
-        q, k, v = (
-            t.view(b, n, self.n_head, d // self.n_head).transpose(1, 2)
-            for t in self.qkv(x).split(d, dim=-1)
-        )
-        y = F.scaled_dot_product_attention(
-            q, k, v, attn_mask=real[:, None, None, :],
-            dropout_p=self.dropout.p if self.training else 0.0,
-        )  # fmt: skip
-        x = self.ln_1(x + self.dropout(self.proj(y.transpose(1, 2).reshape(b, n, d))))
-        return self.ln_2(x + self.dropout(self.down(F.gelu(self.up(x)))))
-
-    @torch.no_grad()
-    def copy_from(self, layer: nn.Module) -> None:
-        """Start as the encoder's layer ``layer`` (a transformers BertLayer)."""
-        a = layer.attention
-        self.qkv.weight.copy_(
-            torch.cat([a.self.query.weight, a.self.key.weight, a.self.value.weight])
-        )
-        self.qkv.bias.copy_(torch.cat([a.self.query.bias, a.self.key.bias, a.self.value.bias]))
-        pairs = ((self.proj, a.output.dense), (self.ln_1, a.output.LayerNorm),
-                 (self.up, layer.intermediate.dense), (self.down, layer.output.dense),
-                 (self.ln_2, layer.output.LayerNorm))  # fmt: skip
-        for mine, theirs in pairs:
-            mine.weight.copy_(theirs.weight)
-            mine.bias.copy_(theirs.bias)
-
-
 class UnderstandingModel(nn.Module):
     def __init__(self, config: ModelConfig) -> None:
         super().__init__()
         self.config = config
-        self.top = nn.ModuleList(Block(config) for _ in range(config.tune_top))
+        self.top = nn.ModuleList(
+            Block(config.dim, config.heads, config.ffn, config.dropout)
+            for _ in range(config.tune_top)
+        )
         h = config.tagger_hidden
         width = config.dim * len(config.layers)
         self.project = nn.Sequential(nn.Linear(width, h), nn.GELU(), nn.Dropout(config.dropout))

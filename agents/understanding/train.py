@@ -34,7 +34,7 @@ from agents.understanding.evaluate import (
 )
 from agents.understanding.model import ModelConfig, UnderstandingModel, pad, pad_pieces
 from agents.understanding.tags import TAG_INDEX
-from agents.understanding.understander import CHECKPOINT
+from agents.understanding.understander import CHECKPOINT, encoder_inputs
 from language.encoder import TextModel, WordPieces
 
 RUNS = Path("runs/understanding")
@@ -225,9 +225,8 @@ def main(config: TrainConfig, log: Log | None = None) -> Report:
     states = {k: encoded(encoder, v, config, k, log) for k, v in sets.items()}
 
     model = UnderstandingModel(config.model)
-    bert_layers = encoder._transformer.auto_model.encoder.layer
     for i, block in enumerate(model.top):  # a tuned top starts as the encoder's own layers
-        block.copy_from(bert_layers[config.model.frozen_layer + i])
+        block.copy_from(encoder.layers[config.model.frozen_layer + i])
     parameters = sum(p.numel() for p in model.parameters())
     log(f"model: {parameters:,} parameters, {len(config.model.tags)} tags, "
         f"{config.model.tune_top} encoder layers tuned")  # fmt: skip
@@ -295,11 +294,7 @@ def main(config: TrainConfig, log: Log | None = None) -> Report:
     log(f"chosen epoch {best[1]} (dev request exact match {best[0]:.4f})")
 
     people_golds = people()
-    people_states = (
-        encoder.wordpiece_states([g.words for g in people_golds], config.model.frozen_layer)
-        if model.top
-        else encoder.token_states([g.words for g in people_golds], config.model.layers)
-    )
+    people_states = encoder_inputs(encoder, config.model, [g.words for g in people_golds])
     report = Report(
         epoch=best[1],
         train_utterances=len(sets["train"]),

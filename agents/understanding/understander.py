@@ -15,7 +15,7 @@ from pathlib import Path
 import msgspec
 
 from agents.understanding.decode import decode
-from agents.understanding.model import Prediction, UnderstandingModel
+from agents.understanding.model import ModelConfig, Prediction, UnderstandingModel
 from agents.understanding.tags import words
 from bus.request_messages import Request
 from language.encoder import TextModel, shared_model
@@ -40,13 +40,11 @@ class Understander:
 
     def read(self, messages: list[list[str]]) -> list[Prediction]:
         """The heads' reading of each message, given as its words (a batch encodes once)."""
-        if not self.model.config.tune_top:
-            states = self.encoder.token_states(messages, self.model.config.layers)
-            with self._lock:
-                return self.model.predict(states)
-        pieces = self.encoder.wordpiece_states(messages, self.model.config.frozen_layer)
+        inputs = encoder_inputs(self.encoder, self.model.config, messages)
         with self._lock:
-            return self.model.predict(self.model.read_pieces(pieces))
+            if self.model.config.tune_top:
+                inputs = self.model.read_pieces(inputs)
+            return self.model.predict(inputs)
 
     def understand(self, text: str, previous_verb: str | None = None) -> Request:
         """The Request ``text`` asks; ``confidence`` is the intent's probability.
@@ -59,6 +57,15 @@ class Understander:
     def trusted(self, request: Request) -> bool:
         """Whether the model's reading stands alone (else the rules are asked too)."""
         return request.confidence >= FALLBACK_BELOW
+
+
+def encoder_inputs(encoder: TextModel, config: ModelConfig, messages: list[list[str]]) -> list:
+    """What a model of ``config`` reads from the encoder, each message given as its words:
+    the word states of its layers, or under a tuned top the frozen layer's wordpieces (the
+    encoder runs only the layers these need)."""
+    if config.tune_top:
+        return encoder.wordpiece_states(messages, config.frozen_layer)
+    return encoder.token_states(messages, config.layers)
 
 
 def to_request(

@@ -188,10 +188,9 @@ def test_a_tuned_top_starts_as_the_encoders_own_layers(understander):
     above: copied, untrained, it must give exactly the frozen path's word states, padded
     batch included (so a tuned checkpoint differs from the encoder only by what it learned)."""
     encoder = understander.encoder
-    bert_layers = encoder._transformer.auto_model.encoder.layer
     model = UnderstandingModel(ModelConfig(layers=(4, 6), tune_top=2)).eval()
     for i, block in enumerate(model.top):
-        block.copy_from(bert_layers[4 + i])
+        block.copy_from(encoder.layers[4 + i])
     texts = [["put", "teh", "red", "blok", "on", "the", "blue", "one"], ["hi"], ["stack", "it"]]
     tuned = model.read_pieces(encoder.wordpiece_states(texts, 4))
     frozen = encoder.token_states(texts, (4, 6))
