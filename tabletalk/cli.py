@@ -112,15 +112,17 @@ def cmd_eval(args: argparse.Namespace) -> int:
     from tasks.evaluate import EvalConfig
 
     try:
+        templates = eval_command.read_templates(args.templates) if args.templates else {}
         config = EvalConfig(
             planner=args.planner, suite=args.suite, objects=args.objects,
             episodes=args.episodes, seed=args.seed, split=args.split, policy=args.policy,
+            templates=templates,
         )  # fmt: skip
     except ValueError as error:
         raise SystemExit(f"tabletalk eval: {error}") from None
     return eval_command.main(
         _bus_config(args), config, args.workers, args.robot, args.json, args.failures,
-        args.checkpoint,
+        args.checkpoint, args.templates,
     )  # fmt: skip
 
 
@@ -338,6 +340,12 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--workers", type=_positive_int, default=2, help="private sim processes")
     p.add_argument("--robot", help="use this running sim instead of private ones")
     p.add_argument("--failures", action="store_true", help="also list the failed episodes")
+    p.add_argument(
+        "--templates", metavar="FILE.json",
+        help='your own wording, {"family": ["template", ...]} with the family\'s slots '
+        '(e.g. {"p1": ["Grab {e} for me."]}): only those families run, on the same episodes '
+        "as the split's own wording",
+    )  # fmt: skip
     p.add_argument("--json", action="store_true", help="machine-readable output (see README)")
     p.set_defaults(func=cmd_eval)
 

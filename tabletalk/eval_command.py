@@ -6,6 +6,8 @@ is reproducible and leaves any running stack alone; with --robot it uses that ru
 
 from __future__ import annotations
 
+import hashlib
+import json
 import subprocess
 import sys
 from pathlib import Path
@@ -18,6 +20,7 @@ from bus.sim_client import SimClient
 from tabletalk.local_graph import LocalGraph
 from tasks.evaluate import EvalConfig, EvalReport, evaluate, format_table
 from tasks.oracle import OraclePlanner
+from tasks.prompts import parse_wording
 from tasks.random_planner import RandomPlanner
 
 GIT_TIMEOUT_S = 10.0
@@ -52,9 +55,20 @@ def _print(report: EvalReport, as_json: bool, show_failures: bool) -> None:
             print(f"  FAIL {f.task} n={f.n_objects} seed={f.seed}: {f.question} -> {outcome}")
 
 
+def read_templates(path: str) -> dict[str, tuple[str, ...]]:
+    """A --templates file's wording, checked (ValueError names what is wrong)."""
+    try:
+        raw = json.loads(Path(path).read_text(encoding="utf-8"))
+    except OSError as error:
+        raise ValueError(f"cannot read --templates {path}: {error.strerror}") from None
+    except json.JSONDecodeError as error:
+        raise ValueError(f"--templates {path} is not JSON: {error}") from None
+    return parse_wording(raw)
+
+
 def main(
     bus: BusConfig, config: EvalConfig, workers: int, robot: str | None, as_json: bool,
-    show_failures: bool, checkpoint: str | None = None,
+    show_failures: bool, checkpoint: str | None = None, templates: str | None = None,
 ) -> int:  # fmt: skip
     make_planner = planner_factory(config.planner, checkpoint)
 
@@ -73,6 +87,7 @@ def main(
     report = msgspec.structs.replace(
         report,
         checkpoint_sha256=_weights_of(config.planner, checkpoint),
+        templates_sha256=_sha256(Path(templates)) if templates else "",
         commit=code_commit(),
     )
     _print(report, as_json, show_failures)
@@ -104,3 +119,8 @@ def code_commit() -> str:
     except (OSError, subprocess.SubprocessError):
         return "unknown"
     return commit + ("+dirty" if dirty else "")
+
+
+def _sha256(path: Path) -> str:
+    """The file's sha256, hex, like the checkpoint's: which wording a number belongs to."""
+    return hashlib.sha256(path.read_bytes()).hexdigest()

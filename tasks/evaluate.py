@@ -7,12 +7,13 @@ import queue
 import threading
 import time
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import msgspec
 
 from tasks.base import Split
 from tasks.episode import DEFAULT, policy_named
+from tasks.prompts import custom_wording
 from tasks.runner import (
     EpisodeResult,
     Planner,
@@ -38,6 +39,7 @@ class EvalReport(msgspec.Struct):
     failures: list[EpisodeResult] = []
     policy: str = "strict"  # the episode loop's policy (tasks.episode); reports before it: strict
     checkpoint_sha256: str = ""  # the model's weights (planner model), else ""
+    templates_sha256: str = ""  # a --templates file's wording (its families only), else ""
     commit: str = ""  # the git commit the code was at ("+dirty" with uncommitted changes)
 
 
@@ -50,9 +52,15 @@ class EvalConfig:
     seed: int = 0
     split: Split = "test"
     policy: str = DEFAULT.name
+    # a person's wording, {family: templates} (tasks.prompts.parse_wording): only those
+    # families run, on the split's own episodes, worded with these templates
+    templates: dict[str, tuple[str, ...]] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
-        suite_tasks(self.suite)  # ValueError names an unknown suite
+        in_suite = {t.id for t in suite_tasks(self.suite)}  # ValueError names an unknown suite
+        missing = sorted(set(self.templates) - in_suite)
+        if missing:
+            raise ValueError(f"templates for {missing}: not in suite {self.suite!r}")
         policy_named(self.policy)
         object_counts(self.objects)
         if self.episodes < 1:
@@ -65,7 +73,8 @@ def evaluate(
     make_planner: Callable[[int, SimPort], Planner],
     progress: Callable[[str], None] = lambda _: None,
 ) -> EvalReport:
-    tasks = suite_tasks(config.suite)
+    worded = config.templates
+    tasks = [t for t in suite_tasks(config.suite) if not worded or t.id in worded]
     jobs: queue.Queue[tuple[str, int, int]] = queue.Queue()
     counts = object_counts(config.objects)
     for task in tasks:
@@ -100,15 +109,16 @@ def evaluate(
         threading.Thread(target=worker, args=(s, i), daemon=True) for i, s in enumerate(sims)
     ]
     start = time.monotonic()
-    for thread in threads:
-        thread.start()
-    while any(t.is_alive() for t in threads):
+    with custom_wording(config.templates):
         for thread in threads:
-            thread.join(timeout=PROGRESS_EVERY_S / len(threads))
-        done = len(results)
-        rate = done / max(time.monotonic() - start, 1e-9)
-        eta = (total - done) / rate if rate else float("inf")
-        progress(f"{done}/{total} episodes  {rate:.1f}/s  eta {eta:.0f} s")
+            thread.start()
+        while any(t.is_alive() for t in threads):
+            for thread in threads:
+                thread.join(timeout=PROGRESS_EVERY_S / len(threads))
+            done = len(results)
+            rate = done / max(time.monotonic() - start, 1e-9)
+            eta = (total - done) / rate if rate else float("inf")
+            progress(f"{done}/{total} episodes  {rate:.1f}/s  eta {eta:.0f} s")
     if errors:
         raise errors[0]
     scores = {}

@@ -7,6 +7,9 @@ Objects are named by entity tokens (``<obj_3>``) introduced by a prefix
 from __future__ import annotations
 
 import random
+import string
+from collections.abc import Iterator
+from contextlib import contextmanager
 
 from bus.sim_messages import Observation
 from tasks.base import Split
@@ -106,7 +109,76 @@ def template_set(split: Split) -> str:
 
 
 def pick_template(task_id: str, split: Split, rng: random.Random) -> str:
-    return rng.choice(TEMPLATES[task_id][template_set(split)])
+    """The split's template for ``task_id``, or, inside ``custom_wording``, one of the
+    person's templates. The split's own draw is made either way, so a custom wording runs on
+    exactly the episodes (scenes, targets) the split's wording runs on."""
+    own = rng.choice(TEMPLATES[task_id][template_set(split)])
+    custom = _custom.get(task_id)
+    if not custom:
+        return own
+    return random.Random(hash(rng.getstate())).choice(custom)  # reads rng, draws nothing
+
+
+# The wording `tabletalk eval --templates` measures: set only inside custom_wording, read by
+# pick_template (the eval's worker threads share it, so it is the process's, not a context's).
+_custom: dict[str, tuple[str, ...]] = {}
+
+
+class WordingError(ValueError):
+    """A templates file that cannot be measured: the message names the family and template."""
+
+
+def template_slots(template: str) -> frozenset[str]:
+    """The ``{slot}`` names a template fills (raises WordingError on a malformed one)."""
+    try:
+        return frozenset(name for _, name, _, _ in string.Formatter().parse(template) if name)
+    except ValueError as error:
+        raise WordingError(f"bad template {template!r}: {error}") from None
+
+
+def family_slots(task_id: str) -> frozenset[str]:
+    """The slots every template of ``task_id`` fills, the family's own train wording's."""
+    return frozenset().union(*(template_slots(t) for t in TEMPLATES[task_id]["train"]))
+
+
+def parse_wording(raw: object) -> dict[str, tuple[str, ...]]:
+    """``{family: [template, ...]}`` checked: known families, non-empty lists of strings,
+    each template filling exactly its family's slots (so every episode can be worded)."""
+    if not isinstance(raw, dict) or not raw:
+        raise WordingError(
+            f'templates must be a non-empty object {{"family": ["template", ...]}}, not '
+            f"{type(raw).__name__}"
+        )
+    out: dict[str, tuple[str, ...]] = {}
+    for family, templates in raw.items():
+        if family not in TEMPLATES:
+            raise WordingError(f"unknown family {family!r}: one of {', '.join(TEMPLATES)}")
+        if not isinstance(templates, list) or not templates:
+            raise WordingError(f"family {family!r}: give a non-empty list of templates")
+        want = family_slots(family)
+        for template in templates:
+            if not isinstance(template, str) or not template.strip():
+                raise WordingError(f"family {family!r}: bad template {template!r}")
+            have = template_slots(template)
+            if have != want:
+                raise WordingError(
+                    f"family {family!r} template {template!r} fills {sorted(have)}; the "
+                    f"family's slots are {sorted(want)}"
+                )
+        out[family] = tuple(templates)
+    return out
+
+
+@contextmanager
+def custom_wording(templates: dict[str, tuple[str, ...]]) -> Iterator[None]:
+    """Inside: pick_template words ``templates``' families with them."""
+    if _custom:
+        raise RuntimeError("custom_wording is already in use in this process")
+    _custom.update(templates)
+    try:
+        yield
+    finally:
+        _custom.clear()
 
 
 def pick_clause(constraint_id: str, split: Split, rng: random.Random) -> str:

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import hashlib
 import json
 
 from tasks.suites import SUITES
@@ -58,3 +59,23 @@ def test_shipped_model_plans_closed_loop(procs):
 def test_missing_checkpoint_is_a_clear_error(procs, tmp_path):
     result = procs.run("eval", "--planner", "model", "--checkpoint", str(tmp_path))
     assert result.returncode != 0 and "no model.safetensors in checkpoint folder" in result.stderr
+
+
+def test_your_own_wording_runs_its_families_only(procs, tmp_path):
+    """`--templates`: the shipped model planned from a wording it never trained on; only the
+    file's family ran, and the report names the file by its sha256."""
+    mine = tmp_path / "mine.json"
+    mine.write_text(json.dumps({"p1": ["Grab {e} for me.", "I would like {e} in my hand."]}))
+    report = _eval(procs, "--planner", "model", "--suite", "tamp", "--templates", str(mine))
+    assert set(report["results"]) == {"p1"} and report["results"]["p1"]["n"] == int(EPISODES)
+    assert report["templates_sha256"] == hashlib.sha256(mine.read_bytes()).hexdigest()
+
+
+def test_a_bad_templates_file_is_named(procs, tmp_path):
+    bad = tmp_path / "mine.json"
+    bad.write_text(json.dumps({"p1": ["Grab {thing}"]}))
+    result = procs.run("eval", "--templates", str(bad))
+    assert result.returncode != 0 and "Traceback" not in result.stderr
+    assert "template 'Grab {thing}' fills ['thing']" in result.stderr
+    result = procs.run("eval", "--templates", str(tmp_path / "none.json"))
+    assert result.returncode != 0 and "cannot read --templates" in result.stderr
