@@ -23,7 +23,7 @@ import msgspec
 
 from agents.understanding.generator import Split, generate
 from agents.understanding.model import Prediction
-from agents.understanding.people import load_people
+from agents.understanding.people import TEST_WRITERS, by_writer, load_people
 from agents.understanding.rules import rules_request
 from agents.understanding.tags import words
 from agents.understanding.understander import to_request
@@ -128,9 +128,10 @@ def generated(split: Split, n: int) -> list[Gold]:
     ]
 
 
-def people() -> list[Gold]:
-    """The people's utterances (data/people.jsonl): a test set only, never trained or tuned on."""
-    return [Gold(e.text, words(e.text), e.request) for e in load_people()]
+def people(writers: tuple[str, ...] = TEST_WRITERS) -> list[Gold]:
+    """The people's utterances (data/people.jsonl) by ``writers``: by default the test
+    writers, never trained or tuned on (DEV_WRITERS' may choose between models)."""
+    return [Gold(e.text, words(e.text), e.request) for e in by_writer(load_people(), writers)]
 
 
 def model_readings(golds: Sequence[Gold], predictions: Sequence[Prediction]) -> list[Reading]:

@@ -828,11 +828,18 @@ def _example(rng: random.Random, fam: Family, index: int) -> Example:
 
 def generate(n: int, seed: int = 0, split: Split | None = None) -> list[Example]:
     """``n`` distinct generated utterances (distinct word sequences), seeded and deterministic;
-    ``split`` keeps to the families of one split."""
+    ``split`` keeps to the families of one split. The train split draws a group and then one
+    of its families, so writing more families for a group adds ways of saying it without
+    shifting the mix of intents; dev and test, about one family per group, draw a family
+    (which keeps their messages those every checkpoint was measured on)."""
     rng = random.Random(seed)
     pool = [f for f in families() if split is None or family_splits()[f.id] == split]
     if not pool:
         raise ValueError(f"no template family in split {split!r}")
+    groups: dict[str, list[Family]] = {}
+    for fam in pool:
+        groups.setdefault(fam.group, []).append(fam)
+    by_group = list(groups.values())
     seen: set[str] = set()
     out: list[Example] = []
     attempts = 0
@@ -840,7 +847,11 @@ def generate(n: int, seed: int = 0, split: Split | None = None) -> list[Example]
         attempts += 1
         if attempts > n * MAX_ATTEMPTS_PER_EXAMPLE:
             raise ValueError(f"generate: only {len(out)} distinct utterances of {n} asked")
-        fam = pool[rng.randrange(len(pool))]
+        if split == "train":  # a group, then one of its families (see the docstring)
+            group = by_group[rng.randrange(len(by_group))]
+            fam = group[rng.randrange(len(group))]
+        else:
+            fam = pool[rng.randrange(len(pool))]
         example = _example(rng, fam, rng.randrange(len(fam.templates)))
         key = " ".join(example.words)
         if key not in seen:

@@ -16,6 +16,10 @@ from bus.request_messages import Request
 
 PEOPLE_PATH = Path(__file__).resolve().parent / "data" / "people.jsonl"
 WRITERS: tuple[str, ...] = tuple(f"w{n}" for n in range(1, 9))
+# Writers w1 and w2 are the people's dev split: they choose between trained models (for
+# example the encoder layers read); w3..w8 are the test split, never trained or tuned on.
+DEV_WRITERS: tuple[str, ...] = WRITERS[:2]
+TEST_WRITERS: tuple[str, ...] = WRITERS[2:]
 
 
 class PeopleExample(msgspec.Struct, forbid_unknown_fields=True, frozen=True, kw_only=True):

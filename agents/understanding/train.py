@@ -3,9 +3,9 @@
 Generated utterances of the TRAIN template families are encoded once (frozen MiniLM word
 states, cached as fp16 under runs/understanding/), the heads train on them, the epoch is
 picked on the DEV families, and the report is on the TEST families (never seen in training
-or tuning) and on the people's utterances (a test set only), beside today's rules on the same
-messages. The best epoch's weights are written to agents/understanding/checkpoint/ with the
-training log.
+or tuning) and on the people's utterances by the test writers (the dev writers' are reported
+beside, to choose between runs), beside today's rules on the same messages. The best
+epoch's weights are written to agents/understanding/checkpoint/ with the training log.
 """
 
 from __future__ import annotations
@@ -33,6 +33,7 @@ from agents.understanding.evaluate import (
     score,
 )
 from agents.understanding.model import ModelConfig, UnderstandingModel, pad, pad_pieces
+from agents.understanding.people import DEV_WRITERS
 from agents.understanding.tags import TAG_INDEX
 from agents.understanding.understander import CHECKPOINT, encoder_inputs
 from language.encoder import TextModel, WordPieces
@@ -83,7 +84,8 @@ class Report(msgspec.Struct):
     train: Scores
     dev: Scores
     test: Scores
-    people: Scores
+    people: Scores  # the test writers (people.TEST_WRITERS)
+    people_dev: Scores  # the dev writers (people.DEV_WRITERS): may choose between runs
     rules_test: Scores
     rules_people: Scores
 
@@ -293,8 +295,9 @@ def main(config: TrainConfig, log: Log | None = None) -> Report:
     model.eval()
     log(f"chosen epoch {best[1]} (dev request exact match {best[0]:.4f})")
 
-    people_golds = people()
+    people_golds, people_dev = people(), people(DEV_WRITERS)
     people_states = encoder_inputs(encoder, config.model, [g.words for g in people_golds])
+    people_dev_states = encoder_inputs(encoder, config.model, [g.words for g in people_dev])
     report = Report(
         epoch=best[1],
         train_utterances=len(sets["train"]),
@@ -305,10 +308,11 @@ def main(config: TrainConfig, log: Log | None = None) -> Report:
         dev=evaluate(model, sets["dev"], states["dev"]),
         test=evaluate(model, sets["test"], states["test"]),
         people=evaluate(model, people_golds, people_states),
+        people_dev=evaluate(model, people_dev, people_dev_states),
         rules_test=score(sets["test"], rules_readings(sets["test"])),
         rules_people=score(people_golds, rules_readings(people_golds)),
     )
-    for name in ("train", "dev", "test", "people", "rules_test", "rules_people"):
+    for name in ("train", "dev", "test", "people_dev", "people", "rules_test", "rules_people"):
         s: Scores = getattr(report, name)
         slots = "-" if s.slot_exact_match is None else f"{s.slot_exact_match:.4f}"
         log(

@@ -171,3 +171,12 @@ def test_a_follow_up_without_its_verb_names_the_turn_before(people: list[PeopleE
         if example.context:
             assert example.context != example.text
             assert example.request.actions, example.text
+
+
+def test_the_dev_and_test_writers_split_the_people_apart(people):
+    from agents.understanding.evaluate import people as golds
+    from agents.understanding.people import DEV_WRITERS, TEST_WRITERS
+
+    assert not set(DEV_WRITERS) & set(TEST_WRITERS)
+    assert set(DEV_WRITERS) | set(TEST_WRITERS) == set(WRITERS)
+    assert len(golds()) + len(golds(DEV_WRITERS)) == len(people)
