@@ -66,8 +66,13 @@ def test_your_own_wording_runs_its_families_only(procs, tmp_path):
     file's family ran, and the report names the file by its sha256."""
     mine = tmp_path / "mine.json"
     mine.write_text(json.dumps({"p1": ["Grab {e} for me.", "I would like {e} in my hand."]}))
-    report = _eval(procs, "--planner", "model", "--suite", "tamp", "--templates", str(mine))
-    assert set(report["results"]) == {"p1"} and report["results"]["p1"]["n"] == int(EPISODES)
+    result = procs.run(
+        "eval", "--json", "--episodes", "2", "--planner", "model", "--suite", "tamp",
+        "--templates", str(mine), timeout=600,
+    )  # fmt: skip
+    assert result.returncode == 0, result.stderr[-2000:]
+    report = json.loads(result.stdout)
+    assert set(report["results"]) == {"p1"} and report["results"]["p1"]["n"] == 2
     assert report["templates_sha256"] == hashlib.sha256(mine.read_bytes()).hexdigest()
 
 

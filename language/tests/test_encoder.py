@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 import torch
 
-from language.encoder import TextModel, shared_model
+from language.encoder import shared_model
 
 TEXTS = [
     "put the red block on the blue one please",
@@ -28,7 +28,7 @@ def reference():
 
 
 def test_sentence_embeddings_match_sentence_transformers(reference):
-    ours = TextModel().encode(TEXTS)
+    ours = shared_model().encode(TEXTS)
     theirs = reference.encode(TEXTS, normalize_embeddings=True, convert_to_numpy=True)
     assert ours.shape == theirs.shape == (len(TEXTS), 384)
     assert np.abs(ours - theirs).max() < 1e-5
