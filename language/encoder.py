@@ -5,7 +5,8 @@ The package ships the weights inside site-packages and loads them with sentence-
 ``HF_HUB_OFFLINE`` is set before the import so nothing ever reaches for a hub. Embeddings are
 unit length (cosine similarity is a dot product) and cached by text, since the same object
 names and prototypes come back again and again. Word states (``token_states``) are the
-transformer's last hidden states at each word's first wordpiece, what a tagger reads.
+hidden states of the layers asked for at each word's first wordpiece, what a tagger reads;
+only the layers up to the highest asked for are run.
 """
 
 from __future__ import annotations
