@@ -112,7 +112,9 @@ def cmd_eval(args: argparse.Namespace) -> int:
     from tasks.evaluate import EvalConfig
 
     try:
-        templates = eval_command.read_templates(args.templates) if args.templates else {}
+        templates, templates_sha256 = (
+            eval_command.read_templates(args.templates) if args.templates else ({}, "")
+        )
         config = EvalConfig(
             planner=args.planner, suite=args.suite, objects=args.objects,
             episodes=args.episodes, seed=args.seed, split=args.split, policy=args.policy,
@@ -122,7 +124,7 @@ def cmd_eval(args: argparse.Namespace) -> int:
         raise SystemExit(f"tabletalk eval: {error}") from None
     return eval_command.main(
         _bus_config(args), config, args.workers, args.robot, args.json, args.failures,
-        args.checkpoint, args.templates,
+        args.checkpoint, templates_sha256,
     )  # fmt: skip
 
 

@@ -55,20 +55,22 @@ def _print(report: EvalReport, as_json: bool, show_failures: bool) -> None:
             print(f"  FAIL {f.task} n={f.n_objects} seed={f.seed}: {f.question} -> {outcome}")
 
 
-def read_templates(path: str) -> dict[str, tuple[str, ...]]:
-    """A --templates file's wording, checked (ValueError names what is wrong)."""
+def read_templates(path: str) -> tuple[dict[str, tuple[str, ...]], str]:
+    """A --templates file's wording, checked (ValueError names what is wrong), and the
+    sha256 of the bytes it was read from: which wording a number belongs to."""
     try:
-        raw = json.loads(Path(path).read_text(encoding="utf-8"))
+        data = Path(path).read_bytes()
+        raw = json.loads(data.decode("utf-8"))
     except OSError as error:
         raise ValueError(f"cannot read --templates {path}: {error.strerror}") from None
-    except json.JSONDecodeError as error:
+    except (UnicodeDecodeError, json.JSONDecodeError) as error:
         raise ValueError(f"--templates {path} is not JSON: {error}") from None
-    return parse_wording(raw)
+    return parse_wording(raw), hashlib.sha256(data).hexdigest()
 
 
 def main(
     bus: BusConfig, config: EvalConfig, workers: int, robot: str | None, as_json: bool,
-    show_failures: bool, checkpoint: str | None = None, templates: str | None = None,
+    show_failures: bool, checkpoint: str | None = None, templates_sha256: str = "",
 ) -> int:  # fmt: skip
     make_planner = planner_factory(config.planner, checkpoint)
 
@@ -87,7 +89,7 @@ def main(
     report = msgspec.structs.replace(
         report,
         checkpoint_sha256=_weights_of(config.planner, checkpoint),
-        templates_sha256=_sha256(Path(templates)) if templates else "",
+        templates_sha256=templates_sha256,
         commit=code_commit(),
     )
     _print(report, as_json, show_failures)
@@ -119,8 +121,3 @@ def code_commit() -> str:
     except (OSError, subprocess.SubprocessError):
         return "unknown"
     return commit + ("+dirty" if dirty else "")
-
-
-def _sha256(path: Path) -> str:
-    """The file's sha256, hex, like the checkpoint's: which wording a number belongs to."""
-    return hashlib.sha256(path.read_bytes()).hexdigest()

@@ -168,6 +168,11 @@ class UnderstandingModel(nn.Module):
         self.train(was_training)
         return out
 
+    def predict_inputs(self, inputs: list) -> list[Prediction]:
+        """``predict`` on what understander.encoder_inputs gives: word states, or under a
+        tuned top the frozen layer's wordpieces (run through the top first)."""
+        return self.predict(self.read_pieces(inputs) if self.top else inputs)
+
     def losses(
         self, states: torch.Tensor, lengths: torch.Tensor, intents: torch.Tensor,
         kinds: torch.Tensor, tags: torch.Tensor,

@@ -206,7 +206,7 @@ def evaluate(
     predictions = []
     for start in range(0, len(golds), batch):
         chunk = inputs[start : start + batch]
-        predictions += model.predict(model.read_pieces(chunk) if model.top else chunk)
+        predictions += model.predict_inputs(chunk)
     return score(golds, model_readings(golds, predictions))
 
 

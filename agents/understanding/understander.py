@@ -42,9 +42,7 @@ class Understander:
         """The heads' reading of each message, given as its words (a batch encodes once)."""
         inputs = encoder_inputs(self.encoder, self.model.config, messages)
         with self._lock:
-            if self.model.config.tune_top:
-                inputs = self.model.read_pieces(inputs)
-            return self.model.predict(inputs)
+            return self.model.predict_inputs(inputs)
 
     def understand(self, text: str, previous_verb: str | None = None) -> Request:
         """The Request ``text`` asks; ``confidence`` is the intent's probability.

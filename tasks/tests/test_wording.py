@@ -4,6 +4,7 @@ a file that cannot be measured is refused naming what is wrong."""
 from __future__ import annotations
 
 import random
+import re
 
 import pytest
 
@@ -47,11 +48,5 @@ def test_outside_the_block_the_split_wording_is_back():
     ],
 )
 def test_a_file_that_cannot_be_measured_is_refused_by_name(raw, says):
-    with pytest.raises(WordingError, match=_escaped(says)):
+    with pytest.raises(WordingError, match=re.escape(says)):
         parse_wording(raw)
-
-
-def _escaped(text: str) -> str:
-    import re
-
-    return re.escape(text)
