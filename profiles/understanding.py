@@ -104,6 +104,10 @@ _REMOVE = re.compile(
 _NO_LONGER = re.compile(
     r"\bi (?:no longer|don't|do not) (?:like|love|care about|mind where|care where)\b(?P<rest>.*)"
 )
+# a placement said with its verb negated is not a placement: "reds don't go top left" is no
+# rule about where reds go; it is kept as the person's words, never acted on as its opposite
+_STOPPED = re.compile(r"\b(no longer|not anymore|any ?more)\b")
+_NEGATED = re.compile(r"\b(never|not|no longer|nowhere)\b|n't\b")
 _STANDING = re.compile(
     r"\b(always|from now on|in future|in the future|by default|whenever|every time|each time|"
     r"should|belongs?|goes|go|lives?|live|stays?|keep|kept|usually|my rule|rule|i (?:like|want|"
@@ -200,7 +204,9 @@ class Understanding:
         if found is None:
             if _IMPERATIVE.match(t) and not _STANDING.search(clause.said):
                 return None
-            if not (_FIRST_PERSON_PREFERENCE.match(t) or self.states_preference(t)):
+            if not (
+                _FIRST_PERSON_PREFERENCE.match(t) or _says_where_not(t) or self.states_preference(t)
+            ):
                 return None
             key, value = _free_key(t), FreeText(text=clause.original)
             confidence = MODEL_CONFIDENCE
@@ -259,6 +265,8 @@ class Understanding:
         if target is None:
             return None
         subject_text = t[:cut]
+        if _NEGATED.search(subject_text):
+            return None  # where they must not go: kept as words (see _says_where_not)
         subject = _subject(subject_text)
         if subject is None:
             phrase = _subject_phrase(subject_text)
@@ -293,6 +301,8 @@ def clauses(text: str) -> list[Clause]:
             low, op = removal.group("rest"), "remove"
         elif no_longer and not re.search(r"\b(ask|asking|confirm)", low):
             low, op = "i like" + no_longer.group("rest"), "remove"
+        elif _STOPPED.search(low) and _says_where_not(low):
+            op = "remove"  # "cylinders no longer go in the bin": the rule ends
         elif _CORRECTION.search(low):
             op, source = "supersede", "correction"
             low = _CORRECTION.sub(" ", low)
@@ -458,6 +468,14 @@ def _target(t: str) -> tuple[Target | None, int]:
             if prep or verb:
                 return Target(region=name), prep.start() if prep else start
     return None, len(t)
+
+
+def _says_where_not(t: str) -> bool:
+    """Whether ``t`` says where something must not go ("greens never go in the middle").
+    There is no such placement rule, so the words are kept and never acted on as their
+    opposite."""
+    target, cut = _target(t)
+    return target is not None and bool(_NEGATED.search(t[:cut])) and _subject(t[:cut]) is not None
 
 
 def _subject(text: str) -> Subject | None:

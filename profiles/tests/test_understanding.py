@@ -93,6 +93,17 @@ def test_free_text_preference_comes_from_the_model(understanding):
     assert isinstance(op.value, FreeText) and op.value.text.startswith("I care")
 
 
+@pytest.mark.parametrize(
+    "text",
+    ["green things never go in the middle", "red things don't go top left",
+     "blue stuff shouldn't go on the right", "cylinders no longer go in the bin"],
+)  # fmt: skip
+def test_where_things_must_not_go_is_never_stored_as_where_they_go(understanding, text):
+    """There is no "not there" placement rule: the words are kept, never their opposite."""
+    ops = understanding.extract(text)
+    assert not any(isinstance(op.value, Placement) and op.op != "remove" for op in ops), ops
+
+
 def test_precision_and_recall_on_the_labelled_set(understanding):
     data = labelled_messages()
     assert len(data) >= 200
