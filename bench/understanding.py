@@ -28,6 +28,7 @@ from agents.understanding.evaluate import (
     generated,
     model_readings,
     people,
+    previous_verbs,
     rules_readings,
     score,
 )
@@ -86,7 +87,8 @@ def _read(understander: Understander, golds: list[Gold]) -> tuple[Scores, float]
     for start in range(0, len(golds), READ_BATCH):
         predictions += understander.read([g.words for g in golds[start : start + READ_BATCH]])
     low = sum(p.intent_probability < FALLBACK_BELOW for p in predictions) / len(predictions)
-    return score(golds, model_readings(golds, predictions)), low
+    previous = previous_verbs(golds, understander.read)
+    return score(golds, model_readings(golds, predictions, previous)), low
 
 
 def _timed(golds: list[Gold], n: int) -> list[Gold]:

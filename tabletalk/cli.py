@@ -398,6 +398,10 @@ def build_parser() -> argparse.ArgumentParser:
         help="train a copy of the encoder's top N layers too (--layers must then be 6-N,6)",
     )  # fmt: skip
     p.add_argument("--top-lr", type=float, help="a tuned top's peak learning rate (default 1e-4)")
+    p.add_argument(
+        "--tagger", choices=("gru", "attention"),
+        help="what mixes the words for the tags: a BiGRU, or one small transformer layer",
+    )  # fmt: skip
     p.add_argument("--out", help="cache and log folder (default runs/understanding)")
     p.add_argument("--checkpoint", help="where the weights go (default: the shipped folder)")
     p.set_defaults(func=cmd_train_understanding)

@@ -15,7 +15,7 @@ match, overall and by intent, for the learned model and, as the baseline, today'
 from __future__ import annotations
 
 from collections import defaultdict
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -43,6 +43,7 @@ class Gold:
     words: list[str]
     request: Request
     tags: list[str] | None = None
+    context: str = ""  # the turn before, where the message leaves out its verb
 
 
 @dataclass(frozen=True)
@@ -131,14 +132,36 @@ def generated(split: Split, n: int) -> list[Gold]:
 def people(writers: tuple[str, ...] = TEST_WRITERS) -> list[Gold]:
     """The people's utterances (data/people.jsonl) by ``writers``: by default the test
     writers, never trained or tuned on (DEV_WRITERS' may choose between models)."""
-    return [Gold(e.text, words(e.text), e.request) for e in by_writer(load_people(), writers)]
-
-
-def model_readings(golds: Sequence[Gold], predictions: Sequence[Prediction]) -> list[Reading]:
-    """The model's predictions on ``golds`` decoded into Requests."""
     return [
-        Reading(to_request(g.text, g.words, p), p.tags)
-        for g, p in zip(golds, predictions, strict=True)
+        Gold(e.text, words(e.text), e.request, context=e.context)
+        for e in by_writer(load_people(), writers)
+    ]
+
+
+def previous_verbs(
+    golds: Sequence[Gold], predict: Callable[[list[list[str]]], list[Prediction]]
+) -> list[str | None]:
+    """The verb of each message's context turn as ``predict`` reads it, what the assistant
+    passes on from the turn before (None where there is no context or it asked nothing)."""
+    with_context = [i for i, g in enumerate(golds) if g.context]
+    said = [words(golds[i].context) for i in with_context]
+    out: list[str | None] = [None] * len(golds)
+    for i, ws, p in zip(with_context, said, predict(said) if said else [], strict=True):
+        actions = to_request(golds[i].context, ws, p).actions
+        out[i] = actions[0].verb if actions else None
+    return out
+
+
+def model_readings(
+    golds: Sequence[Gold], predictions: Sequence[Prediction],
+    previous: Sequence[str | None] | None = None,
+) -> list[Reading]:  # fmt: skip
+    """The model's predictions on ``golds`` decoded into Requests, each with the previous
+    turn's verb where ``previous`` gives one (see previous_verbs)."""
+    previous = previous if previous is not None else [None] * len(golds)
+    return [
+        Reading(to_request(g.text, g.words, p, verb), p.tags)
+        for g, p, verb in zip(golds, predictions, previous, strict=True)
     ]
 
 

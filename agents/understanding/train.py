@@ -29,6 +29,7 @@ from agents.understanding.evaluate import (
     generated,
     model_readings,
     people,
+    previous_verbs,
     rules_readings,
     score,
 )
@@ -200,14 +201,21 @@ def targets(golds: list[Gold], config: ModelConfig) -> tuple[np.ndarray, np.ndar
 
 
 def evaluate(
-    model: UnderstandingModel, golds: list[Gold], inputs: list, batch: int = 512
-) -> Scores:
-    """Scores of ``model`` on ``golds``, read from ``encoded``'s inputs."""
+    model: UnderstandingModel, golds: list[Gold], inputs: list, batch: int = 512,
+    encoder: TextModel | None = None,
+) -> Scores:  # fmt: skip
+    """Scores of ``model`` on ``golds``, read from ``encoded``'s inputs; a message with a
+    context turn gets that turn's verb as the model reads it (``encoder`` encodes it)."""
     predictions = []
     for start in range(0, len(golds), batch):
         chunk = inputs[start : start + batch]
         predictions += model.predict_inputs(chunk)
-    return score(golds, model_readings(golds, predictions))
+    previous = None
+    if encoder is not None:
+        previous = previous_verbs(
+            golds, lambda said: model.predict_inputs(encoder_inputs(encoder, model.config, said))
+        )
+    return score(golds, model_readings(golds, predictions, previous))
 
 
 def main(config: TrainConfig, log: Log | None = None) -> Report:
@@ -307,8 +315,8 @@ def main(config: TrainConfig, log: Log | None = None) -> Report:
         train=evaluate(model, sets["train"][: config.test], states["train"][: config.test]),
         dev=evaluate(model, sets["dev"], states["dev"]),
         test=evaluate(model, sets["test"], states["test"]),
-        people=evaluate(model, people_golds, people_states),
-        people_dev=evaluate(model, people_dev, people_dev_states),
+        people=evaluate(model, people_golds, people_states, encoder=encoder),
+        people_dev=evaluate(model, people_dev, people_dev_states, encoder=encoder),
         rules_test=score(sets["test"], rules_readings(sets["test"])),
         rules_people=score(people_golds, rules_readings(people_golds)),
     )
@@ -327,7 +335,7 @@ def main(config: TrainConfig, log: Log | None = None) -> Report:
 
 
 FLAGS = ("train", "dev", "test", "epochs", "batch", "threads", "seed", "lr", "word_dropout",
-         "top_lr", "out", "checkpoint", "dropout", "layers", "tune_top")  # fmt: skip
+         "top_lr", "out", "checkpoint", "dropout", "layers", "tune_top", "tagger")  # fmt: skip
 FLOAT_FLAGS = frozenset({"lr", "word_dropout", "dropout", "top_lr"})
 PATH_FLAGS = frozenset({"out", "checkpoint"})
 
@@ -338,7 +346,7 @@ def config_from(args: argparse.Namespace) -> TrainConfig:
     given = {k: getattr(args, k) for k in FLAGS if getattr(args, k, None) is not None}
     for k in PATH_FLAGS & set(given):
         given[k] = Path(given[k])
-    model = {k: given.pop(k) for k in ("dropout", "layers", "tune_top") if k in given}
+    model = {k: given.pop(k) for k in ("dropout", "layers", "tune_top", "tagger") if k in given}
     if "layers" in model:
         model["layers"] = tuple(int(k) for k in str(model["layers"]).split(","))
     if model:
@@ -355,6 +363,12 @@ if __name__ == "__main__":
     )
     defaults = {**asdict(TrainConfig()), **asdict(ModelConfig())}
     for flag in FLAGS:
-        kind = float if flag in FLOAT_FLAGS else str if flag in PATH_FLAGS | {"layers"} else int
+        kind = (
+            float
+            if flag in FLOAT_FLAGS
+            else str
+            if flag in PATH_FLAGS | {"layers", "tagger"}
+            else int
+        )
         cli.add_argument(f"--{flag.replace('_', '-')}", type=kind, help=f"default {defaults[flag]}")
     main(config_from(cli.parse_args()))
