@@ -326,7 +326,9 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("eval", help="run benchmark episodes closed loop and print the table")
     p.add_argument("--planner", choices=["oracle", "random", "model"], default="oracle")
     p.add_argument("--checkpoint", help="model checkpoint folder (default: the shipped one)")
-    p.add_argument("--suite", default="all", help="tamp|langtable|mobile|tidy|constraints|all")
+    p.add_argument(
+        "--suite", default="all", help="tamp|langtable|mobile|tidy|constraints|assistant|all"
+    )
     p.add_argument("--objects", default="3-5", help="3-5, 6 or 8 objects per scene")
     p.add_argument("--episodes", type=_positive_int, default=20, help="episodes per task and count")
     p.add_argument("--seed", type=int, default=0)
@@ -398,10 +400,6 @@ def build_parser() -> argparse.ArgumentParser:
         help="train a copy of the encoder's top N layers too (--layers must then be 6-N,6)",
     )  # fmt: skip
     p.add_argument("--top-lr", type=float, help="a tuned top's peak learning rate (default 1e-4)")
-    p.add_argument(
-        "--tagger", choices=("gru", "attention"),
-        help="what mixes the words for the tags: a BiGRU, or one small transformer layer",
-    )  # fmt: skip
     p.add_argument("--out", help="cache and log folder (default runs/understanding)")
     p.add_argument("--checkpoint", help="where the weights go (default: the shipped folder)")
     p.set_defaults(func=cmd_train_understanding)

@@ -3,10 +3,9 @@
 - intent: the words' states pooled (mean and max) -> MLP -> bus.request_messages.Intent;
 - question kind: the same pooled vector -> MLP -> QuestionKind (read when the intent is a
   question);
-- tagger: each word's state -> a linear projection -> a one-layer BiGRU, or (``tagger``
-  "attention") one small transformer layer over the words, the faster of the two on a CPU
-  -> a BIO tag of agents.understanding.tags.TAGS, decoded with Viterbi under the BIO
-  constraint (an I-X only continues a B-X or an I-X).
+- tagger: each word's state -> a linear projection -> a one-layer BiGRU -> a BIO tag of
+  agents.understanding.tags.TAGS, decoded with Viterbi under the BIO constraint (an I-X
+  only continues a B-X or an I-X).
 
 The encoder is not part of this module (language.encoder owns it): the heads read its
 states, so training caches the states once and the heads train in minutes. nanoGPT's shape:
@@ -36,8 +35,6 @@ OUTSIDE = "O"
 BEGIN, INSIDE = "B-", "I-"
 SAVED_DTYPE = torch.float16  # halves the shipped file; the heads run in float32
 IMPOSSIBLE = -1e9  # the log-score of a transition the BIO scheme forbids
-TAGGERS = ("gru", "attention")
-TAGGER_HEADS = 4  # the attention tagger's heads
 
 
 @dataclass(frozen=True)
@@ -51,8 +48,7 @@ class ModelConfig:
     heads: int = 12  # its attention heads, and its feed-forward width below
     ffn: int = 1536
     dim: int = 384  # the width of one layer's state
-    tagger: str = "gru"  # what mixes the words: "gru" (a BiGRU) or "attention" (a Block)
-    tagger_hidden: int = 128  # the projection and each GRU direction, or the Block's width
+    tagger_hidden: int = 128  # the projection and each GRU direction
     head_hidden: int = 256  # the intent and question-kind MLPs
     dropout: float = 0.1
     tags: tuple[str, ...] = TAGS
@@ -63,12 +59,6 @@ class ModelConfig:
         for name in ("dim", "tagger_hidden", "head_hidden"):
             if getattr(self, name) < 1:
                 raise ValueError(f"bad {name} {getattr(self, name)!r}: at least 1")
-        if self.tagger not in TAGGERS:
-            raise ValueError(f"bad tagger {self.tagger!r}: one of {TAGGERS}")
-        if self.tagger == "attention" and self.tagger_hidden % TAGGER_HEADS:
-            raise ValueError(
-                f"bad tagger_hidden {self.tagger_hidden!r}: {TAGGER_HEADS} heads must divide it"
-            )
         if not 0.0 <= self.dropout < 1.0:
             raise ValueError(f"bad dropout {self.dropout!r}: within [0, 1)")
         if not self.layers:
@@ -115,14 +105,9 @@ class UnderstandingModel(nn.Module):
         h = config.tagger_hidden
         width = config.dim * len(config.layers)
         self.project = nn.Sequential(nn.Linear(width, h), nn.GELU(), nn.Dropout(config.dropout))
-        if config.tagger == "gru":
-            self.gru = nn.GRU(h, h, batch_first=True, bidirectional=True)
-            mixed = 2 * h
-        else:
-            self.mix = Block(h, TAGGER_HEADS, 4 * h, config.dropout)
-            mixed = h
-        self.tag_head = nn.Linear(h + mixed, len(config.tags))
-        pooled = 2 * width + 2 * mixed  # mean and max of the states and of the mixed words
+        self.gru = nn.GRU(h, h, batch_first=True, bidirectional=True)
+        self.tag_head = nn.Linear(h + 2 * h, len(config.tags))
+        pooled = 2 * width + 2 * (2 * h)  # mean and max of the states and of the GRU's
 
         def mlp(n_out: int) -> nn.Sequential:
             return nn.Sequential(
@@ -141,19 +126,18 @@ class UnderstandingModel(nn.Module):
         steps = states.shape[1]
         mask = torch.arange(steps, device=states.device)[None, :] < lengths[:, None]
         projected = self.project(states)
-        unpadded = bool((lengths == steps).all())  # one message: no mask, no packing
-        if self.config.tagger == "attention":
-            mixed = self.mix(projected, None if unpadded else mask)
-        elif unpadded:
-            mixed, _ = self.gru(projected)
+        if bool((lengths == steps).all()):  # no padding (one message): packing is not needed
+            recurrent, _ = self.gru(projected)
         else:
             packed = nn.utils.rnn.pack_padded_sequence(
                 projected, lengths.cpu(), batch_first=True, enforce_sorted=False
             )
-            mixed, _ = self.gru(packed)
-            mixed, _ = nn.utils.rnn.pad_packed_sequence(mixed, batch_first=True, total_length=steps)
-        tag_logits = self.tag_head(torch.cat([projected, mixed], dim=-1))
-        pooled = torch.cat([_pool(states, mask), _pool(mixed, mask)], dim=-1)
+            recurrent, _ = self.gru(packed)
+            recurrent, _ = nn.utils.rnn.pad_packed_sequence(
+                recurrent, batch_first=True, total_length=steps
+            )
+        tag_logits = self.tag_head(torch.cat([projected, recurrent], dim=-1))
+        pooled = torch.cat([_pool(states, mask), _pool(recurrent, mask)], dim=-1)
         return self.intent_head(pooled), self.question_head(pooled), tag_logits
 
     def word_features(

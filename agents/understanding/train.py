@@ -335,7 +335,7 @@ def main(config: TrainConfig, log: Log | None = None) -> Report:
 
 
 FLAGS = ("train", "dev", "test", "epochs", "batch", "threads", "seed", "lr", "word_dropout",
-         "top_lr", "out", "checkpoint", "dropout", "layers", "tune_top", "tagger")  # fmt: skip
+         "top_lr", "out", "checkpoint", "dropout", "layers", "tune_top")  # fmt: skip
 FLOAT_FLAGS = frozenset({"lr", "word_dropout", "dropout", "top_lr"})
 PATH_FLAGS = frozenset({"out", "checkpoint"})
 
@@ -346,7 +346,7 @@ def config_from(args: argparse.Namespace) -> TrainConfig:
     given = {k: getattr(args, k) for k in FLAGS if getattr(args, k, None) is not None}
     for k in PATH_FLAGS & set(given):
         given[k] = Path(given[k])
-    model = {k: given.pop(k) for k in ("dropout", "layers", "tune_top", "tagger") if k in given}
+    model = {k: given.pop(k) for k in ("dropout", "layers", "tune_top") if k in given}
     if "layers" in model:
         model["layers"] = tuple(int(k) for k in str(model["layers"]).split(","))
     if model:
@@ -363,12 +363,6 @@ if __name__ == "__main__":
     )
     defaults = {**asdict(TrainConfig()), **asdict(ModelConfig())}
     for flag in FLAGS:
-        kind = (
-            float
-            if flag in FLOAT_FLAGS
-            else str
-            if flag in PATH_FLAGS | {"layers", "tagger"}
-            else int
-        )
+        kind = float if flag in FLOAT_FLAGS else str if flag in PATH_FLAGS | {"layers"} else int
         cli.add_argument(f"--{flag.replace('_', '-')}", type=kind, help=f"default {defaults[flag]}")
     main(config_from(cli.parse_args()))

@@ -203,15 +203,14 @@ def test_a_tuned_top_must_read_the_layer_under_it():
         ModelConfig(layers=(3, 6), tune_top=2)
 
 
-@pytest.mark.parametrize("tagger", ["gru", "attention"])
-def test_a_message_reads_the_same_alone_and_in_a_padded_batch(tagger):
-    """Padding never leaks into a message's reading, whichever tagger mixes the words."""
+def test_a_message_reads_the_same_alone_and_in_a_padded_batch():
+    """Padding never leaks into a message's reading (the BiGRU runs packed in a batch)."""
     import torch
 
     from agents.understanding.model import pad
 
     torch.manual_seed(0)
-    model = UnderstandingModel(ModelConfig(layers=(3,), tagger=tagger)).eval()
+    model = UnderstandingModel(ModelConfig(layers=(3,))).eval()
     rng = np.random.default_rng(0)
     messages = [rng.standard_normal((n, 384)).astype(np.float32) for n in (3, 9, 5)]
     with torch.inference_mode():
@@ -221,8 +220,3 @@ def test_a_message_reads_the_same_alone_and_in_a_padded_batch(tagger):
             n = len(states)
             assert torch.allclose(alone[0][0], batched[0][row], atol=1e-5)
             assert torch.allclose(alone[2][0, :n], batched[2][row, :n], atol=1e-5)
-
-
-def test_an_unknown_tagger_is_refused():
-    with pytest.raises(ValueError, match="bad tagger 'lstm'"):
-        ModelConfig(tagger="lstm")
