@@ -160,7 +160,7 @@ def jobs_for(mix: DataMix, task_ids: tuple[str, ...]) -> list[Job]:
 
 # the families whose instructions name objects through tasks.prompts.reference, so that the
 # colour style words them differently (the rest read the same in every style)
-COLOUR_STYLE_TASKS = frozenset({"p1", "p2", "l1", "c1", "c2", "c3"})
+COLOUR_STYLE_TASKS = frozenset({"p1", "p2", "p3", "l1", "l2", "c1", "c2", "c3"})
 
 
 def _worker_run(job: Job) -> list[Example]:

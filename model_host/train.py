@@ -83,6 +83,14 @@ CONFIGS = {
 CONFIGS["default-l1x4"] = replace(CONFIGS["default"], name="default-l1x4", sampling="tasks",
                                   task_weights=(("l1", 4.0),),
                                   separate=(("top", "bottom"),))  # fmt: skip
+# issue 14: the families the assistant asks beyond PaLM-E's, p3 (stack onto a block that
+# stands on another: towers) and l2 (put an object at a table point: relative placement,
+# undo), fine-tuned into the shipped model with --init: every family balanced (so nothing
+# learned is forgotten), the two new ones drawn 3x, l1 2x, at a third of phase 1's rate
+CONFIGS["default-assist"] = replace(
+    CONFIGS["default"], name="default-assist", sampling="tasks", position_shift=0.5,
+    steps=3000, lr=1e-4, warmup=50, task_weights=(("p3", 3.0), ("l2", 3.0), ("l1", 2.0)),
+)  # fmt: skip
 
 
 def data_mix(config: TrainConfig, encoder: str = "state") -> DataMix:

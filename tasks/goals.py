@@ -145,6 +145,24 @@ class PlaceGoal(Goal):
         return HOLDS
 
 
+@dataclass
+class PointGoal(Goal):
+    """``target`` stands at a table point (l2): where a relative placement or an undo puts it."""
+
+    family: ClassVar[str] = "l2"
+    target: int
+    point: tuple[float, float]
+
+    def check(self, obs: Observation) -> Verdict:
+        obj = W.by_id(obs, self.target)
+        if obj.in_gripper:
+            return Verdict(False, f"{_e(self.target)} is still in the gripper")
+        off = W.distance_xy(obj.position, self.point)
+        if off > T.POINT_TOLERANCE:
+            return Verdict(False, f"{_e(self.target)} is {off:.2f} m from {list(self.point)}")
+        return HOLDS
+
+
 RELATION_WORDS = {"left_of": "left of", "right_of": "right of", "behind": "behind",
                   "in_front_of": "in front of", "next_to": "next to", "between": "between",
                   "on": "on", "under": "under"}  # fmt: skip

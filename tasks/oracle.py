@@ -18,14 +18,16 @@ from tasks.goals import (
     MaxHeight,
     NoTouch,
     PlaceGoal,
+    PointGoal,
     PushPairGoal,
     SortGoal,
     StackGoal,
     TidyGoal,
+    TowerGoal,
     squatting,
 )
 from tasks.langtable import best_assignment
-from tasks.prompts import DONE
+from tasks.prompts import DONE, point_text
 from tasks.thresholds import SORT_SETTLED
 
 BLOCKED_RE = re.compile(r"blocked: <obj_(\d+)>")
@@ -55,8 +57,10 @@ class OraclePlanner:
         goal = episode.goal
         if isinstance(goal, GraspGoal):
             return _grasp(obs, goal)
-        if isinstance(goal, StackGoal):
+        if isinstance(goal, StackGoal | TowerGoal):
             return _stack(obs, goal, episode.constraints, history)
+        if isinstance(goal, PointGoal):
+            return _to_point(obs, goal, history)
         if isinstance(goal, PlaceGoal):
             return _place(obs, goal, history)
         if isinstance(goal, PushPairGoal):
@@ -117,8 +121,11 @@ def _in_center(obs: Observation, obj: int, c: CenterClear) -> bool:
 
 
 def _stack(
-    obs: Observation, goal: StackGoal, constraints: list[object], history: list[StepRecord]
-) -> str:
+    obs: Observation, goal: StackGoal | TowerGoal, constraints: list[object],
+    history: list[StepRecord],
+) -> str:  # fmt: skip
+    """``goal.top`` onto ``goal.bottom``, clearing what stands on either first; a tower's
+    lower blocks are left standing."""
     top, bottom = goal.top, goal.bottom
     held = W.held(obs)
     limit = next((c.height for c in constraints if isinstance(c, MaxHeight)), None)
@@ -156,27 +163,39 @@ def _stack(
 
 
 def _place(obs: Observation, goal: PlaceGoal, history: list[StepRecord]) -> str:
+    return _put_at(obs, goal, goal.target, obs.regions[goal.region], goal.region, history)
+
+
+def _to_point(obs: Observation, goal: PointGoal, history: list[StepRecord]) -> str:
+    return _put_at(obs, goal, goal.target, goal.point, point_text(goal.point), history)
+
+
+def _put_at(
+    obs: Observation, goal: PlaceGoal | PointGoal, target: int, point, where: str,
+    history: list[StepRecord],
+) -> str:  # fmt: skip
+    """Put ``target`` at ``point`` (a region named ``where``, or a written [x, y]): what stands
+    on it or crowds the spot is moved away first."""
     held = W.held(obs)
-    point = obs.regions[goal.region]
     if goal.holds(obs) and held is None:
         return DONE
     crowd = sorted(
         (o for o in obs.objects
-         if o.id != goal.target and not o.in_gripper and W.is_clear(obs, o.id)
+         if o.id != target and not o.in_gripper and W.is_clear(obs, o.id)
          and W.distance_xy(o.position, point) < REGION_CLEAR),
         key=lambda o: W.distance_xy(o.position, point),
     )  # fmt: skip
-    if held == goal.target:
+    if held == target:
         last = history[-1] if history else None
         if crowd and last is not None and not last.ok and last.step.startswith("place"):
             return f"place {_e(held)} at {_parking_spot(obs, held, [point])}"  # clear it first
-        return f"place {_e(goal.target)} at {goal.region}"
+        return f"place {_e(target)} at {where}"
     if held is not None:
         return f"place {_e(held)} at {_parking_spot(obs, held, [point])}"
     crowding = [o for o in crowd if W.distance_xy(o.position, point) < REGION_PRECLEAR]
-    if crowding or (crowd and _place_failed_before(history, goal.target)):
+    if crowding or (crowd and _place_failed_before(history, target)):
         return f"pick {_e((crowding or crowd)[0].id)}"
-    return _clear_or_pick(obs, goal.target)
+    return _clear_or_pick(obs, target)
 
 
 def _recently_full(history: list[StepRecord], regions) -> list[str]:

@@ -1,5 +1,6 @@
-"""PaLM-E TAMP planning (p1 grasp, p2 stack), placing at a named spot (l1), and constraint
-clauses (c1 no-touch, c2 height limit, c3 centre clear) layered on top of them."""
+"""PaLM-E TAMP planning (p1 grasp, p2 stack), stacking onto a stack (p3), placing at a named
+spot (l1) or at a table point (l2), and constraint clauses (c1 no-touch, c2 height limit, c3
+centre clear) layered on top of them."""
 
 from __future__ import annotations
 
@@ -9,8 +10,19 @@ from bus.sim_messages import Observation, Scene
 from tasks import thresholds as T
 from tasks import world_view as W
 from tasks.base import Episode, Rejected, Split, Task, random_blocks
-from tasks.goals import CenterClear, Constraint, GraspGoal, MaxHeight, NoTouch, PlaceGoal, StackGoal
-from tasks.prompts import pick_clause, pick_template, reference
+from tasks.goals import (
+    CenterClear,
+    Constraint,
+    GraspGoal,
+    MaxHeight,
+    NoTouch,
+    PlaceGoal,
+    PointGoal,
+    StackGoal,
+    TowerGoal,
+)
+from tasks.prompts import pick_clause, pick_template, point_text, reference
+from tasks.relations import target_point
 
 PLACES = {
     "top_left": "top left corner",
@@ -66,6 +78,80 @@ class StackTask(Task):
     def bind(self, episode: Episode, obs: Observation) -> None:
         if episode.goal.holds(obs):
             raise Rejected("already stacked")
+
+
+class StackOntoStack(StackTask):
+    """p2 onto a block that already stands on another (the tower grows: "do the same with
+    the green one", "stack everything"); the block under the bottom one stays where it is.
+    A third of the draws also cover the top block, to be cleared first."""
+
+    id, kind, title = "p3", "plan", "stack onto a stack"
+
+    def sample(self, rng: random.Random, n_objects: int, split: Split, seed: int) -> Episode:
+        if n_objects < 3:
+            raise ValueError(f"p3 needs at least 3 objects, not {n_objects}")
+        objects = random_blocks(rng, n_objects)
+        top, bottom, under = rng.sample(range(n_objects), 3)
+        objects[bottom].on = under
+        others = [i for i in range(n_objects) if i not in (top, bottom, under)]
+        if others and rng.random() < 1 / 3:
+            objects[rng.choice(others)].on = top
+        a = reference(objects[top].color, top + 1, split)
+        b = reference(objects[bottom].color, bottom + 1, split)
+        question = pick_template(self.id, split, rng).format(a=a, b=b)
+        goal = TowerGoal((under + 1, bottom + 1, top + 1))  # the block under stays put
+        return Episode(
+            self.id, seed, split, Scene(objects=objects), question, goal, T.STACK_STEP_BUDGET
+        )
+
+    def bind(self, episode: Episode, obs: Observation) -> None:
+        under, bottom, _ = episode.goal.ids
+        if W.by_id(obs, bottom).resting_on != under:
+            raise Rejected("the bottom block fell off the one under it")
+        super().bind(episode, obs)
+
+
+# the relations an l2 point is drawn from: the targets the assistant computes for "put it
+# left of / next to / between …" (tasks.relations.target_point)
+POINT_RELATIONS = ("left_of", "right_of", "behind", "in_front_of", "next_to", "between")
+
+
+class PointTask(Task):
+    """Put an object at a table point written ``[x, y]``. The point is where the object would
+    stand in a relation to other objects, drawn once the physics has settled the scene."""
+
+    id, kind, title = "l2", "plan", "to a point"
+
+    def sample(self, rng: random.Random, n_objects: int, split: Split, seed: int) -> Episode:
+        if n_objects < 2:
+            raise ValueError(f"l2 needs at least 2 objects, not {n_objects}")
+        objects = random_blocks(rng, n_objects)
+        target = rng.randrange(n_objects)
+        _stack_some(rng, objects, p=0.3)
+        ref = reference(objects[target].color, target + 1, split)
+        wording = pick_template(self.id, split, rng).replace("{e}", ref)
+        goal = PointGoal(target + 1, (0.0, 0.0))  # the point is drawn in bind
+        return Episode(
+            self.id, seed, split, Scene(objects=objects), wording, goal, T.PLACE_STEP_BUDGET
+        )
+
+    def bind(self, episode: Episode, obs: Observation) -> None:
+        rng = random.Random(episode.seed)
+        subject = W.by_id(obs, episode.goal.target)
+        anchors = [o for o in obs.objects if o.id != subject.id and not o.in_gripper]
+        for kind in rng.sample(POINT_RELATIONS, len(POINT_RELATIONS)):
+            if kind == "between" and len(anchors) < 2:
+                continue
+            a, b = rng.sample(anchors, 2) if kind == "between" else (rng.choice(anchors), None)
+            point = target_point(kind, subject, a, obs, b)
+            if point is not None:
+                break
+        else:
+            raise Rejected("no free point next to any object")
+        episode.goal = PointGoal(subject.id, (round(point[0], 2), round(point[1], 2)))
+        if episode.goal.holds(obs):
+            raise Rejected("already there")
+        episode.question = episode.question.replace("{point}", point_text(point))
 
 
 class PlaceTask(Task):

@@ -44,9 +44,17 @@ TEMPLATES: dict[str, dict[str, tuple[str, ...]]] = {
         "train": ("How to stack {a} on top of {b}?", "Stack {a} on {b}."),
         "paraphrase": ("Put {a} onto {b} and leave it there.", "Place {a} so it sits on {b}."),
     },
+    "p3": {  # p2 onto a block that already stands on another: a tower grows
+        "train": ("How to stack {a} on top of {b}?", "Stack {a} on {b}."),
+        "paraphrase": ("Put {a} onto {b} and leave it there.", "Place {a} so it sits on {b}."),
+    },
     "l1": {
         "train": ("Put {e} in the {place}.", "Move {e} to the {place}."),
         "paraphrase": ("Bring {e} over to the {place}.", "I want {e} in the {place}."),
+    },
+    "l2": {  # a table point, as the assistant computes one for "left of the cube", an undo
+        "train": ("Put {e} at {point}.", "Move {e} to {point}."),
+        "paraphrase": ("Set {e} down at {point}.", "Bring {e} over to the point {point}."),
     },
     "t1": {
         "train": (
@@ -203,6 +211,13 @@ def planning_prompt(instruction: str, steps_so_far: list[str]) -> str:
     """PaLM-E's planning-loop format; the observation goes where ``<observation>`` stands."""
     done = ", ".join(steps_so_far) if steps_so_far else "nothing yet"
     return f"Human: {instruction} Robot: {done}. I see <observation>."
+
+
+def point_text(point: list[float] | tuple[float, float]) -> str:
+    """``[0.12, -0.05]``: a table point as instructions and `place … at [x, y]` steps write it
+    (centimetres: finer than any place tolerance)."""
+    x, y = (round(float(v), 2) + 0.0 for v in point[:2])  # + 0.0: never "-0.00"
+    return f"[{x:.2f}, {y:.2f}]"
 
 
 def reference(obs_color: str, obj_id: int, split: Split, noun: str = "block") -> str:

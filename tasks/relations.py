@@ -26,6 +26,7 @@ DIRECTIONS: dict[str, tuple[float, float]] = {  # unit step away from the anchor
     "behind": (0.0, 1.0),
     "in_front_of": (0.0, -1.0),
 }
+FLOAT_SLACK = 1e-9  # metres: rounding in a distance computed back from a point
 NEXT_TO_ORDER = ("right_of", "left_of", "in_front_of", "behind")  # tried in turn for next_to
 
 
@@ -77,8 +78,8 @@ def _free(point: Sequence[float], subject: ObjectState, obs: Observation) -> boo
     r = _radius(subject)
     if not on_table(point, r):
         return False
-    return all(
-        W.distance_xy(point, o.position) >= r + _radius(o) + T.RELATIVE_GAP
+    return all(  # the anchor itself stands exactly that far: equal in reals, not in floats
+        W.distance_xy(point, o.position) >= r + _radius(o) + T.RELATIVE_GAP - FLOAT_SLACK
         for o in obs.objects
         if o.id != subject.id and not o.in_gripper and o.resting_on is None
     )

@@ -5,7 +5,14 @@ from __future__ import annotations
 from tasks.base import Task
 from tasks.langtable import BlockToBlock, OneSideTogether, SortIntoCorners
 from tasks.mobile import Affordance, FailureDetection
-from tasks.planning import ConstrainedStack, GraspTask, PlaceTask, StackTask
+from tasks.planning import (
+    ConstrainedStack,
+    GraspTask,
+    PlaceTask,
+    PointTask,
+    StackOntoStack,
+    StackTask,
+)
 from tasks.qa import ColorQuestion, FeasibilityQuestion, RelationQuestion, SideQuestion
 from tasks.tidy import Tidy
 
@@ -18,6 +25,7 @@ def all_tasks() -> dict[str, Task]:
         Affordance(), FailureDetection(),
         Tidy(),
         ConstrainedStack("c1"), ConstrainedStack("c2"), ConstrainedStack("c3"),
+        StackOntoStack(), PointTask(),
     ]  # fmt: skip
     return {t.id: t for t in tasks}
 
@@ -28,6 +36,7 @@ SUITES: dict[str, tuple[str, ...]] = {
     "mobile": ("af", "fd"),
     "tidy": ("ty",),
     "constraints": ("c1", "c2", "c3"),
+    "assistant": ("p3", "l2"),  # what the assistant asks beyond PaLM-E's families
 }
 SUITES["all"] = tuple(t for suite in SUITES.values() for t in suite)
 OBJECT_COUNTS = {"3-5": (3, 4, 5), "6": (6,), "8": (8,)}

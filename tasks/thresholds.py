@@ -5,6 +5,7 @@ from __future__ import annotations
 # l1: put an object at a named place
 PLACE_TOLERANCE = 0.08  # within this of a corner or edge point
 CENTER_PLACE_TOLERANCE = 0.10  # ... or of the centre
+POINT_TOLERANCE = 0.04  # within this of a table point (l2): half a block's gap to a neighbour
 # t1: push a block to the other block of the same colour
 BLOCK_TO_BLOCK = 0.05  # centre distance
 # t2: sort blocks by colour into corners

@@ -6,7 +6,6 @@ import io
 import json
 import os
 import signal
-import subprocess
 import threading
 
 from bus.session import BusConfig
@@ -77,10 +76,12 @@ def test_up_restarts_a_killed_child_and_stops_cleanly(procs):
     wait_until(back, BACK_WITHIN_S, interval_s=0.5)
     after = _service_pids(_doctor(procs)[1])
 
-    up.send_signal(signal.SIGTERM)
+    up.send_signal(signal.SIGINT)  # Ctrl-C, as a person stops it
     up.wait(timeout=STOP_WITHIN_S + 5)
     log = up.stdout.read().decode()
-    assert "restarting" in log and "all services stopped" in log
+    assert "restarting" in log and "all services stopped" in log and up.returncode == 0
+    lines = log.splitlines()  # every child's output is prefixed with its name
+    assert any(line.strip().startswith("router |") and "listening" in line for line in lines)
     for pid in after.values():
         wait_until(lambda pid=pid: not _pid_alive(pid), 2.0)
 
@@ -108,14 +109,3 @@ def test_supervisor_gives_up_loudly_on_a_child_that_keeps_crashing(endpoint):
     log = out.getvalue()
     assert log.count("started broken") == 5
     assert "bad Zenoh endpoint 'not-an-endpoint'" in log
-
-
-def test_child_logs_are_prefixed_with_their_name(procs):
-    up = procs.tabletalk("up", "--headless")
-    assert _doctor(procs, wait=UP_READY_S)[0] == 0
-    up.send_signal(signal.SIGINT)
-    up.wait(timeout=STOP_WITHIN_S + 5)
-    lines = up.stdout.read().decode().splitlines()
-    assert any(line.strip().startswith("router |") and "listening" in line for line in lines)
-    assert up.returncode == 0
-    assert subprocess.run(["true"]).returncode == 0

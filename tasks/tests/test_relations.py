@@ -68,3 +68,28 @@ def test_no_point_off_the_table_or_where_something_stands(env):
     crowded = _scene(env, (0.1, 0.1), second_xy=(0.2, 0.1))  # the green cube stands right of it
     right = target_point("right_of", W.by_id(crowded, SUBJECT), W.by_id(crowded, ANCHOR), crowded)
     assert right is None
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_the_l2_family_names_the_point_its_goal_holds_at_and_the_oracle_gets_there(env, seed):
+    """l2, the point the assistant computes for a relative placement: the instruction writes
+    the goal's point, the point is free beside another object, and the oracle reaches it on
+    the physics (the family the model learns `place <obj> at [x, y]` from)."""
+    from tasks.oracle import OraclePlanner
+    from tasks.prompts import point_text
+    from tasks.runner import LocalSimClient, run_episode, start_episode
+    from tasks.suites import all_tasks
+
+    task = all_tasks()["l2"]
+    episode, obs = start_episode(task, LocalSimClient(env), 4, "train", seed)
+    assert point_text(episode.goal.point) in episode.question, episode.question
+    assert not episode.goal.holds(obs)
+    result = run_episode(task, OraclePlanner(), LocalSimClient(env), 4, "train", seed)
+    assert result.score, result
+
+
+def test_a_point_is_written_in_centimetres_without_a_negative_zero():
+    from tasks.prompts import point_text
+
+    assert point_text([0.1234, -0.0012]) == "[0.12, 0.00]"
+    assert point_text((-0.3, 0.2)) == "[-0.30, 0.20]"
