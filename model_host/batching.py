@@ -24,7 +24,8 @@ from tokenizers import Tokenizer
 from bus.sim_messages import Observation
 from model_host.features import STATE_DIM, object_ids, state_matrix
 from model_host.model import FIRST_IMAGE_SLOT, IGNORE_INDEX, TEXT_SLOT, EmbodiedLMConfig
-from model_host.tokenizer import BOS, EOS, OBS, PAD, special_id
+from model_host.points import hide_point
+from model_host.tokenizer import BOS, EOS, OBS, PAD, knows_points, special_id
 from tasks.prompts import entity_prefix
 
 PIECE_RE = re.compile(r"<obj_(\d+)>|<observation>")
@@ -56,6 +57,7 @@ class Encoded:
     answer_start: int  # index of the first answer token (len(ids) for a prompt alone)
     states: np.ndarray  # (n_objects, STATE_DIM), rows in ascending object id
     image: np.ndarray | None = None  # (H, W, 3) uint8 camera frame, for the ViT
+    point: str | None = None  # the table point the prompt names, read as <point> (points.py)
 
 
 def full_prompt(obs: Observation, body: str, referrals: bool = True) -> str:
@@ -75,7 +77,10 @@ def encode_prompt(
     states = state_matrix(obs)
     ids_in_scene = object_ids(obs)
     row = {object_id: i for i, object_id in enumerate(ids_in_scene)}
-    prompt = full_prompt(obs, body, referrals)
+    prompt, point = hide_point(full_prompt(obs, body, referrals))
+    if point is not None and not knows_points(tokenizer):
+        raise ValueError(f"the prompt names the table point {point}; this model has not "
+                         "learned to place at points (its tokenizer has no <point>)")  # fmt: skip
     ids, slots = [special_id(tokenizer, BOS)], [TEXT_SLOT]
     at = 0
 
@@ -107,7 +112,7 @@ def encode_prompt(
         ids.extend([special_id(tokenizer, OBS)] * fmt.image_tokens)  # the frame's tokens
         slots.extend(FIRST_IMAGE_SLOT - k for k in range(fmt.image_tokens))
     text(prompt[at:])
-    return Encoded(ids, slots, len(ids), states, image if fmt.image_tokens else None)
+    return Encoded(ids, slots, len(ids), states, image if fmt.image_tokens else None, point)
 
 
 def encode_example(
@@ -115,6 +120,10 @@ def encode_example(
     fmt: PromptFormat = STATE_ONLY, image: np.ndarray | None = None,
 ) -> Encoded:  # fmt: skip
     encoded = encode_prompt(tokenizer, body, obs, fmt, image)
+    answer, point = hide_point(answer)
+    if point is not None and point != encoded.point:
+        raise ValueError(f"the answer {answer!r} places at {point}, a point the prompt does "
+                         f"not name ({encoded.point})")  # fmt: skip
     answer_ids = [*tokenizer.encode(" " + answer).ids, special_id(tokenizer, EOS)]
     encoded.ids.extend(answer_ids)
     encoded.slots.extend([TEXT_SLOT] * len(answer_ids))

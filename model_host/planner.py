@@ -17,6 +17,7 @@ from model_host import tokenizer as tok
 from model_host.batching import PromptFormat, encode_prompt, image_tensor
 from model_host.datagen import qa_prompt
 from model_host.model import EmbodiedLM
+from model_host.points import show_point
 from model_host.train import CHECKPOINT
 from tasks.base import Episode, StepRecord, Task
 from tasks.prompts import failure_question, planning_prompt
@@ -75,7 +76,7 @@ class LoadedModel:
             torch.ones(states.shape[:2], dtype=torch.bool), images,
             max_new_tokens=MAX_ANSWER_TOKENS, stop_token=self.eos,
         )  # fmt: skip
-        return tok.decode(self.tokenizer, out[0]).strip()
+        return show_point(tok.decode(self.tokenizer, out[0]).strip(), e.point)
 
 
 class ModelPlanner:

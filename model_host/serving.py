@@ -22,6 +22,7 @@ from model_host.datagen import qa_prompt
 from model_host.features import STATE_DIM
 from model_host.model import TEXT_SLOT
 from model_host.planner import MAX_ANSWER_TOKENS, LoadedModel
+from model_host.points import show_point
 from tasks.prompts import planning_prompt
 
 
@@ -107,7 +108,10 @@ def complete_batch(
         None if any(image is None for image in images) else image_tensor(images),
         max_new_tokens=MAX_ANSWER_TOKENS, stop_token=loaded.eos,
     )  # fmt: skip
-    for (i, _), new in zip(ready, out, strict=True):
-        results[i].text = tok.decode(loaded.tokenizer, new).strip()
+    for (i, encoded), new in zip(ready, out, strict=True):
         results[i].new_tokens = len(new)
+        try:
+            results[i].text = show_point(tok.decode(loaded.tokenizer, new).strip(), encoded.point)
+        except ValueError as error:  # a point the prompt never named: a failed step
+            results[i].error = str(error)
     return results

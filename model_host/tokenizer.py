@@ -10,10 +10,11 @@ from pathlib import Path
 from tokenizers import Tokenizer, decoders, models, pre_tokenizers, trainers
 
 from model_host.features import MAX_OBJECTS
+from model_host.points import POINT
 
 PAD, BOS, EOS, OBS = "<pad>", "<bos>", "<eos>", "<observation>"
 ENTITIES = tuple(f"<obj_{i}>" for i in range(1, MAX_OBJECTS + 1))
-SPECIALS = (PAD, BOS, EOS, OBS, *ENTITIES)
+SPECIALS = (PAD, BOS, EOS, OBS, *ENTITIES, POINT)
 DEFAULT_VOCAB = 2048
 
 
@@ -33,6 +34,18 @@ def train(corpus: Iterable[str], vocab_size: int = DEFAULT_VOCAB) -> Tokenizer:
 
 def load(path: str | Path) -> Tokenizer:
     return Tokenizer.from_file(str(path))
+
+
+def with_point(tokenizer: Tokenizer) -> Tokenizer:
+    """``tokenizer`` with the POINT special (appended, so every other id stays): what
+    fine-tuning a checkpoint from before table points adds (model_host/points.py)."""
+    if tokenizer.token_to_id(POINT) is None:
+        tokenizer.add_special_tokens([POINT])
+    return tokenizer
+
+
+def knows_points(tokenizer: Tokenizer) -> bool:
+    return tokenizer.token_to_id(POINT) is not None
 
 
 def special_id(tokenizer: Tokenizer, token: str) -> int:

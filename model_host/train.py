@@ -196,8 +196,8 @@ def main(
     tokenizer_path = out / "tokenizer.json"
     if resume and tokenizer_path.exists():
         tokenizer = tok.load(tokenizer_path)
-    elif init is not None:  # the init model's token ids
-        tokenizer = tok.load(init / "tokenizer.json")
+    elif init is not None:  # the init model's token ids, and <point> after them
+        tokenizer = tok.with_point(tok.load(init / "tokenizer.json"))
         tokenizer.save(str(tokenizer_path))
     else:
         corpus = _tokenizer_corpus(examples, config.referrals, random.Random(config.seed))
@@ -218,7 +218,8 @@ def main(
     if init is not None and not resume:
         weights = load_file(str(init / CHECKPOINT))
         mine = model.state_dict()
-        shared = {k: v for k, v in weights.items() if k in mine and mine[k].shape == v.shape}
+        shared = {k: _grown(v, mine[k]) for k, v in weights.items()
+                  if k in mine and _grown(v, mine[k]) is not None}  # fmt: skip
         model.load_state_dict(shared, strict=False)
         progress(f"init: {len(shared)}/{len(mine)} tensors from {init}")
     recording = _rerun_recording(rerun_path, out.name) if rerun_path else None
@@ -278,6 +279,21 @@ def main(
             _save(out, model, optimizer, step, history, separated, config, model_config)
     return {"steps": step, "final_loss": history[-1][1], "examples": len(encoded),
             "params": model.num_params(), "out": str(out)}  # fmt: skip
+
+
+def _grown(saved: torch.Tensor, fresh: torch.Tensor) -> torch.Tensor | None:
+    """``saved`` where it fits ``fresh``'s shape; a token table the tokenizer has grown since
+    (new specials appended, e.g. <point>) keeps its rows and the fresh init for the new ones;
+    None where nothing fits."""
+    if saved.shape == fresh.shape:
+        return saved
+    if (
+        saved.dim() == fresh.dim()
+        and saved.shape[1:] == fresh.shape[1:]
+        and len(saved) < len(fresh)
+    ):
+        return torch.cat([saved, fresh[len(saved) :]])
+    return None
 
 
 def _rerun_recording(path: Path, name: str):
