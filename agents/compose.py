@@ -19,7 +19,7 @@ from agents.understanding.lexicon import object_ref
 from agents.understanding.tags import words
 from bus import preference_values as pv
 from bus.profile_messages import Preference, Scenario
-from bus.request_messages import Action, Clause, ObjectRef, Request, Target
+from bus.request_messages import Action, Clause, ObjectRef, Relation, Request, Target
 from bus.sim_messages import ObjectState, Observation
 from tasks import thresholds as T
 from tasks import world_view as W
@@ -33,6 +33,8 @@ from tasks.goals import (
     MaxHeight,
     NoTouch,
     PlaceGoal,
+    PointGoal,
+    RelativeGoal,
     StackGoal,
     TidyGoal,
     TowerGoal,
@@ -41,7 +43,8 @@ from tasks.goals import (
 )
 from tasks.langtable import best_assignment
 from tasks.planning import PLACES
-from tasks.prompts import CONSTRAINT_CLAUSES, TEMPLATES
+from tasks.prompts import CONSTRAINT_CLAUSES, TEMPLATES, point_text
+from tasks.relations import target_point
 from tasks.tidy import PLURAL
 
 REGION_WORDS = {
@@ -370,13 +373,7 @@ def _target(
     if action.verb == "give" and (target is None or target.person):
         target = Target(region=PERSON_REGION)
     if target is not None and target.relation is not None:
-        rel = target.relation
-        return Cannot(
-            f"I understood: put {_said(action.subject)} {RELATION_WORDS[rel.kind]} "
-            f"{rel.anchor.said or 'the other object'}. I can't place things relative to other "
-            "objects yet: the model has not learned to plan a place at a point. I can put "
-            "things on or into another object, or in a corner, an edge or the centre."
-        )
+        return _beside(index, action, target.relation, objs, obs, profile, context, job)
     if target is None:
         return _unsaid_target(action, objs, obs, profile, context, job)
     if target.region is not None:
@@ -389,6 +386,48 @@ def _target(
     dest, fav = found
     job.used += [fav] if fav else []
     return _onto(objs, dest, obs, job)
+
+
+def _beside(
+    index: int, action: Action, rel: Relation, objs: list[ObjectState], obs: Observation,
+    profile: Profile, context: Context, job: _Job,
+) -> Clarify | Cannot | None:  # fmt: skip
+    """Puts the object where it stands in a relation to others ("left of the cube", "between
+    the bowl and the apple"): at the free table point tasks.relations picks on the live scene,
+    planned by the model as l2's `place … at [x, y]`, judged by the relation itself."""
+    words_said = f"{RELATION_WORDS[rel.kind]} {rel.anchor.said or 'the other object'}"
+    if rel.kind == "on":
+        return _target(index, msgspec.structs.replace(action, target=Target(object=rel.anchor)),
+                       objs, obs, profile, context, job)  # fmt: skip
+    if rel.kind == "under":
+        return Cannot(f"I can't put {_said(action.subject)} {words_said}: I can only put "
+                      "things on top of others, not slide them underneath.")  # fmt: skip
+    if len(objs) > 1:
+        return Cannot(f"I can put one thing {words_said} at a time; say which one.")
+    anchors = []
+    for n, ref in enumerate((rel.anchor, rel.second)):
+        if ref is None:
+            continue
+        found = _one(ref, obs, profile, f"{index}.anchor{n}", job.last, context.chosen)
+        if not isinstance(found, tuple):
+            return found
+        anchors.append(found[0])
+        job.used += [found[1]] if found[1] else []
+    subject = objs[0]
+    if subject.id in {a.id for a in anchors}:
+        return Cannot(f"I can't put {describe(subject)} {words_said}: that is itself.")
+    second = anchors[1] if len(anchors) > 1 else None
+    point = target_point(rel.kind, subject, anchors[0], obs, second)
+    if point is None:
+        return Cannot(f"There's no free spot on the table {words_said} for {describe(subject)}.")
+    goal = RelativeGoal(subject.id, rel.kind, anchors[0].id, second.id if second else None)
+    named = " and ".join(describe(a) for a in anchors)
+    summary = f"put {describe(subject)} {RELATION_WORDS[rel.kind]} {named}"
+    job.tasks.append(_at_point(subject, point, goal, summary))
+    job.involved |= {subject.id} | {a.id for a in anchors}
+    job.last = subject.id
+    job.placed = None
+    return None
 
 
 def _said(ref: ObjectRef | None) -> str:
@@ -466,7 +505,7 @@ def _top(dest: ObjectState, obs: Observation, job: _Job, moving: set[int]) -> Ob
     """The top of the stack on ``dest`` once the job's earlier sub-tasks are done: a thing
     put on ``dest`` goes on whatever stands there and stays there."""
     planned = {t.goal.bottom: t.goal.top for t in job.tasks if isinstance(t.goal, STACKING)}
-    leaving = moving | _moved_by(job.tasks)
+    leaving = moving | moved_by(job.tasks)
     top = dest
     for _ in range(len(obs.objects)):  # a stack is at most every object high
         above = planned.get(top.id)
@@ -479,11 +518,14 @@ def _top(dest: ObjectState, obs: Observation, job: _Job, moving: set[int]) -> Ob
     return top
 
 
-def _moved_by(tasks: list[SubTask]) -> set[int]:
+def moved_by(tasks: list[SubTask]) -> set[int]:
+    """The objects ``tasks`` move on purpose (not what the model moves out of their way)."""
     moved: set[int] = set()
     for t in tasks:
         match t.goal:
-            case GraspGoal(target=i) | PlaceGoal(target=i) | StackGoal(top=i) | TowerGoal(top=i):
+            case GraspGoal(target=i) | PlaceGoal(target=i) | PointGoal(target=i):
+                moved.add(i)
+            case StackGoal(top=i) | TowerGoal(top=i) | RelativeGoal(target=i):
                 moved.add(i)
             case TidyGoal(placement=placement):
                 moved |= set(placement)
@@ -491,7 +533,7 @@ def _moved_by(tasks: list[SubTask]) -> set[int]:
 
 
 def _objects_of(tasks: list[SubTask]) -> set[int]:
-    ids = _moved_by(tasks)
+    ids = moved_by(tasks)
     ids |= {t.goal.bottom for t in tasks if isinstance(t.goal, STACKING)}
     return ids | {
         b for t in tasks if isinstance(t.goal, TidyGoal) for b in t.goal.placement.values()
@@ -519,7 +561,7 @@ def _without_needless_picks(groups: list[list[SubTask]]) -> list[list[SubTask]]:
     the same object starts anyway is dropped (holding it, the model would pick again)."""
     kept = []
     for i, group in enumerate(groups):
-        later = _moved_by([t for g in groups[i + 1 :] for t in g])
+        later = moved_by([t for g in groups[i + 1 :] for t in g])
         group = [t for t in group if not (isinstance(t.goal, GraspGoal) and t.goal.target in later)]
         if group:
             kept.append(group)
@@ -538,10 +580,9 @@ def _tallest(tasks: list[SubTask]) -> int:
 
 
 def undo(initial: Observation, now: Observation) -> Composition | Cannot:
-    """Put back what the last job moved: on the object it was on, or in the named spot
-    (corner, edge, centre) it was in. An object that was anywhere else cannot be put back
-    yet (placing at an exact point is not a skill the model has): the notes say so."""
-    tasks, notes = [], []
+    """Put back what the last job moved: on the object it was on, in the named spot (corner,
+    edge, centre) it was in, or else at the table point it stood at (the model's l2)."""
+    tasks = []
     current = {o.id: o for o in now.objects}
     # what stood on the table goes back first, so what stood on it has its base again
     for before in sorted(initial.objects, key=lambda o: (o.resting_on is not None, o.id)):
@@ -563,17 +604,20 @@ def undo(initial: Observation, now: Observation) -> Composition | Cannot:
             task.summary = f"put {describe(after)} back in the {where}, where it was"
             tasks.append(task)
             continue
-        x, y = before.position[:2]
-        notes.append(
-            f"I can't put {describe(after)} back exactly where it was (x {x:+.2f}, y "
-            f"{y:+.2f} m): it wasn't on anything or at a spot I can place at (a corner, an "
-            "edge, the centre), and placing at an exact point is not something I've learned."
-        )
+        point = (round(before.position[0], 2), round(before.position[1], 2))
+        tasks.append(
+            _at_point(after, point, PointGoal(after.id, point),
+                      f"put {describe(after)} back where it was, at {point_text(point)}")
+        )  # fmt: skip
     if not tasks:
-        if notes:
-            return Cannot(" ".join(notes))
         return Cannot("Nothing has moved since the last job; there is nothing to put back.")
-    return Composition(tasks, [], notes)
+    return Composition(tasks, [], [])
+
+
+def _at_point(obj: ObjectState, point, goal: Goal, summary: str) -> SubTask:
+    """``obj`` at a table point: the model's l2 family, `place … at [x, y]`."""
+    text = TEMPLATES["l2"]["train"][0].format(e=obj.entity, point=point_text(point))
+    return SubTask(text, goal, summary, T.PLACE_STEP_BUDGET)
 
 
 def _place(obj: ObjectState, region: str) -> SubTask:
@@ -601,7 +645,7 @@ def _stack(
 def _under(bottom: int, obs: Observation, job: _Job) -> tuple[int, ...]:
     """What ``bottom`` will stand on once the job's earlier sub-tasks are done, bottom first."""
     planned = {t.goal.top: t.goal.bottom for t in job.tasks if isinstance(t.goal, STACKING)}
-    moved = _moved_by(job.tasks)
+    moved = moved_by(job.tasks)
     chain: list[int] = []
     at = bottom
     for _ in range(len(obs.objects)):

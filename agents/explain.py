@@ -3,11 +3,13 @@
 
 from __future__ import annotations
 
-from agents.compose import Composition
+from agents.compose import UNDO_MOVED_M, Composition, moved_by
 from agents.executor import EpisodeRecord
+from agents.grounding import listed
 from agents.preferences import cite, when_said
 from bus.preference_values import Placement, Subject
 from bus.profile_messages import Operation, Preference
+from tasks import world_view as W
 
 STOP_REASONS = {
     "budget": "I ran out of steps",
@@ -42,11 +44,26 @@ def outcome(c: Composition, record: EpisodeRecord) -> str:
             f"({'; '.join(f'{s.step}: {s.reason}' for s in failed[:3])}), and I "
             "re-planned from what I saw."
         )
+    also = _moved_unasked(c, record)
+    if also:
+        lines.append(f"I also moved {listed(also)} on the way.")
     if record.replans:
         lines.append(f"I started over {record.replans} time(s) from the current scene.")
     if record.stopped:
         lines.append(f"I stopped because {STOP_REASONS.get(record.stopped, record.stopped)}.")
     return " ".join([*lines, *c.notes])
+
+
+def _moved_unasked(c: Composition, record: EpisodeRecord) -> list:
+    """What ended up elsewhere though no sub-task asked to move it (cleared out of the way,
+    or knocked): said, never hidden."""
+    asked = moved_by(c.subtasks)
+    start = {o.id: o for o in record.initial.objects}
+    return [
+        o for o in record.final.objects
+        if o.id in start and o.id not in asked
+        and W.distance_xy(o.position, start[o.id].position) > UNDO_MOVED_M
+    ]  # fmt: skip
 
 
 def reply(c: Composition, record: EpisodeRecord, verbosity: str) -> str:

@@ -43,7 +43,8 @@ class TrainConfig:
     # gives one example per step); "tasks": each family equally often
     sampling: Literal["examples", "tasks"] = "examples"
     # with sampling "tasks": (family, weight) pairs; a family not named weighs 1, so
-    # (("l1", 6.0),) draws l1 six times as often as each other family
+    # (("l1", 6.0),) draws l1 six times as often as each other family; 0 draws it never
+    # (its data stays in the cache, which is keyed by the families generated)
     task_weights: tuple[tuple[str, float], ...] = ()
     # word pairs whose (tied input/output) token embeddings are pushed apart once, before
     # this run's first step: see _separate
@@ -83,13 +84,16 @@ CONFIGS = {
 CONFIGS["default-l1x4"] = replace(CONFIGS["default"], name="default-l1x4", sampling="tasks",
                                   task_weights=(("l1", 4.0),),
                                   separate=(("top", "bottom"),))  # fmt: skip
-# issue 14: the families the assistant asks beyond PaLM-E's, p3 (stack onto a block that
-# stands on another: towers) and l2 (put an object at a table point: relative placement,
-# undo), fine-tuned into the shipped model with --init: every family balanced (so nothing
-# learned is forgotten), the two new ones drawn 3x, l1 2x, at a third of phase 1's rate
+# issue 14: l2 (put an object at a table point: relative placement, undo), fine-tuned into
+# the shipped model with --init, every family balanced and at a sixth of phase 1's rate.
+# p3 (stack onto a block that stands on another) is generated but not drawn: fine-tuned in
+# at 1e-4 (drawn 3x, and again 1.5x with p2 3x) it took p3 from 0 to 90-100% but p2 from
+# 20/20 to 16/20 (11/20 mid-way): "leave the stack under the bottom block" undid "clear
+# what covers it". p2, p1 and l1 are drawn 2x to keep them.
 CONFIGS["default-assist"] = replace(
     CONFIGS["default"], name="default-assist", sampling="tasks", position_shift=0.5,
-    steps=3000, lr=1e-4, warmup=50, task_weights=(("p3", 3.0), ("l2", 3.0), ("l1", 2.0)),
+    steps=2000, lr=5e-5, warmup=50,
+    task_weights=(("p2", 2.0), ("p1", 2.0), ("l1", 2.0), ("l2", 1.5), ("p3", 0.0)),
 )  # fmt: skip
 
 
@@ -185,8 +189,10 @@ def main(
     unknown = sorted({t for t, _ in config.task_weights} - set(config.tasks))
     if unknown:
         raise ValueError(f"task_weights names families not trained: {', '.join(unknown)}")
-    if any(w <= 0 for _, w in config.task_weights):
-        raise ValueError("task_weights must be positive")
+    if any(w < 0 for _, w in config.task_weights) or not any(
+        dict(config.task_weights).get(t, 1.0) > 0 for t in config.tasks
+    ):
+        raise ValueError("task_weights must be >= 0 (0: not drawn), and some family drawn")
     if config.task_weights and config.sampling != "tasks":
         raise ValueError("task_weights weigh families: they need sampling 'tasks'")
     torch.manual_seed(config.seed)

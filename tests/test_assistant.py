@@ -23,7 +23,7 @@ from bus.sim_client import SimClient
 from bus.sim_messages import Disturbance, Observation, ResetRequest, Scene, SceneObject
 from tabletalk.local_graph import free_endpoint
 from tasks import world_view as W
-from tasks.goals import PlaceGoal, SortGoal, StackGoal, TowerGoal
+from tasks.goals import PlaceGoal, PointGoal, RelativeGoal, SortGoal, StackGoal, TowerGoal
 from tests.conftest import Processes, wait_listening, wait_until
 
 READY_S = 90
@@ -397,13 +397,6 @@ def test_a_message_said_while_the_stack_starts_waits_for_the_profiles_service(tm
 
 # --- issue 13: people's ways of asking, judged on the physics --------------------------------
 
-CORNER_RED = Scene(  # the red block starts in the top left corner (a spot undo can name)
-    objects=[
-        block("red", -0.32, 0.22),
-        block("blue", -0.1, -0.08),
-        block("green", 0.12, 0.05, "cylinder"),
-    ]
-)
 THREE_REDS = Scene(
     objects=[
         block("red", -0.2, 0.08),
@@ -445,7 +438,8 @@ ON_A_STACK = (
     "the shipped model, asked to stack onto a block that stands on another, first moves that "
     "block to the table: p2 trains with a third block covering the top or bottom one, to be "
     "cleared first, but never with the bottom one standing on another, so it clears it like a "
-    "cover; the goal sees it and the reply says so. Model work: issue 14"
+    "cover; the goal sees it and the reply says so. p3 trains exactly this, but fine-tuned in "
+    "it undid p2's cover clearing (docs/MODEL.md): model work, issue 14"
 )
 
 
@@ -476,16 +470,20 @@ def test_stack_everything_into_one_tower(session):
     assert summary.success is True
 
 
-def test_undo_puts_the_block_back_in_the_corner_it_came_from(session):
-    obs = reset(session, CORNER_RED)
+def test_undo_puts_the_block_back_at_the_point_it_came_from(session):
+    """The red block starts at no named spot: undo plans l2's `place … at [x, y]` there (the
+    corner and on-an-object cases are composed the same way: agents/tests/test_dialogue)."""
+    obs = reset(session, ONE_RED)
     red, blue = by_color(obs, "red"), by_color(obs, "blue")
     with ChatClient(session, "dan") as chat:
         chat.ask("put the red block on the blue one", TURN_S)
         assert StackGoal(red, blue).holds(SimClient(session, "sim").state())
-        summary = chat.ask("undo that", TURN_S)
+        summary = chat.ask("put it back where it was", TURN_S)
     assert summary.intent == "undo", summary.reply
     final = SimClient(session, "sim").state()
-    assert PlaceGoal(red, "top_left").holds(final) and not StackGoal(red, blue).holds(final)
+    start = W.by_id(obs, red).position
+    assert PointGoal(red, (start[0], start[1])).holds(final), summary.reply
+    assert not StackGoal(red, blue).holds(final)
 
 
 def test_an_ordinal_reference_picks_that_block(session):
@@ -506,14 +504,17 @@ def test_a_reference_by_relation_picks_that_block(session):
     assert StackGoal(left.id, blue).holds(SimClient(session, "sim").state()), summary.reply
 
 
-def test_a_place_relative_to_another_object_is_refused_and_nothing_moves(session):
+def test_a_place_relative_to_another_object_ends_there_in_the_physics(session):
+    """ "left of the blue one": the model plans l2's `place … at [x, y]` at the free point the
+    assistant computed; the physics must show the relation, and the anchor unmoved."""
     obs = reset(session, ONE_RED)
+    red, blue = by_color(obs, "red"), by_color(obs, "blue")
     with ChatClient(session, "fin") as chat:
-        summary = chat.ask("put the red cube next to the blue one", TURN_S)
-    assert summary.executed == [] and "relative to other objects" in summary.reply
+        summary = chat.ask("put the red cube to the left of the blue one", TURN_S)
     final = SimClient(session, "sim").state()
-    for o in obs.objects:
-        assert W.distance_xy(o.position, W.by_id(final, o.id).position) < 0.01
+    assert RelativeGoal(red, "left_of", blue).holds(final), summary.reply
+    before, after = W.by_id(obs, blue).position, W.by_id(final, blue).position
+    assert W.distance_xy(before, after) < 0.01 and summary.success is True, summary.reply
 
 
 def test_scene_questions_are_answered_from_the_observation(session):

@@ -27,7 +27,9 @@ from bus.profile_messages import Preference
 from bus.sim_messages import ResetRequest, Scene, SceneObject
 from sim_host.env import TabletopEnv
 from tasks import world_view as W
-from tasks.goals import GraspGoal, PlaceGoal, StackGoal, TowerGoal
+from tasks.goals import GraspGoal, PlaceGoal, PointGoal, RelativeGoal, StackGoal, TowerGoal
+from tasks.prompts import point_text
+from tasks.relations import target_point
 
 
 @pytest.fixture(scope="module")
@@ -301,22 +303,35 @@ def test_ordinals_and_relations_pick_the_object(env, reader):
     assert [t.goal for t in rightmost.subtasks] == [GraspGoal(3)]
 
 
-def test_a_place_relative_to_an_object_is_refused_not_done_wrong(env, reader):
-    obs = observe(env, block("red", 0.12, -0.05), block("blue", -0.1, -0.08))
-    result = compose(reader.read("put the red cube next to the blue one"), obs, Profile(),
+def test_a_place_relative_to_an_object_is_a_point_judged_by_the_relation(env, reader):
+    """ "next to the blue one": the model is asked for l2's `place … at [x, y]` at a free
+    point beside it, and the job is judged by the relation itself, not by the point."""
+    obs = observe(env, block("red", 0.12, -0.05), block("blue", -0.1, -0.08),
+                  block("green", 0.2, 0.15))  # fmt: skip
+    result = compose(reader.read("put the red cube left of the blue one"), obs, Profile(),
                      no_inference)  # fmt: skip
-    assert isinstance(result, Cannot) and "relative to other objects" in result.reason
+    (task,) = result.subtasks
+    assert task.goal == RelativeGoal(1, "left_of", 2)
+    point = target_point("left_of", W.by_id(obs, 1), W.by_id(obs, 2), obs)
+    assert task.instruction == f"Put <obj_1> at {point_text(point)}."
+    between = compose(reader.read("put the red cube between the blue one and the green one"),
+                      obs, Profile(), no_inference)  # fmt: skip
+    assert [t.goal for t in between.subtasks] == [RelativeGoal(1, "between", 2, 3)]
+    itself = compose(reader.read("put the red cube next to the red cube"), obs, Profile(),
+                     no_inference)  # fmt: skip
+    assert isinstance(itself, Cannot) and "itself" in itself.reason
 
 
-def test_undo_puts_back_on_the_spot_or_object_it_was_and_says_what_it_cannot(env):
+def test_undo_puts_back_on_the_spot_or_at_the_point_it_was(env):
     x, y = -0.32, 0.22  # the top left corner's point
     before = observe(env, block("red", x, y), block("blue", 0.1, -0.1), block("green", 0.15, 0.1))
     after = observe(env, block("red", 0.0, 0.0), block("blue", 0.1, -0.1), block("green", 0.2, 0.1))
     result = undo(before, after)
-    assert isinstance(result, Composition)
-    assert [t.goal for t in result.subtasks] == [PlaceGoal(1, "top_left")]
-    (note,) = result.notes
-    assert "green" in note and "can't put" in note
+    assert isinstance(result, Composition) and result.notes == []
+    green = W.by_id(before, 3).position
+    point = (round(green[0], 2), round(green[1], 2))
+    assert [t.goal for t in result.subtasks] == [PlaceGoal(1, "top_left"), PointGoal(3, point)]
+    assert result.subtasks[1].instruction == f"Put <obj_3> at {point_text(point)}."
     assert isinstance(undo(after, after), Cannot)
 
 

@@ -93,3 +93,21 @@ def test_an_unmet_goal_is_explained_from_the_table(sim):
     assert record.unmet == ["<obj_1> is not on <obj_2>"]
     text = outcome(Composition([task]), record)
     assert "Not done: stack red on blue, as you asked (on the table: <obj_1> is not on" in text
+
+
+def test_what_was_moved_out_of_the_way_is_said(sim):
+    """The green cube covers the red one: the plan clears it first, and the outcome says it
+    moved it, since no one asked for that."""
+    blocks = [
+        SceneObject(kind="block", color="red", shape="cube", position=[0.1, 0.0]),
+        SceneObject(kind="block", color="blue", shape="cube", position=[-0.1, 0.05]),
+        SceneObject(kind="block", color="green", shape="cube", position=[0.1, 0.0], on=0),
+    ]
+    sim.reset(ResetRequest(scene=Scene(objects=blocks)))
+    goal = StackGoal(1, 2)
+    task = SubTask("Stack <obj_1> on <obj_2>.", goal, "stack red on blue", T.STACK_STEP_BUDGET)
+    record, _ = _run(sim, OracleModel(goal), task)
+    assert record.success, record.unmet
+    text = outcome(Composition([task]), record)
+    assert "I also moved the big green cube (<obj_3>) on the way." in text, text
+    assert "red" not in text.split("I also moved")[1], text  # asked for: not listed again
