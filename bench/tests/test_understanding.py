@@ -4,7 +4,7 @@ assertion."""
 
 from __future__ import annotations
 
-from agents.understanding.evaluate import people as test_writers_messages
+from agents.understanding.evaluate import people as held_out_people
 from bench.tests.documented import assert_documented_keys
 from bench.tests.test_json import _bench
 
@@ -22,7 +22,7 @@ def test_bench_understanding_json():
     assert_documented_keys("understanding", report, keyed_by_run=KEYED)
     assert report["n"] == 40 and report["timed"] == 12
     rules, people = report["baseline_rules"], report["people_split"]
-    assert people["n"] == len(test_writers_messages()) and rules["people_split"]["n"] == people["n"]
+    assert people["n"] == len(held_out_people()) and rules["people_split"]["n"] == people["n"]
     for scores in (report, people, rules, rules["people_split"]):
         for key in RATES:
             assert 0.0 <= scores[key] <= 1.0, (key, scores[key])
