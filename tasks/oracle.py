@@ -57,7 +57,9 @@ class OraclePlanner:
         goal = episode.goal
         if isinstance(goal, GraspGoal):
             return _grasp(obs, goal)
-        if isinstance(goal, StackGoal | TowerGoal):
+        if isinstance(goal, TowerGoal):
+            return _tower(obs, goal, episode.constraints, history)
+        if isinstance(goal, StackGoal):
             return _stack(obs, goal, episode.constraints, history)
         if isinstance(goal, PointGoal):
             return _to_point(obs, goal, history)
@@ -120,12 +122,21 @@ def _in_center(obs: Observation, obj: int, c: CenterClear) -> bool:
     return W.distance_xy(W.by_id(obs, obj).position, obs.regions["center"]) <= c.radius
 
 
+def _tower(
+    obs: Observation, goal: TowerGoal, constraints: list[object], history: list[StepRecord]
+) -> str:
+    """A tower from the bottom up: the lowest level that does not stand is stacked first
+    (a disturbance that knocked the bottom block off the one under it is rebuilt)."""
+    for below, above in zip(goal.ids, goal.ids[1:], strict=False):
+        if not StackGoal(above, below).holds(obs):
+            return _stack(obs, StackGoal(above, below), constraints, history)
+    return _stack(obs, StackGoal(goal.top, goal.bottom), constraints, history)
+
+
 def _stack(
-    obs: Observation, goal: StackGoal | TowerGoal, constraints: list[object],
-    history: list[StepRecord],
-) -> str:  # fmt: skip
-    """``goal.top`` onto ``goal.bottom``, clearing what stands on either first; a tower's
-    lower blocks are left standing."""
+    obs: Observation, goal: StackGoal, constraints: list[object], history: list[StepRecord]
+) -> str:
+    """``goal.top`` onto ``goal.bottom``, clearing what stands on either first."""
     top, bottom = goal.top, goal.bottom
     held = W.held(obs)
     limit = next((c.height for c in constraints if isinstance(c, MaxHeight)), None)

@@ -93,3 +93,17 @@ def test_a_point_is_written_in_centimetres_without_a_negative_zero():
 
     assert point_text([0.1234, -0.0012]) == "[0.12, 0.00]"
     assert point_text((-0.3, 0.2)) == "[-0.30, 0.20]"
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_the_oracle_rebuilds_a_tower_a_disturbance_knocked_down(env, seed):
+    """p3 is judged as the whole tower, so after a disturbance moves one of its blocks the
+    oracle rebuilds it from the bottom up (stacking only the top, 1 of these 4 held)."""
+    from tasks.oracle import OraclePlanner
+    from tasks.runner import LocalSimClient, run_episode
+    from tasks.suites import all_tasks
+
+    result = run_episode(
+        all_tasks()["p3"], OraclePlanner(), LocalSimClient(env), 4, "disturb", seed
+    )
+    assert result.score, result
