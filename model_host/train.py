@@ -224,8 +224,8 @@ def main(
     if init is not None and not resume:
         weights = load_file(str(init / CHECKPOINT))
         mine = model.state_dict()
-        shared = {k: _grown(v, mine[k]) for k, v in weights.items()
-                  if k in mine and _grown(v, mine[k]) is not None}  # fmt: skip
+        fitted = {k: _grown(v, mine[k]) for k, v in weights.items() if k in mine}
+        shared = {k: v for k, v in fitted.items() if v is not None}
         model.load_state_dict(shared, strict=False)
         progress(f"init: {len(shared)}/{len(mine)} tensors from {init}")
     recording = _rerun_recording(rerun_path, out.name) if rerun_path else None
