@@ -106,8 +106,9 @@ _NO_LONGER = re.compile(
 )
 # a placement said with its verb negated is not a placement: "reds don't go top left" is no
 # rule about where reds go; it is kept as the person's words, never acted on as its opposite
-_STOPPED = re.compile(r"\b(no longer|not anymore|any ?more)\b")
 _NEGATED = re.compile(r"\b(never|not|no longer|nowhere)\b|n't\b")
+# ... and said as ended ("cylinders no longer go in the bin") it removes the rule
+_STOPPED = re.compile(r"\b(no longer|not anymore|any ?more)\b")
 _STANDING = re.compile(
     r"\b(always|from now on|in future|in the future|by default|whenever|every time|each time|"
     r"should|belongs?|goes|go|lives?|live|stays?|keep|kept|usually|my rule|rule|i (?:like|want|"
