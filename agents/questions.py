@@ -97,8 +97,10 @@ def _holding(obs: Observation) -> Answer:
 def _where(obs: Observation, o: ObjectState) -> Answer:
     x, y, _ = o.position
     return Answer(
-        f"{describe(o)} is near the {nearest_region(obs, o.position)} (x {x:+.2f} m, "
-        f"y {y:+.2f} m), from the simulator's observation.",
+        _sentence(
+            f"{describe(o)} is near the {nearest_region(obs, o.position)} (x {x:+.2f} m, "
+            f"y {y:+.2f} m), from the simulator's observation."
+        ),
         False,
     )
 
@@ -159,7 +161,7 @@ def answer_question(
         return Answer("", False, clarify=f"Which one do you mean: {listed(found.matches)}?")
     o = found.matches[0]
     if q.kind in ("which", "nearest"):
-        return Answer(f"{describe(o)[:1].upper()}{describe(o)[1:]}.", False)
+        return Answer(_sentence(f"{describe(o)}."), False)
     if q.kind == "where":
         return _where(obs, o)
     if q.kind == "on":
@@ -168,10 +170,16 @@ def answer_question(
                       else f"Nothing is on {describe(o)}.", False)  # fmt: skip
     if q.kind == "under":
         if o.resting_on is None:
-            return Answer(f"{describe(o)} is on the table itself.", False)
-        return Answer(f"{describe(o)} is on {describe(W.by_id(obs, o.resting_on))}.", False)
+            return Answer(_sentence(f"{describe(o)} is on the table itself."), False)
+        below = W.by_id(obs, o.resting_on)
+        return Answer(_sentence(f"{describe(o)} is on {describe(below)}."), False)
     question = MODEL_FAMILIES[q.kind].format(e=o.entity)
     return Answer(model(question, obs), True, question)
+
+
+def _sentence(text: str) -> str:
+    """``text`` with its first letter upper case (a description starts "the ...")."""
+    return text[:1].upper() + text[1:]
 
 
 def answer_request(

@@ -28,6 +28,9 @@ DIRECTIONS: dict[str, tuple[float, float]] = {  # unit step away from the anchor
 }
 FLOAT_SLACK = 1e-9  # metres: rounding in a distance computed back from a point
 NEXT_TO_ORDER = ("right_of", "left_of", "in_front_of", "behind")  # tried in turn for next_to
+FURTHER_OUT = (1.0, 1.5, 2.0, 2.5)  # "left of" etc.: multiples of the touching distance, tried
+SIDEWAYS = (0.0, 0.5, -0.5)  # at each, shifted across the axis by these multiples of it
+DIAGONAL = math.sqrt(0.5)  # a unit step at 45 degrees
 
 
 def relation_holds(
@@ -101,13 +104,36 @@ def target_point(
         mid = [(anchor.position[0] + second.position[0]) / 2,
                (anchor.position[1] + second.position[1]) / 2]  # fmt: skip
         return mid if _free(mid, subject, obs) else None
-    kinds = NEXT_TO_ORDER if kind == "next_to" else (kind,)
-    if any(k not in DIRECTIONS for k in kinds):
+    if kind == "next_to":
+        candidates = _around(anchor, subject)
+    elif kind in DIRECTIONS:
+        candidates = _beyond(kind, anchor, subject)
+    else:
         return None
-    step = _radius(anchor) + _radius(subject) + T.RELATIVE_GAP
-    for k in kinds:
-        dx, dy = DIRECTIONS[k]
-        point = [anchor.position[0] + dx * step, anchor.position[1] + dy * step]
-        if _free(point, subject, obs):
-            return point
-    return None
+    return next((p for p in candidates if _free(p, subject, obs)), None)
+
+
+def _touching(anchor: ObjectState, subject: ObjectState) -> float:
+    """Centre to centre, the two bounding circles RELATIVE_GAP apart."""
+    return _radius(anchor) + _radius(subject) + T.RELATIVE_GAP
+
+
+def _beyond(kind: str, anchor: ObjectState, subject: ObjectState) -> list[list[float]]:
+    """Points on ``kind``'s side of the anchor, nearest first: straight out, then a little
+    to either side, then further out (the relation holds at every one)."""
+    (dx, dy), step = DIRECTIONS[kind], _touching(anchor, subject)
+    ax, ay = anchor.position[0], anchor.position[1]
+    return [
+        [ax + dx * out * step - dy * side * step, ay + dy * out * step + dx * side * step]
+        for out in FURTHER_OUT
+        for side in SIDEWAYS
+    ]
+
+
+def _around(anchor: ObjectState, subject: ObjectState) -> list[list[float]]:
+    """Points touching the anchor: its four sides in NEXT_TO_ORDER, then the diagonals."""
+    step = _touching(anchor, subject)
+    ax, ay = anchor.position[0], anchor.position[1]
+    sides = [DIRECTIONS[k] for k in NEXT_TO_ORDER]
+    diagonals = [(sx * DIAGONAL, sy * DIAGONAL) for sx in (1, -1) for sy in (-1, 1)]
+    return [[ax + dx * step, ay + dy * step] for dx, dy in [*sides, *diagonals]]

@@ -75,7 +75,7 @@ def test_the_model_answers_its_own_family_and_the_observation_the_rest(obs, mode
     assert not where.by_model and "from the simulator's observation" in where.text
     assert answer("what are you holding?", obs, model).text == "I'm not holding anything."
     assert answer("what's on the table?", obs, model).text.startswith("I see (from the simulator")
-    assert answer("where's the green bar?", obs, model).text.startswith("the big green bar")
+    assert answer("where's the green bar?", obs, model).text.startswith("The big green bar")
     assert answer("what colour is the purple ball?", obs, model).text.startswith("I can't see")
 
 
@@ -108,6 +108,8 @@ def test_the_assistants_reading_gives_no_bare_answer_outside_the_models_families
         ("is there a purple ball?", "No, I don't see"),
         ("which block is closest to me?", "The big green bar"),
         ("what is on the red cube?", "Nothing is on the big red cube"),
+        ("what is under the red cube?", "The big red cube (<obj_1>) is on the table itself."),
+        ("where is the green bar?", "The big green bar (<obj_3>) is near the"),
         ("what are you holding?", "I'm not holding anything."),
         ("what's on the table?", "I see (from the simulator"),
     ],

@@ -65,9 +65,25 @@ def test_no_point_off_the_table_or_where_something_stands(env):
     subject, anchor = W.by_id(obs, SUBJECT), W.by_id(obs, ANCHOR)
     assert target_point("left_of", subject, anchor, obs) is None
     assert target_point("on", subject, anchor, obs) is None
-    crowded = _scene(env, (0.1, 0.1), second_xy=(0.2, 0.1))  # the green cube stands right of it
-    right = target_point("right_of", W.by_id(crowded, SUBJECT), W.by_id(crowded, ANCHOR), crowded)
-    assert right is None
+    edge = _scene(env, (0.0, 0.2))  # the anchor at the back edge: nothing fits behind it
+    assert target_point("behind", W.by_id(edge, SUBJECT), W.by_id(edge, ANCHOR), edge) is None
+
+
+def test_a_taken_spot_gives_way_to_one_further_out_or_to_the_side(env):
+    """The green cube stands where "right of the blue one" would first aim: the point is
+    found beyond it or beside it, free, and the relation holds there on the physics."""
+    obs = _scene(env, (0.0, 0.05), second_xy=(0.09, 0.05), subject_xy=(-0.2, -0.15))
+    subject, anchor, green = (W.by_id(obs, i) for i in (SUBJECT, ANCHOR, SECOND))
+    point = target_point("right_of", subject, anchor, obs)
+    assert point is not None
+    straight_out = [anchor.position[0] + 0.09, anchor.position[1]]  # where green stands
+    assert W.distance_xy(point, straight_out) > 0.03, point
+    assert env.do(f"pick {W.entity(SUBJECT)}").ok
+    result = env.do(f"place {W.entity(SUBJECT)} at [{point[0]:.3f}, {point[1]:.3f}]")
+    assert result.ok, result.reason
+    assert RelativeGoal(SUBJECT, "right_of", ANCHOR).holds(result.observation)
+    moved = W.distance_xy(W.by_id(result.observation, SECOND).position, green.position)
+    assert moved < 0.005, f"the green cube was pushed {moved:.3f} m"
 
 
 @pytest.mark.parametrize("seed", range(6))
