@@ -7,6 +7,7 @@ the order said; "it" in a later action is the object an earlier one moved.
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Callable
 from dataclasses import dataclass, field
 
@@ -533,8 +534,17 @@ def moved_by(tasks: list[SubTask]) -> set[int]:
 
 
 def _objects_of(tasks: list[SubTask]) -> set[int]:
+    """Every object the sub-tasks move or place relative to: a stack's base and a relative
+    placement's anchors too (moving one first would change where the other belongs)."""
     ids = moved_by(tasks)
     ids |= {t.goal.bottom for t in tasks if isinstance(t.goal, STACKING)}
+    ids |= {
+        i
+        for t in tasks
+        if isinstance(t.goal, RelativeGoal)
+        for i in (t.goal.anchor, t.goal.second)
+        if i is not None
+    }
     return ids | {
         b for t in tasks if isinstance(t.goal, TidyGoal) for b in t.goal.placement.values()
     }
@@ -612,6 +622,22 @@ def undo(initial: Observation, now: Observation) -> Composition | Cannot:
     if not tasks:
         return Cannot("Nothing has moved since the last job; there is nothing to put back.")
     return Composition(tasks, [], [])
+
+
+def reaimed(task: SubTask, obs: Observation) -> SubTask | str:
+    """A relative placement aimed again at the scene it starts from (an earlier sub-task of
+    the job may have moved its anchor or taken its point); why not, when no spot is free
+    now. Any other sub-task is returned as it is."""
+    goal = task.goal
+    if not isinstance(goal, RelativeGoal):
+        return task
+    subject, anchor = W.by_id(obs, goal.target), W.by_id(obs, goal.anchor)
+    second = W.by_id(obs, goal.second) if goal.second is not None else None
+    point = target_point(goal.relation, subject, anchor, obs, second)
+    if point is None:
+        return f"there was no free spot left to {task.summary}"
+    aimed = _at_point(subject, point, goal, task.summary)
+    return dataclasses.replace(task, instruction=aimed.instruction)
 
 
 def _at_point(obj: ObjectState, point, goal: Goal, summary: str) -> SubTask:

@@ -14,7 +14,7 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Protocol, TypeVar
 
-from agents.compose import SubTask
+from agents.compose import SubTask, reaimed
 from agents.waiting import Emit, Stopped, WaitFor, call_waiting
 from bus.assistant_messages import ExecutedStep
 from bus.model_messages import StepReply
@@ -88,6 +88,11 @@ class Executor:
         return rec
 
     def _run_one(self, task: SubTask, rec: EpisodeRecord, pending: list[str]) -> bool:
+        aimed = reaimed(task, rec.final)
+        if isinstance(aimed, str):
+            rec.unmet.append(aimed)
+            return False
+        task = aimed
         self.emit("instruction", text=task.instruction, pending=pending)
         outcome = run_instruction(
             task.goal, task.constraints, task.budget, _Sim(self), _Planner(self, task.instruction),

@@ -171,7 +171,7 @@ RELATION_WORDS = {"left_of": "left of", "right_of": "right of", "behind": "behin
 @dataclass
 class RelativeGoal(Goal):
     """``target`` stands in ``relation`` to ``anchor`` (and ``second``, for between): placed
-    by `place <obj_j> at [x, y]` at tasks.relations.target_point. No family trains it yet."""
+    by `place <obj_j> at [x, y]` at tasks.relations.target_point, which the l2 family trains."""
 
     family: ClassVar[str] = "relative"
     target: int

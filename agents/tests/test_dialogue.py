@@ -248,6 +248,12 @@ def test_several_actions_run_in_order_and_it_is_the_object_moved_before(env, rea
         no_inference,
     )
     assert [t.goal for t in said_order.subtasks] == [StackGoal(3, 2), TowerGoal((2, 3, 1))]
+    anchored = compose(  # the place is relative to the bar the stack moves: said order kept
+        reader.read("put the green bar on the red block, then put the blue one left of the bar"),
+        obs, Profile(), no_inference,
+    )  # fmt: skip
+    assert [t.goal for t in anchored.subtasks] == [StackGoal(3, 1), RelativeGoal(2, "left_of", 3)]
+    assert not any("stacking last" in n for n in anchored.notes)
     assert result.subject == 3 and result.placed == Placed("place", region="top_right")
 
 

@@ -4,6 +4,7 @@ says what the table shows when the goal is not met."""
 
 from __future__ import annotations
 
+import re
 import threading
 
 import pytest
@@ -15,10 +16,12 @@ from bus.model_messages import StepReply
 from bus.sim_messages import Observation, ResetRequest, Scene, SceneObject
 from sim_host.env import TabletopEnv
 from tasks import thresholds as T
+from tasks import world_view as W
 from tasks.base import Episode
-from tasks.goals import StackGoal
+from tasks.goals import PointGoal, RelativeGoal, StackGoal
 from tasks.oracle import OraclePlanner
-from tasks.prompts import DONE
+from tasks.prompts import DONE, point_text
+from tasks.relations import target_point
 from tasks.runner import LocalSimClient
 from tasks.suites import all_tasks
 
@@ -111,3 +114,44 @@ def test_what_was_moved_out_of_the_way_is_said(sim):
     text = outcome(Composition([task]), record)
     assert "I also moved the big green cube (<obj_3>) on the way." in text, text
     assert "red" not in text.split("I also moved")[1], text  # asked for: not listed again
+
+
+class PointFollower:
+    """The model host answered by the oracle for the point the instruction itself names
+    (`Put <obj_j> at [x, y].`): it goes where it is told, right or stale."""
+
+    def step(self, instruction: str, obs: Observation, steps: list[str]) -> StepReply:
+        target = int(re.search(r"<obj_(\d+)>", instruction).group(1))
+        x, y = (float(v) for v in re.search(r"\[([^,]+), ([^\]]+)\]", instruction).groups())
+        episode = Episode("l2", 0, "test", Scene(objects=[]), instruction,
+                          PointGoal(target, (x, y)), T.PLACE_STEP_BUDGET)  # fmt: skip
+        step = OraclePlanner().next_step(all_tasks()["l2"], episode, obs, [])
+        return StepReply(step=step, done=step == DONE, model="oracle")
+
+    def answer(self, question: str, obs: Observation) -> str:
+        return "yes"
+
+
+def test_a_relative_placement_is_aimed_at_where_its_anchor_stands_by_then(sim):
+    """Moving the blue cube first, then "the red cube right of the blue one": the second
+    instruction's point is computed again from the table after the first, so the red cube
+    ends up right of where the blue cube now is, not of where it stood when asked."""
+    blocks = [
+        SceneObject(kind="block", color="red", shape="cube", position=[-0.25, -0.15]),
+        SceneObject(kind="block", color="blue", shape="cube", position=[-0.1, 0.05]),
+    ]
+    obs = sim.reset(ResetRequest(scene=Scene(objects=blocks)))
+    move_blue = SubTask(
+        f"Put <obj_2> at {point_text([0.15, 0.15])}.", PointGoal(2, (0.15, 0.15)), "move blue",
+        T.PLACE_STEP_BUDGET,
+    )  # fmt: skip
+    stale = target_point("right_of", W.by_id(obs, 1), W.by_id(obs, 2), obs)
+    right_of_blue = SubTask(
+        f"Put <obj_1> at {point_text(stale)}.", RelativeGoal(1, "right_of", 2),
+        "put red right of blue", T.PLACE_STEP_BUDGET,
+    )  # fmt: skip
+    executor = Executor(sim, PointFollower(), lambda kind, **f: None, threading.Event(),
+                        lambda role, timeout: True)  # fmt: skip
+    record = executor.run([move_blue, right_of_blue])
+    assert record.achieved == [True, True], record.unmet
+    assert RelativeGoal(1, "right_of", 2).holds(record.final)
