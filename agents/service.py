@@ -26,7 +26,7 @@ from bus import keys
 from bus.assistant_messages import AssistantEvent, ChatMessage
 from bus.liveliness import LiveService, watch_alive
 from bus.node import ServiceNode
-from bus.schema import DecodeFailure, decode, encode
+from bus.schema import DecodeFailure, decode_request, encode
 from bus.session import BusConfig
 
 log = logging.getLogger(__name__)
@@ -134,7 +134,9 @@ def main(bus: BusConfig, config: AssistantConfig) -> None:
                 log.warning("ignored a message on %s: %s", sample.key_expr, bad)
                 return
             try:
-                message = decode(sample.payload.to_bytes(), ChatMessage, str(sample.encoding))
+                message = decode_request(
+                    sample.payload.to_bytes(), ChatMessage, str(sample.encoding)
+                )
             except DecodeFailure as failure:
                 refuse(user, f"the assistant cannot read that message: {failure}")
                 return

@@ -258,6 +258,7 @@ def _typed_export(document: dict[str, Any]) -> dict[str, Any]:
 class ImportRequest(Message):
     SCHEMA = "tt.ProfileImport"
     VERSION = VALUES_VERSION
+    MAX_BYTES = 32 * 1024 * 1024  # a whole profile's export, history included
 
     profile: ProfileExport
     replace: bool = False  # erase the user's profile first

@@ -19,7 +19,7 @@ from dataclasses import dataclass
 import zenoh
 
 from bus.messages import ErrorReply
-from bus.schema import DecodeFailure, M, Message, decode, encode
+from bus.schema import DecodeFailure, M, Message, decode, decode_request, encode
 
 DEFAULT_TIMEOUT_S = 5.0
 NOBODY_ANSWERS_FRACTION = 0.5  # a get that ends this early found no queryable to ask
@@ -180,10 +180,11 @@ def _answer(
 
 
 def read_request(query: zenoh.Query, request_type: type[M]) -> M:
-    """Decode a query's payload as ``request_type``; :class:`DecodeFailure` names the field."""
+    """Decode a query's payload as ``request_type``; :class:`DecodeFailure` names the field
+    (an empty or oversized payload is refused too: see bus.schema.decode_request)."""
     payload = query.payload.to_bytes() if query.payload is not None else b""
     encoding = str(query.encoding) if query.encoding is not None else None
-    return decode(payload or b"{}", request_type, encoding)
+    return decode_request(payload, request_type, encoding)
 
 
 def send_reply(query: zenoh.Query, reply: Message) -> None:

@@ -5,6 +5,11 @@ Zenoh encoding ``application/json;tt.<Name>/<version>`` so a receiver can refuse
 the wrong kind or version before decoding it. Decoding failures raise :class:`DecodeFailure`,
 which names the schema, the field (a JSON path such as ``$.objects[2].position``) and the bad
 value, so an error reply can tell the sender exactly what was wrong.
+
+What a service receives is decoded with :func:`decode_request`, which bounds it first: an
+empty payload is an error (never a default request), a payload over the type's
+``MAX_BYTES`` is refused unread, and nesting deeper than the decoder can follow is a
+DecodeFailure like any other, not a RecursionError that kills the worker reading it.
 """
 
 from __future__ import annotations
@@ -15,6 +20,7 @@ from typing import Any, ClassVar, TypeVar
 import msgspec
 
 ENCODING_PREFIX = "application/json"
+MAX_REQUEST_BYTES = 64 * 1024  # what a service reads of one request; a type may allow more
 _PATH_RE = re.compile(r" - at `(?P<path>\$[^`]*)`$")
 _MISSING_RE = re.compile(r"missing required field `(?P<field>[^`]+)`")
 _PATH_TOKEN_RE = re.compile(r"\.([^.\[]+)|\[(\d+|\.\.\.)\]")
@@ -27,6 +33,7 @@ class Message(msgspec.Struct, forbid_unknown_fields=True, omit_defaults=False, k
 
     SCHEMA: ClassVar[str] = "tt.Message"
     VERSION: ClassVar[int] = 1
+    MAX_BYTES: ClassVar[int] = MAX_REQUEST_BYTES  # the largest payload decode_request reads
 
     @classmethod
     def encoding(cls) -> str:
@@ -94,6 +101,22 @@ def decode(payload: bytes, message_type: type[M], encoding: str | None = None) -
         raise _explain(schema, payload, str(error)) from None
     except msgspec.DecodeError as error:
         raise DecodeFailure(schema, "$", _short_text(payload), f"not valid JSON: {error}") from None
+    except RecursionError:
+        raise DecodeFailure(schema, "$", _short_text(payload), "nested too deeply") from None
+
+
+def decode_request(payload: bytes, message_type: type[M], encoding: str | None = None) -> M:
+    """:func:`decode` for what a service receives from anyone on the bus: refuses an empty
+    payload and one over ``message_type.MAX_BYTES`` before reading it."""
+    schema, limit = message_type.SCHEMA, message_type.MAX_BYTES
+    if not payload:
+        raise DecodeFailure(schema, "$", "", f"empty payload: send a {schema} JSON object")
+    if len(payload) > limit:
+        raise DecodeFailure(
+            schema, "$", _short_text(payload),
+            f"payload of {len(payload)} bytes; at most {limit} are read",
+        )  # fmt: skip
+    return decode(payload, message_type, encoding)
 
 
 def _short_text(payload: bytes) -> str:
@@ -125,6 +148,6 @@ def _explain(schema: str, payload: bytes, message: str) -> DecodeFailure:
         return DecodeFailure(schema, field, None, reason)
     try:
         document = msgspec.json.decode(payload)
-    except msgspec.DecodeError:
+    except (msgspec.DecodeError, RecursionError):
         document = None
     return DecodeFailure(schema, path, _lookup(document, path), reason)

@@ -15,6 +15,7 @@ TABLE_EDGE_MARGIN = 0.03  # an object's footprint must stay this far inside the 
 REGION_INSET = 0.08  # corner / edge-midpoint region points sit this far inside the edge
 FLOOR_Z = -0.50  # a floor catches whatever falls off the table
 OFF_TABLE_Z = -0.05  # an object whose centre is below this has fallen off the table
+MAX_PUSH_SPEED = 3.0  # m/s: an outside push faster than this is refused (a hard shove ~1)
 
 # --- physics -------------------------------------------------------------------------------
 TIMESTEP = 0.004  # s; implicitfast integrator

@@ -146,6 +146,11 @@ class TabletopEnv:
             impulse = disturbance.impulse
             if impulse is None or len(impulse) != 2 or not all(math.isfinite(v) for v in impulse):
                 raise ValueError(f"a push needs impulse [vx, vy] in m/s, got {impulse}")
+            if math.hypot(*impulse) > C.MAX_PUSH_SPEED:
+                raise ValueError(
+                    f"push impulse {list(impulse)} is {math.hypot(*impulse):.3g} m/s; at most "
+                    f"{C.MAX_PUSH_SPEED:g} m/s"
+                )
             sim.add_velocity(obj, [float(impulse[0]), float(impulse[1]), 0.0])
         elif disturbance.kind == "move":
             self._move(obj, disturbance.to)

@@ -25,7 +25,7 @@ from bus import keys
 from bus.images import to_png
 from bus.node import ServiceNode
 from bus.rpc import RequestRejected, serve
-from bus.schema import DecodeFailure, decode, encode
+from bus.schema import DecodeFailure, decode_request, encode
 from bus.session import BusConfig
 from bus.sim_messages import (
     CameraMeta,
@@ -208,12 +208,14 @@ def main(bus: BusConfig, config: SimConfig) -> None:
         def apply_disturbances() -> None:
             for sample in disturbs:
                 try:
-                    disturbance = decode(
+                    disturbance = decode_request(
                         sample.payload.to_bytes(), Disturbance, str(sample.encoding)
                     )
                     announce(server.disturb(disturbance))
                 except (DecodeFailure, ValueError) as error:
                     log.warning("ignored a disturbance: %s", error)
+                except Exception:  # this worker must outlive any publication
+                    log.exception("a disturbance failed; the sim goes on")
 
         def heartbeat() -> None:
             period = 1.0 / config.publish_hz if config.publish_hz else None

@@ -1,7 +1,7 @@
 import pytest
 
 from bus.messages import Ping, ServiceInfo
-from bus.schema import DecodeFailure, decode, encode
+from bus.schema import MAX_REQUEST_BYTES, DecodeFailure, decode, decode_request, encode
 from bus.sim_messages import Scene, SkillRequest
 
 
@@ -71,3 +71,16 @@ def test_wrong_schema_in_encoding_is_refused():
 
 def test_bare_encoding_is_accepted():
     assert decode(b'{"seq": 2}', Ping, "application/json").seq == 2
+
+
+def test_what_a_service_receives_is_bounded_before_it_is_read():
+    """An empty payload is not a default request, an oversized one is not read, and nesting
+    the decoder cannot follow is a DecodeFailure, not a RecursionError."""
+    with pytest.raises(DecodeFailure, match=r"empty payload: send a tt\.Ping JSON object"):
+        decode_request(b"", Ping)
+    with pytest.raises(DecodeFailure, match=f"at most {MAX_REQUEST_BYTES} are read"):
+        decode_request(b'{"seq": 1}' + b" " * MAX_REQUEST_BYTES, Ping)
+    deep = b"[" * 30_000 + b"]" * 30_000
+    with pytest.raises(DecodeFailure, match=r"Expected `object`, got `array` \(field \$"):
+        decode_request(deep, Ping)  # was a RecursionError while explaining the failure
+    assert decode_request(b'{"seq": 1}', Ping) == Ping(seq=1)

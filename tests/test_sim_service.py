@@ -13,8 +13,8 @@ from PIL import Image
 from bus import keys
 from bus.liveliness import LiveService, list_alive
 from bus.rpc import ServiceError, request
-from bus.schema import decode, encode
-from bus.sim_client import SceneRefused, SimClient, SkillRefused
+from bus.schema import MAX_REQUEST_BYTES, decode, encode
+from bus.sim_client import DisturbanceRefused, SceneRefused, SimClient, SkillRefused
 from bus.sim_messages import (
     CameraMeta,
     Disturbance,
@@ -118,6 +118,29 @@ def test_disturbance_moves_an_object(sim, session):
     session.put(keys.sim(ROBOT, "disturb"), encode(Disturbance(object=99, to=[0, 0])))
     session.put(keys.sim(ROBOT, "disturb"), b"not json")
     assert sim.state().disturbances == 1  # garbage ignored, the sim still serves
+
+
+def test_garbage_that_froze_the_sim_is_refused_and_it_keeps_serving(sim, session):
+    """Issue 15's probe: a deeply nested publication on disturb killed the disturbance
+    worker (RecursionError), its queue filled and the sim stopped answering; an empty
+    payload on reset reset the scene; a 1e6 m/s push sent an object 530 km away."""
+    sim.reset(ResetRequest(seed=3, objects=3))
+    before = sim.state()
+    deep = b'{"object": 1, "to": ' + b"[" * 200_000 + b"]" * 200_000 + b"}"
+    for _ in range(3):
+        session.put(keys.sim(ROBOT, "disturb"), deep)
+    session.put(keys.sim(ROBOT, "disturb"), b"")
+    with pytest.raises(DisturbanceRefused):
+        sim.disturb(Disturbance(object=1, kind="push", impulse=[1e6, 0.0]))
+    moved = sim.disturb(Disturbance(object=1, kind="move", to=[-0.25, 0.15]))  # still served
+    assert moved.disturbances == before.disturbances + 1
+    assert all(abs(o.position[0]) < 1 and abs(o.position[1]) < 1 for o in moved.objects)
+    for payload in (b"", b" " * (MAX_REQUEST_BYTES + 1)):
+        (reply,) = list(session.get(keys.sim(ROBOT, "reset"), payload=payload, timeout=5))
+        error = json.loads(reply.err.payload.to_bytes())["error"]
+        assert "empty payload" in error or "at most 65536" in error, error
+    after = sim.state()
+    assert [o.position for o in after.objects] == [o.position for o in moved.objects]
 
 
 def test_cli_state_json_shape(sim, procs):
