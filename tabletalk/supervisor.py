@@ -2,8 +2,10 @@
 
 Children are started with subprocess (never fork: they hold Zenoh sessions), each in its own
 session so a terminal Ctrl-C reaches only the supervisor, which then stops them in order. A
-child that dies is restarted with exponential backoff; one that keeps crashing is given up
-on, loudly. Each child learns our pid and stops itself if we vanish (bus.node.watch_parent).
+child that dies is restarted with exponential backoff; one that keeps crashing is said so,
+loudly, and retried slowly from then on (never given up for good: what made it crash, a port
+taken or a disk full, may pass). Each child learns our pid and stops itself if we vanish
+(bus.node.watch_parent).
 """
 
 from __future__ import annotations
@@ -28,6 +30,7 @@ BACKOFF_S = (0.5, 1.0, 2.0, 4.0, 8.0)
 HEALTHY_AFTER_S = 30.0  # a child up this long has its backoff reset
 MAX_CRASHES = 5
 CRASH_WINDOW_S = 60.0
+SLOW_RETRY_S = 30.0  # the retry period of a child that died MAX_CRASHES times in the window
 STOP_GRACE_S = 3.0  # SIGTERM, then SIGKILL: everything is gone within 5 s
 ROUTER_READY_TIMEOUT_S = 10.0
 NAME_WIDTH = 9
@@ -47,7 +50,6 @@ class Child:
     restart_at: float | None = None
     crashes: deque[float] = field(default_factory=deque)
     failures_in_row: int = 0
-    given_up: bool = False
 
     @property
     def name(self) -> str:
@@ -55,8 +57,12 @@ class Child:
 
 
 class Supervisor:
-    def __init__(self, config: BusConfig, specs: tuple[ServiceSpec, ...], out=sys.stdout) -> None:
+    def __init__(
+        self, config: BusConfig, specs: tuple[ServiceSpec, ...], out=sys.stdout,
+        slow_retry_s: float = SLOW_RETRY_S,
+    ) -> None:  # fmt: skip
         self.config = config
+        self.slow_retry_s = slow_retry_s
         self.children = [Child(spec) for spec in specs]
         self.stop = threading.Event()
         self.out = out
@@ -104,12 +110,14 @@ class Supervisor:
             child.crashes.popleft()
         child.process = None
         if len(child.crashes) >= MAX_CRASHES:
-            child.given_up = True
             self.say(
                 "up",
-                f"!!! GIVING UP on {child.name}: it died {len(child.crashes)} times in "
-                f"{CRASH_WINDOW_S:.0f} s (last exit code {code}); the rest keeps running",
+                f"!!! {child.name} KEEPS CRASHING: it died {len(child.crashes)} times in "
+                f"{CRASH_WINDOW_S:.0f} s (last exit code {code}); retrying every "
+                f"{self.slow_retry_s:g} s, the rest keeps running",
             )
+            child.crashes.clear()
+            child.restart_at = now + self.slow_retry_s
             return
         delay = BACKOFF_S[min(child.failures_in_row, len(BACKOFF_S) - 1)]
         child.failures_in_row += 1
@@ -139,9 +147,6 @@ class Supervisor:
         try:
             while not self.stop.wait(POLL_S):
                 self._tend()
-                if any(c.given_up and c.spec.role == "router" for c in self.children):
-                    self.say("up", "!!! without a router nothing can run; stopping")
-                    return 1
         finally:
             self.shutdown()
         return 0
@@ -153,7 +158,7 @@ class Supervisor:
                 code = child.process.poll()
                 if code is not None:
                     self._on_exit(child, code)
-            elif not child.given_up and child.restart_at is not None and now >= child.restart_at:
+            elif child.restart_at is not None and now >= child.restart_at:
                 self._start(child)
 
     def shutdown(self) -> None:

@@ -95,17 +95,20 @@ def test_children_stop_when_the_supervisor_is_killed(procs):
         wait_until(lambda pid=pid: not _pid_alive(pid), 5.0)
 
 
-def test_supervisor_gives_up_loudly_on_a_child_that_keeps_crashing(endpoint):
+def test_a_child_that_keeps_crashing_is_said_loudly_and_retried_slowly(endpoint):
+    """Issue 15: five deaths in 10.6 s used to give up on a service for good."""
     out = io.StringIO()
     broken = ServiceSpec("broken", ("router", "--listen", "not-an-endpoint"))
-    supervisor = Supervisor(BusConfig(router=endpoint), (broken,), out=out)
+    supervisor = Supervisor(BusConfig(router=endpoint), (broken,), out=out, slow_retry_s=2.0)
     runner = threading.Thread(target=supervisor.run)
     runner.start()
     try:
-        wait_until(lambda: "GIVING UP on broken" in out.getvalue(), 40.0, interval_s=0.2)
+        wait_until(lambda: "broken KEEPS CRASHING" in out.getvalue(), 40.0, interval_s=0.2)
+        assert out.getvalue().count("started broken") == 5
+        wait_until(lambda: out.getvalue().count("started broken") == 6, 20.0, interval_s=0.2)
     finally:
         supervisor.stop.set()
         runner.join(timeout=10)
     log = out.getvalue()
-    assert log.count("started broken") == 5
+    assert "retrying every 2 s" in log and "GIVING UP" not in log
     assert "bad Zenoh endpoint 'not-an-endpoint'" in log
