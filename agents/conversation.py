@@ -130,10 +130,15 @@ class Conversation:
         self.interrupted = False
 
     # --- the turn ---------------------------------------------------------------------------
-    def handle(self, message: ChatMessage) -> TurnSummary:
-        turn = Turn(self.user, message, self.publish)
+    def begin(self) -> None:
+        """Before a turn: whether a "stop" already ended the job before it, and a fresh
+        cancel for this one (the worker calls it under the lock its cancels take)."""
         self.interrupted = self.cancel.is_set()  # this message's "stop" already ended a job
         self.cancel.clear()
+
+    def handle(self, message: ChatMessage) -> TurnSummary:
+        """One turn, after ``begin``."""
+        turn = Turn(self.user, message, self.publish)
         turn.emit("received", text=message.text)
         self._await_startup(turn)
         try:
@@ -154,6 +159,13 @@ class Conversation:
                 f"Sorry, something went wrong on my side ({type(error).__name__}: {error}). "
                 "I'm still here."
             )
+        return turn.finish()
+
+    def cancelled_before_start(self, message: ChatMessage) -> TurnSummary:
+        """The turn of a message its sender cancelled while it waited in the queue."""
+        turn = Turn(self.user, message, self.publish)
+        turn.summary.intent = "cancel"
+        turn.say(f'Cancelled before I started on "{message.text}".')
         return turn.finish()
 
     def _await_startup(self, turn: Turn) -> None:

@@ -17,6 +17,7 @@ import time
 import uuid
 from dataclasses import dataclass
 
+import msgspec
 import zenoh
 
 from agents.conversation import Conversation
@@ -35,6 +36,7 @@ INBOX_DEPTH = 1024
 MAX_MESSAGE_CHARS = 4000  # longer messages are refused with a clear error
 STARTUP_WAIT_S = 60.0  # a turn waits this long (from our start) for services not up yet
 STARTUP_ROLES = ("sim", "model", "profiles")  # what a turn uses
+IDLE_THREAD_S = 60.0  # a user's worker thread ends after this long with nothing to do
 
 
 @dataclass(frozen=True)
@@ -80,29 +82,83 @@ class Presence:
 
 
 class UserWorker:
-    """A user's turns, one at a time, in arrival order."""
+    """A user's turns, one at a time, in arrival order. Its thread runs only while there is
+    something to do: idle for IDLE_THREAD_S, it ends (a new message starts another), so a
+    stream of distinct user names does not leave a thread each behind."""
 
-    def __init__(self, conversation: Conversation) -> None:
+    def __init__(self, conversation: Conversation, idle_s: float = IDLE_THREAD_S) -> None:
         self.conversation = conversation
+        self.idle_s = idle_s
         self.inbox: queue.Queue[ChatMessage | None] = queue.Queue()
         self.busy = threading.Event()
-        self.thread = threading.Thread(
-            target=self._loop, name=f"user-{conversation.user}", daemon=True
-        )
-        self.thread.start()
+        self.current = ""  # the message id of the turn running now
+        self.cancelled: set[str] = set()  # queued turns to drop when their turn comes
+        self._lock = threading.Lock()
+        self.thread: threading.Thread | None = None
+
+    def put(self, message: ChatMessage) -> None:
+        with self._lock:
+            self.inbox.put(message)
+            if self.thread is None:
+                name = f"user-{self.conversation.user}"
+                self.thread = threading.Thread(target=self._loop, name=name, daemon=True)
+                self.thread.start()
+
+    def cancel(self, message_id: str) -> None:
+        """Stop the turn ``message_id``: between steps if it runs, before it starts if queued."""
+        with self._lock:
+            if self.busy.is_set() and self.current == message_id:
+                self.conversation.cancel.set()
+            else:
+                self.cancelled.add(message_id)
+
+    def _next(self) -> ChatMessage | None:
+        try:
+            return self.inbox.get(timeout=self.idle_s)
+        except queue.Empty:
+            with self._lock:
+                if self.inbox.empty():
+                    self.thread = None
+                    return None
+            return self._next()
 
     def _loop(self) -> None:
-        while (message := self.inbox.get()) is not None:
-            self.busy.set()
+        while (message := self._next()) is not None:
+            with self._lock:
+                dropped = message.message_id in self.cancelled
+                self.cancelled.discard(message.message_id)
+                self.current = message.message_id
+                if not dropped:
+                    self.conversation.begin()
+                    self.busy.set()
             try:
-                self.conversation.handle(message)
+                if dropped:
+                    self.conversation.cancelled_before_start(message)
+                else:
+                    self.conversation.handle(message)
             finally:
                 self.busy.clear()
 
     def stop(self) -> None:
         self.conversation.cancel.set()
-        self.inbox.put(None)
-        self.thread.join(timeout=5.0)
+        with self._lock:
+            thread, self.thread = self.thread, None
+            self.inbox.put(None)
+        if thread is not None:
+            thread.join(timeout=5.0)
+
+
+def said_message_id(payload: bytes) -> str:
+    """The message id in a payload that did not decode as a ChatMessage, where it has one
+    (so the refusal reaches the turn that sent it); "" where it cannot be read."""
+    if len(payload) > ChatMessage.MAX_BYTES:
+        return ""
+    try:
+        document = msgspec.json.decode(payload)
+    except (msgspec.DecodeError, RecursionError):
+        return ""
+    said = document.get("message_id") if isinstance(document, dict) else None
+    return said if isinstance(said, str) else ""
 
 
 def main(bus: BusConfig, config: AssistantConfig) -> None:
@@ -119,13 +175,14 @@ def main(bus: BusConfig, config: AssistantConfig) -> None:
                 encoding=zenoh.Encoding(event.encoding()),
             )
 
-        def refuse(user: str, error: str) -> None:
+        def refuse(user: str, error: str, message_id: str) -> None:
             log.warning("refused a message for %s: %s", user, error)
             publish(
                 AssistantEvent(
-                    user=user, message_id="", seq=0, kind="error", at=time.time(), text=error
+                    user=user, message_id=message_id, seq=0, kind="error", at=time.time(),
+                    text=error,
                 )
-            )
+            )  # fmt: skip
 
         def route(sample: zenoh.Sample) -> None:
             try:
@@ -133,31 +190,25 @@ def main(bus: BusConfig, config: AssistantConfig) -> None:
             except ValueError as bad:
                 log.warning("ignored a message on %s: %s", sample.key_expr, bad)
                 return
+            payload = sample.payload.to_bytes()
             try:
-                message = decode_request(
-                    sample.payload.to_bytes(), ChatMessage, str(sample.encoding)
-                )
+                message = decode_request(payload, ChatMessage, str(sample.encoding))
             except DecodeFailure as failure:
-                refuse(user, f"the assistant cannot read that message: {failure}")
+                said = said_message_id(payload)
+                refuse(user, f"the assistant cannot read that message: {failure}", said)
                 return
             if len(message.text) > config.max_message_chars:
                 refuse(
                     user,
                     f"message too long: {len(message.text)} characters (at most "
                     f"{config.max_message_chars})",
+                    message.message_id,
                 )
                 return
-            if not message.message_id:
-                message = ChatMessage(
-                    text=message.text,
-                    message_id=uuid.uuid4().hex[:12],
-                    robot=message.robot,
-                    sent_at=message.sent_at,
-                )
             try:
                 keys.sim(message.robot, "state")
             except ValueError as bad:
-                refuse(user, f"bad robot id: {bad}")
+                refuse(user, f"bad robot id: {bad}", message.message_id)
                 return
             worker = workers.get(user)
             if worker is None:
@@ -166,11 +217,20 @@ def main(bus: BusConfig, config: AssistantConfig) -> None:
                         user, session, publish, presence.wait_for, presence.starting, reader
                     )
                 )
+            if message.cancels:
+                worker.cancel(message.cancels)
+                return
+            # the assistant's clock, not the client's, dates what was said; every turn has
+            # an id its events carry
+            message = msgspec.structs.replace(
+                message, message_id=message.message_id or uuid.uuid4().hex[:12],
+                sent_at=time.time(),
+            )  # fmt: skip
             # a "stop" during a job is seen here, at once, by the rules' fast check; the
             # turn itself is read once, by the worker
             if worker.busy.is_set() and classify(message.text) == "cancel":
                 worker.conversation.cancel.set()
-            worker.inbox.put(message)
+            worker.put(message)
 
         inbox = session.declare_subscriber(
             keys.assistant_all("in"), zenoh.handlers.FifoChannel(INBOX_DEPTH)

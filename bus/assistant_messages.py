@@ -41,7 +41,9 @@ class ChatMessage(Message):
     text: str
     message_id: str
     robot: str = DEFAULT_ROBOT
-    sent_at: float = 0.0  # unix seconds, by the client's clock
+    sent_at: float = 0.0  # unix seconds, by the client's clock (the assistant dates a turn
+    # by its own clock on arrival)
+    cancels: str = ""  # set: this message only cancels the turn with that id
 
 
 class Citation(Message):

@@ -56,13 +56,25 @@ class ChatClient:
     def assistant_alive(self) -> bool:
         return any(s.role == ASSISTANT_ROLE for s in list_alive(self.session))
 
-    def send(self, text: str) -> str:
-        """Publish one message; returns its message id."""
+    def send(self, text: str, cancels: str = "") -> str:
+        """Publish one message (or, with ``cancels``, the cancel of that turn); returns its
+        message id."""
         message = ChatMessage(
-            text=text, message_id=uuid.uuid4().hex[:12], robot=self.robot, sent_at=time.time()
-        )
-        self.session.put(self.in_key, encode(message), encoding=zenoh.Encoding(message.encoding()))
+            text=text, message_id=uuid.uuid4().hex[:12], robot=self.robot, sent_at=time.time(),
+            cancels=cancels,
+        )  # fmt: skip
+        payload = encode(message)
+        if len(payload) > ChatMessage.MAX_BYTES:
+            raise ValueError(
+                f"message of {len(text)} characters is too long to send "
+                f"(at most {ChatMessage.MAX_BYTES} bytes on the wire)"
+            )
+        self.session.put(self.in_key, payload, encoding=zenoh.Encoding(message.encoding()))
         return message.message_id
+
+    def cancel(self, message_id: str) -> None:
+        """Ask the assistant to stop the turn ``message_id`` (or drop it, if still queued)."""
+        self.send("", cancels=message_id)
 
     def ask(
         self,
@@ -70,24 +82,30 @@ class ChatClient:
         timeout_s: float = DEFAULT_TURN_TIMEOUT_S,
         on_event: Callable[[AssistantEvent], None] | None = None,
     ) -> TurnSummary:
-        """One turn: send ``text`` and wait for its ``done`` event."""
+        """One turn: send ``text`` and wait for its ``done`` event. Only events that carry
+        this turn's message id count; past ``timeout_s`` the turn is cancelled too, so
+        giving up here also stops the robot."""
+        if not timeout_s > 0:
+            raise ValueError(f"bad timeout {timeout_s!r}: must be > 0 seconds")
         message_id = self.send(text)
         deadline = time.monotonic() + timeout_s
         while True:
             left = deadline - time.monotonic()
             if left <= 0:
+                self.cancel(message_id)
                 raise AssistantUnavailable(
-                    f"the assistant did not finish the turn within {timeout_s:g} s"
+                    f"the assistant did not finish the turn within {timeout_s:g} s; "
+                    "asked it to stop the turn"
                 )
             try:
                 event = self.events.get(timeout=min(left, 1.0))
             except queue.Empty:
                 continue
-            if event.message_id not in (message_id, ""):
+            if event.message_id != message_id:
                 continue
             if on_event is not None:
                 on_event(event)
-            if event.kind == "error" and not event.message_id:
+            if event.kind == "error" and event.seq == 0:
                 raise AssistantUnavailable(event.text)  # refused before it became a turn
             if event.kind == "done" and event.summary is not None:
                 return event.summary

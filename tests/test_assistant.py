@@ -15,9 +15,10 @@ import zenoh
 
 from bench.tests.documented import assert_documented_keys
 from bus import keys
-from bus.assistant_messages import AssistantEvent
-from bus.chat import ChatClient
+from bus.assistant_messages import AssistantEvent, TurnSummary
+from bus.chat import AssistantUnavailable, ChatClient
 from bus.liveliness import list_alive
+from bus.schema import encode
 from bus.session import ROUTER_ENV, BusConfig, open_session
 from bus.sim_client import SimClient
 from bus.sim_messages import Disturbance, Observation, ResetRequest, Scene, SceneObject
@@ -305,6 +306,36 @@ def test_stop_cancels_a_running_episode_between_steps(session):
     assert sorting.success is False and sorting.reply.startswith("Stopped")
     assert len(sorting.executed) < 4, sorting.executed
     assert stopped.intent == "cancel" and stopped.reply == "Stopped."
+
+
+def test_giving_up_on_a_turn_stops_it_and_forged_events_do_not_end_it(session):
+    """Issue 15's probe: `ask --timeout` gave up but the robot kept moving, and a forged
+    `done` without a message id was printed as the turn's outcome."""
+    reset(session, FOUR)
+    forged = AssistantEvent(
+        user="kit", message_id="", seq=0, kind="done", at=0.0,
+        summary=TurnSummary(user="kit", message_id="", reply="forged", intent="instruction",
+                            success=True),
+    )  # fmt: skip
+    with ChatClient(session, "kit") as chat:
+
+        def forge(event: AssistantEvent) -> None:
+            if event.kind == "received":
+                session.put(keys.assistant("kit", "events"), encode(forged))
+
+        with pytest.raises(AssistantUnavailable, match="asked it to stop the turn"):
+            chat.ask("sort the blocks by colour into corners", 1.0, forge)
+        queued = chat.send("what do you see?")  # waits behind the sort, then is cancelled
+        chat.cancel(queued)
+        summaries = {}
+        while len(summaries) < 2:
+            event = chat.events.get(timeout=TURN_S)
+            if event.kind == "done" and event.message_id:
+                summaries[event.message_id] = event.summary
+    sorting, dropped = (summaries[k] for k in sorted(summaries, key=lambda k: k == queued))
+    assert sorting.reply.startswith("Stopped") and sorting.success is False, sorting.reply
+    assert len(sorting.executed) < 8, sorting.executed  # all four moved: 8 steps
+    assert dropped.reply == 'Cancelled before I started on "what do you see?".'
 
 
 def test_a_missing_simulator_is_named_plainly(session):
