@@ -19,6 +19,8 @@ import msgspec
 
 from bus import vocab
 
+MAX_VALUE_BYTES = 16 * 1024  # a value's JSON (free text, the largest, holds a 4,000-char message)
+
 
 class _Part(
     msgspec.Struct, forbid_unknown_fields=True, omit_defaults=True, frozen=True, kw_only=True
@@ -194,11 +196,16 @@ def kind_of(value: PreferenceValue) -> str:
 
 
 def check_kind(kind: str, value: PreferenceValue | None) -> None:
-    """Raise when a preference's kind and its value's kind differ (naming both)."""
-    if value is not None and kind_of(value) != kind:
+    """Raise when a preference's kind and its value's kind differ (naming both), or when the
+    value is larger than any preference needs (MAX_VALUE_BYTES of JSON)."""
+    if value is None:
+        return
+    if kind_of(value) != kind:
         raise ValueError(
             f"preference kind {kind!r} does not match its value's kind {kind_of(value)!r}"
         )
+    if (size := len(msgspec.json.encode(value))) > MAX_VALUE_BYTES:
+        raise ValueError(f"bad {kind} value: {size} bytes of JSON, at most {MAX_VALUE_BYTES}")
 
 
 def from_legacy(kind: str, old: dict[str, Any]) -> PreferenceValue:

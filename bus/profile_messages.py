@@ -8,7 +8,7 @@ no message can name another user's data. A preference's value is typed
 
 from __future__ import annotations
 
-from typing import Any, Literal
+from typing import Annotated, Any, Literal
 
 import msgspec
 
@@ -27,6 +27,11 @@ PreferenceKind = Literal[
 ]
 PREFERENCE_KINDS: tuple[str, ...] = PreferenceKind.__args__  # type: ignore[attr-defined]
 Source = Literal["stated", "correction", "example", "inferred"]
+MAX_KEY_CHARS = 256
+MAX_WORDS_CHARS = 2000  # what is kept of the person's words (profiles.store keeps as many)
+Confidence = Annotated[float, msgspec.Meta(ge=0.0, le=1.0)]  # checked on every decode
+Key = Annotated[str, msgspec.Meta(max_length=MAX_KEY_CHARS)]
+Words = Annotated[str, msgspec.Meta(max_length=MAX_WORDS_CHARS)]
 OperationKind = Literal["add", "supersede", "remove"]
 ExampleSource = Literal["seen", "corrected"]
 VALUES_VERSION = 2  # version 1 of these messages carried untyped value dicts
@@ -41,11 +46,11 @@ class Preference(Message):
 
     id: int
     kind: PreferenceKind
-    key: str  # identity of the slot: a newer preference with the same key supersedes this one
+    key: Key  # identity of the slot: a newer preference with the same key supersedes this one
     value: PreferenceValue  # its kind tag is ``kind``
-    words: str  # the person's own words
+    words: Words  # the person's own words
     source: Source
-    confidence: float
+    confidence: Confidence
     valid_from: float  # unix seconds
     valid_to: float | None = None  # None while active
     superseded_by: int | None = None
@@ -76,10 +81,10 @@ class Operation(Message):
 
     op: OperationKind
     kind: PreferenceKind
-    key: str
+    key: Key
     value: PreferenceValue | None = None  # None: a remove of whatever the key holds
-    words: str = ""
-    confidence: float = 1.0
+    words: Words = ""
+    confidence: Confidence = 1.0
     source: Source = "stated"
 
     def __post_init__(self) -> None:

@@ -27,6 +27,7 @@ import platformdirs
 
 from bus.preference_values import PreferenceValue, from_legacy
 from bus.profile_messages import (
+    MAX_WORDS_CHARS,
     Example,
     HistoryEntry,
     Operation,
@@ -39,7 +40,7 @@ DB_FILE = "profiles.db"
 DB_ENV = "TABLETALK_PROFILES_DB"
 BUSY_TIMEOUT_MS = 30_000  # a writer waits this long for another writer's transaction
 MAX_USER_LEN = 64
-MAX_WORDS_LEN = 2000
+MAX_WORDS_LEN = MAX_WORDS_CHARS  # what a message may carry, and what a long text keeps
 
 
 def _type_values(db: sqlite3.Connection) -> None:

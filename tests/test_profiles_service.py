@@ -256,8 +256,9 @@ def test_profile_show_import_forget_with_db(tmp_path):
     assert shown["preferences"][0]["value"] == {"kind": "name", "name": "Jo"}  # format 1 in
     broken = {**export, "preferences": [{**export["preferences"][0], "confidence": 1.5}]}
     refused = cli("import", "--replace", stdin=json.dumps(broken))
-    assert refused.returncode == 1 and "profile unchanged" in refused.stderr
-    assert json.loads(cli("show", "--json").stdout) == shown  # the erase was rolled back too
+    assert refused.returncode == 1, refused.stderr  # refused as it is read, field named:
+    assert "Expected `float` <= 1.0 (field $.preferences[0].confidence" in refused.stderr
+    assert json.loads(cli("show", "--json").stdout) == shown  # nothing erased
     assert json.loads(cli("export").stdout)["messages"] == ["hi"]
     assert "users 1" in cli("forget").stdout
     assert json.loads(cli("show", "--json").stdout)["preferences"] == []

@@ -1,6 +1,7 @@
 import pytest
 
 from bus.messages import Ping, ServiceInfo
+from bus.profile_messages import Operation
 from bus.schema import MAX_REQUEST_BYTES, DecodeFailure, decode, decode_request, encode
 from bus.sim_messages import Scene, SkillRequest
 
@@ -84,3 +85,17 @@ def test_what_a_service_receives_is_bounded_before_it_is_read():
     with pytest.raises(DecodeFailure, match=r"Expected `object`, got `array` \(field \$"):
         decode_request(deep, Ping)  # was a RecursionError while explaining the failure
     assert decode_request(b'{"seq": 1}', Ping) == Ping(seq=1)
+
+
+def test_a_preference_is_refused_with_a_confidence_outside_0_1_or_an_oversized_part():
+    """Issue 15's probe stored confidence -5 and 1 MB keys and values (an import skipped the
+    limits the service applies to what it extracts)."""
+    value = '{"kind": "free_text", "text": "%s"}'
+    op = '{"op": "add", "kind": "free_text", "key": "%s", "value": %s, "confidence": %s}'
+    with pytest.raises(DecodeFailure, match=r"Expected `float` >= 0.0 \(field \$.confidence"):
+        decode((op % ("k", value % "hi", "-5")).encode(), Operation)
+    with pytest.raises(DecodeFailure, match=r"length <= 256 \(field \$.key"):
+        decode((op % ("k" * 300, value % "hi", "1")).encode(), Operation)
+    with pytest.raises(DecodeFailure, match=r"bad free_text value: \d+ bytes of JSON, at most"):
+        decode((op % ("k", value % ("x" * 20_000), "1")).encode(), Operation)
+    assert decode((op % ("k", value % "hi", "0.5")).encode(), Operation).confidence == 0.5
