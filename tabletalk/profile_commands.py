@@ -152,8 +152,21 @@ def _remote(args: argparse.Namespace, config: BusConfig):
         return ProfilesClient(session, args.user).send(message, reply_type)
 
 
+READS = ("get", "export", "forget", "retrieve")  # need the database to exist already
+
+
+def _check_local_db(path: Path, operation: str) -> None:
+    """A database named on the command line is never made up: what reads needs the file,
+    what writes needs its folder (a typo must not create folders and an empty profile)."""
+    if operation in READS and not path.is_file():
+        raise ValueError(f"no profile database at {path}")
+    if not path.parent.is_dir():
+        raise ValueError(f"no folder {path.parent} for the profile database {path.name}")
+
+
 def _local(args: argparse.Namespace):
     operation, message, _ = _request_for(args)
+    _check_local_db(Path(args.db), operation)
     if operation in ("apply", "retrieve"):
         from language.encoder import TextModel
         from profiles.engine import ProfileEngine

@@ -262,6 +262,15 @@ def test_profile_show_import_forget_with_db(tmp_path):
     assert json.loads(cli("export").stdout)["messages"] == ["hi"]
     assert "users 1" in cli("forget").stdout
     assert json.loads(cli("show", "--json").stdout)["preferences"] == []
+    missing = tmp_path / "no" / "such" / "x.db"  # issue 15: export made these folders
+    for action, said in (("export", "no profile database at"), ("import", "no folder")):
+        result = subprocess.run(
+            [sys.executable, "-m", "tabletalk", "profile", action, "--user", "jo", "--db",
+             str(missing)], cwd=REPO, input=json.dumps(export), capture_output=True, text=True,
+            timeout=60,
+        )  # fmt: skip
+        assert result.returncode == 1 and said in result.stderr, result.stderr
+    assert not (tmp_path / "no").exists()
 
 
 def test_profiles_is_listed_by_doctor(stack):
