@@ -20,7 +20,7 @@ from agents.grounding import ground
 from agents.preferences import Profile
 from agents.questions import answer_request
 from agents.understanding.reader import Reader
-from agents.waiting import PARTS, WaitFor, call_waiting
+from agents.waiting import PARTS, RobotTurns, Stopped, WaitFor, call_waiting
 from bus.assistant_messages import AssistantEvent, ChatMessage, Citation, TurnSummary
 from bus.model_client import ModelClient
 from bus.profile_messages import Preference, SceneItem
@@ -112,8 +112,11 @@ class Conversation:
         wait_for: WaitFor,
         starting: Callable[[], tuple[list[str], float]],
         reader: Reader,
+        robots: RobotTurns | None = None,
     ) -> None:
         self.user = user
+        self.robots = robots or RobotTurns()  # the process's one, shared by every user
+        self._release_robot: Callable[[], None] | None = None  # held by the running turn
         self.reader = reader  # the process's one understanding model
         self.session = session
         self.publish = publish
@@ -153,12 +156,18 @@ class Conversation:
         except RequestFailed as error:
             turn.emit("error", text=str(error))
             turn.say(f"Sorry, that didn't work: {error}")
+        except Stopped as stop:  # cancelled (or a service gone) before a job began
+            turn.say(f"Stopped: {stop}.")
         except Exception as error:  # a bug must not end the conversation
             turn.emit("error", text=f"{type(error).__name__}: {error}")
             turn.say(
                 f"Sorry, something went wrong on my side ({type(error).__name__}: {error}). "
                 "I'm still here."
             )
+        finally:
+            if self._release_robot is not None:
+                self._release_robot()
+                self._release_robot = None
         return turn.finish()
 
     def cancelled_before_start(self, message: ChatMessage) -> TurnSummary:
@@ -167,6 +176,11 @@ class Conversation:
         turn.summary.intent = "cancel"
         turn.say(f'Cancelled before I started on "{message.text}".')
         return turn.finish()
+
+    def _take_robot(self, turn: Turn, message: ChatMessage) -> None:
+        """Hold the message's robot for the rest of this turn (once per turn)."""
+        if self._release_robot is None:
+            self._release_robot = self.robots.hold(message.robot, turn.emit, self.cancel)
 
     def _await_startup(self, turn: Turn) -> None:
         """A message that arrives while the stack is still starting waits for the services
@@ -245,7 +259,9 @@ class Conversation:
         return SimClient(self.session, message.robot)
 
     def _scene(self, turn: Turn, message: ChatMessage) -> Observation:
-        """The current observation for a job: a sim that is down is waited for."""
+        """The current observation for a job, with the robot held for this turn; a sim
+        that is down is waited for."""
+        self._take_robot(turn, message)
         sim = self._sim(message)
         return call_waiting("sim", sim.state, turn.emit, self.cancel, self.wait_for)
 
@@ -472,6 +488,7 @@ class Conversation:
         summary.preferences_used = [citation(p) for p in composition.used]
         summary.intent = summary.intent or "instruction"
         turn.emit("explanation", text=explain.intent_text(composition))
+        self._take_robot(turn, message)
         executor = Executor(self._sim(message), self.model, turn.emit, self.cancel, self.wait_for)
         record = executor.run(composition.subtasks)
         summary.plan = record.plan

@@ -23,6 +23,7 @@ import zenoh
 from agents.conversation import Conversation
 from agents.intents import classify
 from agents.understanding.reader import Reader
+from agents.waiting import RobotTurns
 from bus import keys
 from bus.assistant_messages import AssistantEvent, ChatMessage
 from bus.liveliness import LiveService, watch_alive
@@ -167,6 +168,7 @@ def main(bus: BusConfig, config: AssistantConfig) -> None:
         session = node.session
         presence = Presence()
         workers: dict[str, UserWorker] = {}
+        robots = RobotTurns()  # one job at a time per robot, across every user
 
         def publish(event: AssistantEvent) -> None:
             session.put(
@@ -214,7 +216,13 @@ def main(bus: BusConfig, config: AssistantConfig) -> None:
             if worker is None:
                 worker = workers[user] = UserWorker(
                     Conversation(
-                        user, session, publish, presence.wait_for, presence.starting, reader
+                        user,
+                        session,
+                        publish,
+                        presence.wait_for,
+                        presence.starting,
+                        reader,
+                        robots,
                     )
                 )
             if message.cancels:

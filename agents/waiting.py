@@ -1,7 +1,8 @@
 """Waiting out a service that is down: a request to the sim, the model host or the profiles
 service that finds nothing answering says so once in the chat, waits for the service's
 liveliness token and tries again, until it is back, the wait runs out or the person cancels.
-The conversation (scene reads) and the executor (every step) both wait this way."""
+The conversation (scene reads) and the executor (every step) both wait this way. A turn that
+moves a robot waits, too, while another turn has that robot (RobotTurns)."""
 
 from __future__ import annotations
 
@@ -56,3 +57,26 @@ def call_waiting(
         emit("status", text=f"The {PARTS[role]} is back; carrying on.")
         return result
     raise Stopped("cancelled")
+
+
+class RobotTurns:
+    """One job at a time per robot: a turn that moves a robot holds it from the scene it
+    plans on to the end of its run, so two people's episodes never interleave on one table
+    (issue 15: 8 users at once, 3 of 8 instructions done, "already holding <obj_2>" from
+    another user's pick). Others wait their turn, saying so, and can be cancelled."""
+
+    def __init__(self) -> None:
+        self._locks: dict[str, threading.Lock] = {}
+        self._guard = threading.Lock()
+
+    def hold(self, robot: str, emit: Emit, cancel: threading.Event) -> Callable[[], None]:
+        """Wait until ``robot`` is free and take it; returns the release. Raises Stopped when
+        the person cancels while waiting."""
+        with self._guard:
+            lock = self._locks.setdefault(robot, threading.Lock())
+        if not lock.acquire(blocking=False):
+            emit("status", text=f"Waiting for the robot ({robot}): another turn is running …")
+            while not lock.acquire(timeout=WAIT_POLL_S):
+                if cancel.is_set():
+                    raise Stopped("cancelled while waiting for the robot")
+        return lock.release

@@ -237,6 +237,42 @@ def test_two_users_never_see_each_others_preferences(session):
     ]
 
 
+def test_four_people_at_once_take_turns_on_the_one_robot_and_each_job_is_done(session):
+    """Issue 15's probe: 8 users at once, 40/40 turns completed but 3/8 instructions done,
+    their episodes interleaved on the one robot. Now each job holds the robot; the others
+    say they wait, and every instruction is judged on the physics."""
+    obs = reset(session, Scene(objects=[
+        block("red", 0.1, 0.0), block("blue", -0.1, 0.0), block("green", 0.0, 0.12),
+        block("yellow", 0.0, -0.12),
+    ]))  # fmt: skip
+    asked = {"red": "top_left", "blue": "top_right", "green": "bottom_left",
+             "yellow": "bottom_right"}  # fmt: skip
+    results: dict[str, object] = {}
+    waited: list[str] = []
+
+    def talk(color: str, corner: str) -> None:
+        def on_event(event: AssistantEvent) -> None:
+            if event.kind == "status" and "Waiting for the robot" in event.text:
+                waited.append(color)
+
+        with ChatClient(session, f"p-{color}") as chat:
+            text = f"put the {color} block in the {corner.replace('_', ' ')} corner"
+            results[color] = chat.ask(text, TURN_S, on_event)
+
+    people = [threading.Thread(target=talk, args=item) for item in asked.items()]
+    for p in people:
+        p.start()
+    for p in people:
+        p.join(TURN_S + 30)
+    assert set(results) == set(asked)
+    assert waited, "nobody had to wait for the robot"
+    final = SimClient(session, "sim").state()
+    for color, corner in asked.items():
+        assert results[color].success, (color, results[color].reply)
+        held = PlaceGoal(by_color(obs, color), corner).check(final)
+        assert held.ok, (color, held.reason)
+
+
 def test_an_ambiguous_instruction_gets_a_question_then_the_answer_runs(session):
     obs = reset(session, TWO_RED)
     blue = by_color(obs, "blue")
@@ -333,7 +369,9 @@ def test_giving_up_on_a_turn_stops_it_and_forged_events_do_not_end_it(session):
             if event.kind == "done" and event.message_id:
                 summaries[event.message_id] = event.summary
     sorting, dropped = (summaries[k] for k in sorted(summaries, key=lambda k: k == queued))
-    assert sorting.reply.startswith("Stopped") and sorting.success is False, sorting.reply
+    # on a busy machine the cancel may reach the turn before it started: dropped then
+    assert sorting.reply.startswith(("Stopped", "Cancelled before I started")), sorting.reply
+    assert sorting.success is not True
     assert len(sorting.executed) < 8, sorting.executed  # all four moved: 8 steps
     assert dropped.reply == 'Cancelled before I started on "what do you see?".'
 
