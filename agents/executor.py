@@ -18,18 +18,22 @@ from agents.compose import SubTask, reaimed
 from agents.waiting import Emit, Stopped, WaitFor, call_waiting
 from bus.assistant_messages import ExecutedStep
 from bus.model_messages import StepReply
-from bus.sim_client import SkillRefused
+from bus.sim_client import SkillRefused, WorldChanged
 from bus.sim_messages import Observation, SkillResult
 from tasks.base import StepRecord
 from tasks.episode import DEFAULT, UNCONFIRMED_DONE, Policy, Watcher, run_instruction
 from tasks.prompts import DONE, failure_question
 
 T = TypeVar("T")
+WORLD_CHANGED = (
+    "the simulator was reset or restarted, and its table is not the one this job was planned "
+    "on; I stopped rather than act on a table I haven't looked at"
+)
 
 
 class SimPort(Protocol):
     def state(self) -> Observation: ...
-    def skill(self, text: str) -> SkillResult: ...
+    def skill(self, text: str, world: str = "") -> SkillResult: ...
 
 
 class ModelPort(Protocol):
@@ -70,12 +74,14 @@ class Executor:
         self.cancel = cancel
         self.wait_for = wait_for
         self.policy = policy
+        self.world = ""  # the table the running job started on (set by run)
 
     def call(self, role: str, job: Callable[[], T]) -> T:
         return call_waiting(role, job, self.emit, self.cancel, self.wait_for)
 
     def run(self, subtasks: list[SubTask]) -> EpisodeRecord:
         initial = self.call("sim", self.sim.state)
+        self.world = initial.world  # a step on any other table is refused (WORLD_CHANGED)
         rec = EpisodeRecord(subtasks, initial, initial)
         try:
             for i, task in enumerate(subtasks):
@@ -116,10 +122,17 @@ class _Sim:
         self.executor = executor
 
     def state(self) -> Observation:
-        return self.executor.call("sim", self.executor.sim.state)
+        obs = self.executor.call("sim", self.executor.sim.state)
+        if obs.world != self.executor.world:
+            raise Stopped(WORLD_CHANGED)
+        return obs
 
     def skill(self, text: str) -> SkillResult:
-        return self.executor.call("sim", lambda: self.executor.sim.skill(text))
+        world = self.executor.world
+        try:
+            return self.executor.call("sim", lambda: self.executor.sim.skill(text, world))
+        except WorldChanged:
+            raise Stopped(WORLD_CHANGED) from None
 
 
 class _Planner:

@@ -49,6 +49,10 @@ class SkillRefused(Exception):
     """The sim refused a step (malformed, unknown object): the step fails, the episode goes on."""
 
 
+class WorldChanged(Exception):
+    """The table is not the one the step was meant for: the sim was reset or restarted."""
+
+
 def sim_service(robot: str) -> str:
     """The name errors give the sim of ``robot``."""
     return f"{SIM_SERVICE} {robot}"
@@ -74,10 +78,14 @@ class SimClient:
         except ServiceError as error:
             raise SceneRefused(error.reply.error) from None
 
-    def skill(self, text: str) -> SkillResult:
+    def skill(self, text: str, world: str = "") -> SkillResult:
+        """Run one skill; with ``world``, only on that table (WorldChanged otherwise)."""
+        request = SkillRequest(text=text, world=world)
         try:
-            return self._ask("skill", SkillRequest(text=text), SkillResult, SIM_SKILL_TIMEOUT_S)
+            return self._ask("skill", request, SkillResult, SIM_SKILL_TIMEOUT_S)
         except ServiceError as error:
+            if error.reply.field == "$.world":
+                raise WorldChanged(error.reply.error) from None
             raise SkillRefused(error.reply.error) from None
 
     def state(self) -> Observation:

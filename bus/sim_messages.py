@@ -51,6 +51,7 @@ class Observation(Message):
     gripper: GripperState
     regions: dict[str, list[float]]  # region name -> [x, y] centre point
     disturbances: int = 0  # outside disturbances applied since the last reset
+    world: str = ""  # this table's id, new at every reset and every sim start
 
 
 class SceneObject(Message):
@@ -92,6 +93,7 @@ class SkillRequest(Message):
     SCHEMA = "tt.SkillRequest"
 
     text: str
+    world: str = ""  # set: run only on that table (refused once a reset or restart made another)
 
 
 class SkillResult(Message):

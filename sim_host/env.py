@@ -7,6 +7,7 @@ it. Runs are deterministic: the same seed (or scene) and the same skills give th
 from __future__ import annotations
 
 import math
+import uuid
 
 import mujoco
 import numpy as np
@@ -39,6 +40,7 @@ class TabletopEnv:
         self.camera: Camera | None = None
         self.steps = 0
         self.disturbances = 0
+        self.world = ""
         self.reset()
 
     # --- reset ----------------------------------------------------------------------------
@@ -107,6 +109,7 @@ class TabletopEnv:
         self.camera = Camera(sim)
         self.steps = 0
         self.disturbances = 0
+        self.world = uuid.uuid4().hex[:12]  # a new table: what ran before no longer applies
 
     # --- skills ---------------------------------------------------------------------------
 
@@ -130,7 +133,7 @@ class TabletopEnv:
         )
 
     def observe(self) -> Observation:
-        return observe(self._sim(), self.robot, self.steps, self.disturbances)
+        return observe(self._sim(), self.robot, self.steps, self.disturbances, self.world)
 
     # --- disturbances ---------------------------------------------------------------------
 

@@ -50,7 +50,7 @@ def gripper_state(sim: Sim, held: int | None) -> GripperState:
     )
 
 
-def observe(sim: Sim, robot: str, step: int, disturbances: int = 0) -> Observation:
+def observe(sim: Sim, robot: str, step: int, disturbances: int = 0, world: str = "") -> Observation:
     held = sim.held()
     return Observation(
         robot=robot,
@@ -60,4 +60,5 @@ def observe(sim: Sim, robot: str, step: int, disturbances: int = 0) -> Observati
         gripper=gripper_state(sim, held),
         regions=_REGIONS,
         disturbances=disturbances,
+        world=world,
     )

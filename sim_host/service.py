@@ -119,6 +119,11 @@ class SimServer:
 
     def skill(self, request: SkillRequest) -> SkillResult:
         def job() -> SkillResult:
+            if request.world and request.world != self.env.world:
+                raise RequestRejected(
+                    f"world changed: this table is {self.env.world}, not {request.world} (the "
+                    "sim was reset or restarted since)", field="$.world", value=request.world,
+                )  # fmt: skip
             result = self.env.do(request.text)
             return msgspec.structs.replace(result, observation=self._observation())
 

@@ -62,9 +62,15 @@ class Stack:
         self.procs = procs
         self.endpoint = endpoint
         self.model: object = None
+        self.sim: object = None
 
     def start_model(self) -> None:
         self.model = self.procs.tabletalk("model", "--threads", "1", "--id", "e2e")
+
+    def start_sim(self) -> None:
+        self.sim = self.procs.tabletalk(
+            "sim", "--robot", "sim", "--publish-hz", "0", "--camera-hz", "0"
+        )
 
 
 def stack_env(endpoint: str, db) -> dict[str, str]:
@@ -88,8 +94,8 @@ def stack(tmp_path_factory) -> Iterator[Stack]:
     try:
         procs.tabletalk("router", stdout=None, stderr=None)
         wait_listening(int(endpoint.rsplit(":", 1)[1]))
-        procs.tabletalk("sim", "--robot", "sim", "--publish-hz", "0", "--camera-hz", "0")
         s = Stack(procs, endpoint)
+        s.start_sim()
         s.start_model()
         procs.tabletalk("profiles")
         procs.tabletalk("assistant")
@@ -412,6 +418,37 @@ def test_the_model_host_killed_mid_episode_is_reported_then_work_resumes(session
     assert any("back" in s for s in statuses), statuses
     assert result and result[0].success is True, result
     assert StackGoal(red, blue).holds(SimClient(session, "sim").state())
+
+
+def test_a_sim_restarted_mid_episode_stops_the_job_instead_of_acting_on_a_new_table(session, stack):
+    """Issue 15's probe: a restarted sim comes back with its seed scene, and the executor
+    carried on by object id and reported "Done" for a table that showed something else."""
+    reset(session, ONE_RED)
+    events: list[AssistantEvent] = []
+    killed = threading.Event()
+
+    def on_event(event: AssistantEvent) -> None:
+        events.append(event)
+        if event.kind == "step_finished" and not killed.is_set():
+            os.killpg(stack.sim.pid, signal.SIGKILL)  # type: ignore[attr-defined]
+            killed.set()
+
+    with ChatClient(session, "ian") as chat:
+        result: list = []
+        worker = threading.Thread(
+            target=lambda: result.append(
+                chat.ask("put the red block on the blue one", TURN_S, on_event)
+            )
+        )
+        worker.start()
+        wait_until(lambda: any(e.kind == "status" and "not answering" in e.text
+                               for e in events), 60, 0.1)  # fmt: skip
+        stack.start_sim()
+        worker.join(TURN_S)
+    assert result and result[0].success is not True, result
+    assert "was reset or restarted" in result[0].reply, result[0].reply
+    steps = [e for e in events if e.kind == "step_finished"]
+    assert len(steps) == 1, steps  # nothing ran on the new table
 
 
 def test_bench_e2e_json_has_its_figures(stack):
