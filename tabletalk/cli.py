@@ -38,8 +38,15 @@ def cmd_up(args: argparse.Namespace) -> int:
 
 
 def cmd_tui(args: argparse.Namespace) -> int:
+    from bus import keys
     from tui import app
 
+    try:  # a bad name or robot is said here, not by a chat that can never send
+        keys.assistant(args.user, "in")
+        keys.sim(args.robot, "state")
+    except ValueError as error:
+        print(f"tabletalk tui: {error}", file=sys.stderr)
+        return 2
     return app.main(_bus_config(args), args.user, args.robot)
 
 

@@ -47,3 +47,8 @@ def test_unknown_command_is_refused():
 
 
 # The benches' --json (keys as the README documents them, figures sane): bench/tests/test_json.py
+
+
+def test_a_bad_user_name_is_refused_before_the_tui_starts():
+    result = _tabletalk("tui", "--user", "a b", timeout=30)
+    assert result.returncode == 2 and "bad user 'a b'" in result.stderr, result.stderr
