@@ -9,9 +9,13 @@ from __future__ import annotations
 import json
 import os
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Literal
 
 import zenoh
+
+from bus import credentials
+from bus.access import access_control
 
 ROUTER_ENV = "TABLETALK_ROUTER"
 MODE_ENV = "TABLETALK_MODE"
@@ -22,29 +26,52 @@ MODES: tuple[Mode, ...] = ("client", "peer", "router")
 
 @dataclass(frozen=True)
 class BusConfig:
-    """Where the router is and how this process joins the bus."""
+    """Where the router is and how this process joins the bus: as ``user`` with
+    ``password`` where the deployment has credentials (bus.credentials); a router with
+    ``auth`` (the credentials folder) admits only those and applies bus.access's rules."""
 
     router: str = DEFAULT_ROUTER
     mode: Mode = "client"
     listen: tuple[str, ...] = field(default_factory=tuple)
+    user: str = ""
+    password: str = field(default="", repr=False)
+    auth: str = ""  # a router's credentials folder ("" : it admits anyone)
 
     def __post_init__(self) -> None:
         if self.mode not in MODES:
             raise ValueError(f"bad bus mode {self.mode!r}: expected one of {', '.join(MODES)}")
         for endpoint in (self.router, *self.listen):
             _check_endpoint(endpoint)
+        if bool(self.user) != bool(self.password):
+            raise ValueError(f"bad credentials for {self.user!r}: a user needs a password")
 
     @classmethod
-    def from_env(cls, router: str | None = None, mode: str | None = None) -> BusConfig:
-        """Flags win over the environment, which wins over the defaults."""
+    def from_env(
+        cls, router: str | None = None, mode: str | None = None, person: str | None = None
+    ) -> BusConfig:
+        """Flags win over the environment, which wins over the defaults. Credentials come
+        from the deployment's folder (bus.credentials), as ``person`` where they have their
+        own, else as ``TABLETALK_IDENTITY`` (a service the supervisor started) or the
+        operator."""
+        endpoint = router or os.environ.get(ROUTER_ENV) or DEFAULT_ROUTER
+        chosen = mode or os.environ.get(MODE_ENV) or "client"
+        folder, deployment = _deployment_for(endpoint)
+        if deployment is None:
+            return cls(router=endpoint, mode=chosen)  # type: ignore[arg-type]
+        if person and person in deployment.people:
+            identity = person
+        else:
+            identity = os.environ.get(credentials.IDENTITY_ENV) or credentials.ADMIN
         return cls(
-            router=router or os.environ.get(ROUTER_ENV) or DEFAULT_ROUTER,
-            mode=(mode or os.environ.get(MODE_ENV) or "client"),  # type: ignore[arg-type]
-        )
+            router=endpoint, mode=chosen, user=identity,  # type: ignore[arg-type]
+            password=deployment.password(identity), auth=str(folder),
+        )  # fmt: skip
 
     def for_router(self, listen: str | None = None) -> BusConfig:
         """The configuration of the router process itself: listen where clients connect."""
-        return BusConfig(router=self.router, mode="router", listen=(listen or self.router,))
+        return BusConfig(
+            router=self.router, mode="router", listen=(listen or self.router,), auth=self.auth
+        )
 
     def to_zenoh(self) -> zenoh.Config:
         config = zenoh.Config()
@@ -53,11 +80,40 @@ class BusConfig:
         if self.mode == "router":
             config.insert_json5("listen/endpoints", json.dumps(list(self.listen)))
             config.insert_json5("connect/endpoints", "[]")
-        else:
-            config.insert_json5("connect/endpoints", json.dumps([self.router]))
-            if self.mode == "peer":
-                config.insert_json5("listen/endpoints", json.dumps(list(self.listen)))
+            if self.auth:
+                self._admit_only_the_deployment(config)
+            return config
+        config.insert_json5("connect/endpoints", json.dumps([self.router]))
+        if self.mode == "peer":
+            config.insert_json5("listen/endpoints", json.dumps(list(self.listen)))
+        if self.user:
+            usrpwd = {"user": self.user, "password": self.password}
+            config.insert_json5("transport/auth/usrpwd", json.dumps(usrpwd))
         return config
+
+    def _admit_only_the_deployment(self, config: zenoh.Config) -> None:
+        folder = Path(self.auth)
+        deployment = credentials.load(folder)
+        if deployment is None:
+            raise credentials.CredentialsError(f"no credentials in {folder}")
+        dictionary = {"dictionary_file": str(folder / credentials.DICTIONARY_FILE)}
+        config.insert_json5("transport/auth/usrpwd", json.dumps(dictionary))
+        config.insert_json5("access_control", json.dumps(access_control(deployment)))
+
+
+def _deployment_for(router: str) -> tuple[Path | None, credentials.Deployment | None]:
+    """The credentials to join ``router`` with: ``TABLETALK_AUTH``'s (``off``: none), else
+    those `tabletalk up` made on this machine for that very router."""
+    if os.environ.get(credentials.AUTH_ENV) == "off":
+        return None, None
+    folder = credentials.folder_from_env()
+    if folder is not None:
+        return folder, credentials.wait_for(folder)
+    folder = credentials.default_folder()
+    deployment = credentials.load(folder)
+    if deployment is None or deployment.router != router:
+        return None, None
+    return folder, deployment
 
 
 def _check_endpoint(endpoint: str) -> None:
@@ -70,12 +126,19 @@ def _check_endpoint(endpoint: str) -> None:
 
 
 class RouterUnreachable(ConnectionError):
-    """No router answers at the configured endpoint."""
+    """No router answers at the configured endpoint, or it refused our credentials."""
 
-    def __init__(self, router: str, reason: str) -> None:
+    def __init__(self, router: str, reason: str, user: str = "") -> None:
         self.router = router
+        who = (
+            f" or it refused the credentials of {user!r} (a router restarted with new "
+            "credentials, or a person added since it started: restart `tabletalk up`)"
+            if user
+            else " or it admits only a deployment's credentials (run this on the machine "
+            "`tabletalk up` runs on, or set TABLETALK_AUTH to its credentials folder)"
+        )
         super().__init__(
-            f"cannot reach the router at {router} ({reason}); is the stack up? "
+            f"cannot reach the router at {router} ({reason}); is the stack up,{who}? "
             "(start it with `tabletalk up`, or point --router / TABLETALK_ROUTER at it)"
         )
 
@@ -89,4 +152,4 @@ def open_session(config: BusConfig | None = None) -> zenoh.Session:
         return zenoh.open(config.to_zenoh())
     except zenoh.ZError as error:
         reason = str(error).split(" at /")[0].rstrip("!. ")
-        raise RouterUnreachable(config.router, reason) from None
+        raise RouterUnreachable(config.router, reason, config.user) from None

@@ -12,7 +12,7 @@ from bus.assistant_messages import DEFAULT_ROBOT, AssistantEvent
 from bus.chat import DEFAULT_TURN_TIMEOUT_S, AssistantUnavailable, ChatClient
 from bus.session import BusConfig, open_session
 
-ConfigFn = Callable[[argparse.Namespace], BusConfig]
+ConfigFn = Callable[..., BusConfig]  # (args, person=None) -> the bus with credentials
 
 
 def add_parsers(sub, bench_sub, bus_config: ConfigFn) -> None:
@@ -73,7 +73,7 @@ def cmd_ask(args: argparse.Namespace, bus_config: ConfigFn) -> int:
 
     try:
         with (
-            open_session(bus_config(args)) as session,
+            open_session(bus_config(args, person=args.user)) as session,
             ChatClient(session, args.user, args.robot) as chat,
         ):
             if not chat.assistant_alive():

@@ -7,22 +7,27 @@ import logging
 import os
 import sys
 
-from bus.session import MODES, BusConfig, RouterUnreachable
+from bus.session import DEFAULT_ROUTER, MODES, ROUTER_ENV, BusConfig, RouterUnreachable
 from tabletalk import assistant_commands, profile_commands
 
 LOG_FORMAT = "%(asctime)s %(levelname).1s %(name)s: %(message)s"
 
 
-def _bus_config(args: argparse.Namespace) -> BusConfig:
+def _bus_config(args: argparse.Namespace, person: str | None = None) -> BusConfig:
+    """The bus as the flags and environment say, with this deployment's credentials (as
+    ``person`` where they have their own: bus.credentials)."""
     try:
-        return BusConfig.from_env(router=args.router, mode=args.mode)
+        return BusConfig.from_env(router=args.router, mode=args.mode, person=person)
     except ValueError as error:
         raise SystemExit(f"tabletalk: {error}") from None
 
 
 def cmd_router(args: argparse.Namespace) -> int:
-    from bus import router
+    from bus import credentials, router
 
+    folder = credentials.folder_from_env()
+    if folder is not None:  # compose: the router makes the deployment's credentials
+        credentials.ensure(folder, args.router or os.environ.get(ROUTER_ENV) or DEFAULT_ROUTER)
     router.main(_bus_config(args), listen=args.listen)
     return 0
 
@@ -30,11 +35,50 @@ def cmd_router(args: argparse.Namespace) -> int:
 def cmd_up(args: argparse.Namespace) -> int:
     from tabletalk import services, supervisor
 
+    router = args.router or os.environ.get(ROUTER_ENV) or DEFAULT_ROUTER
+    try:
+        auth = supervisor.deployment_credentials(router, None if args.headless else args.user)
+    except ValueError as error:  # a bad person name, an unreadable credentials file
+        print(f"tabletalk up: {error}", file=sys.stderr)
+        return 2
+    config = _bus_config(args)  # now with the deployment's credentials
     if args.headless:
-        return supervisor.main(_bus_config(args), services.graph(*_extra(args)))
+        return supervisor.main(config, services.graph(*_extra(args)), auth)
     from tabletalk import up_with_tui
 
-    return up_with_tui.main(_bus_config(args), services.graph(*_extra(args)), args.user, args.robot)
+    return up_with_tui.main(config, services.graph(*_extra(args)), args.user, args.robot, auth)
+
+
+def cmd_user(args: argparse.Namespace) -> int:
+    """`tabletalk user add NAME`: the router admits the person after its next start."""
+    from pathlib import Path
+
+    from bus import credentials
+
+    folder = credentials.folder_from_env() or credentials.default_folder()
+    try:
+        if args.action == "list":
+            deployment = credentials.load(folder)
+            if deployment is None:
+                raise credentials.CredentialsError(f"no deployment in {folder}: run `tabletalk up`")
+            print("\n".join(sorted(deployment.people)) or "(nobody yet)")
+            return 0
+        if not args.name:
+            raise credentials.CredentialsError("user add needs a NAME")
+        deployment, added = credentials.add_person(folder, args.name)
+        if args.export:
+            mine = credentials.Deployment(
+                router=deployment.router, roles={},
+                people={args.name: deployment.people[args.name]},
+            )  # fmt: skip
+            credentials.write(Path(args.export), mine)
+    except ValueError as error:
+        print(f"tabletalk user: {error}", file=sys.stderr)
+        return 1
+    said = "added" if added else "already had credentials"
+    print(f"{args.name} {said} in {folder}; the router admits them from its next start "
+          "(restart `tabletalk up`)")  # fmt: skip
+    return 0
 
 
 def cmd_tui(args: argparse.Namespace) -> int:
@@ -47,7 +91,7 @@ def cmd_tui(args: argparse.Namespace) -> int:
     except ValueError as error:
         print(f"tabletalk tui: {error}", file=sys.stderr)
         return 2
-    return app.main(_bus_config(args), args.user, args.robot)
+    return app.main(_bus_config(args, person=args.user), args.user, args.robot)
 
 
 def _extra(args: argparse.Namespace) -> tuple:
@@ -289,6 +333,16 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--user", default="guest", help="who the app talks as (default: guest)")
     p.add_argument("--robot", default="sim", help="which robot the app shows (default: sim)")
     p.set_defaults(func=cmd_up)
+
+    p = sub.add_parser("user", help="a person's credentials for this deployment")
+    p.add_argument("action", choices=["add", "list"], help="add a person, or list who can join")
+    p.add_argument("name", nargs="?", help="the person (add)")
+    p.add_argument(
+        "--export", metavar="FOLDER",
+        help="also write a credentials folder with only this person's (for their machine: "
+        "TABLETALK_AUTH=FOLDER tabletalk ask --user NAME ...)",
+    )  # fmt: skip
+    p.set_defaults(func=cmd_user)
 
     p = sub.add_parser("tui", help="the chat app, attached to a running stack")
     p.add_argument("--user", default="guest", help="who you are (default: guest)")

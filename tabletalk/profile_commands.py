@@ -36,7 +36,7 @@ from bus.rpc import RequestFailed
 from bus.schema import DecodeFailure
 from bus.session import BusConfig, open_session
 
-ConfigFn = Callable[[argparse.Namespace], BusConfig]
+ConfigFn = Callable[..., BusConfig]  # (args, person=None) -> the bus with credentials
 
 
 def add_parsers(sub, bench_sub, bus_config: ConfigFn) -> None:

@@ -20,7 +20,9 @@ import threading
 import time
 from collections import deque
 from dataclasses import dataclass, field
+from pathlib import Path
 
+from bus import credentials
 from bus.node import PARENT_PID_ENV, SERVICE_ID_ENV, install_stop_signals
 from bus.session import ROUTER_ENV, BusConfig
 from tabletalk.services import ServiceSpec
@@ -34,6 +36,20 @@ SLOW_RETRY_S = 30.0  # the retry period of a child that died MAX_CRASHES times i
 STOP_GRACE_S = 3.0  # SIGTERM, then SIGKILL: everything is gone within 5 s
 ROUTER_READY_TIMEOUT_S = 10.0
 NAME_WIDTH = 9
+
+
+def deployment_credentials(router: str, person: str | None = None) -> Path | None:
+    """`up` makes the deployment's credentials on first start (``TABLETALK_AUTH``'s folder,
+    else bus.credentials.default_folder) and the person at the app one of their own; None
+    with ``TABLETALK_AUTH=off`` (every client admitted, as before credentials)."""
+    if os.environ.get(credentials.AUTH_ENV) == "off":
+        return None
+    folder = credentials.folder_from_env() or credentials.default_folder()
+    credentials.ensure(folder, router)
+    if person:
+        credentials.add_person(folder, person)
+    os.environ[credentials.AUTH_ENV] = str(folder)  # this process (the app) and its children
+    return folder
 
 
 def service_id() -> str:
@@ -59,9 +75,10 @@ class Child:
 class Supervisor:
     def __init__(
         self, config: BusConfig, specs: tuple[ServiceSpec, ...], out=sys.stdout,
-        slow_retry_s: float = SLOW_RETRY_S,
+        slow_retry_s: float = SLOW_RETRY_S, auth: Path | None = None,
     ) -> None:  # fmt: skip
         self.config = config
+        self.auth = auth  # the credentials folder every child joins with (None: no auth)
         self.slow_retry_s = slow_retry_s
         self.children = [Child(spec) for spec in specs]
         self.stop = threading.Event()
@@ -80,9 +97,12 @@ class Supervisor:
             self.say(child.name, raw.decode("utf-8", errors="replace").rstrip())
 
     # children ------------------------------------------------------------------------------
-    def _env(self) -> dict[str, str]:
+    def _env(self, child: Child) -> dict[str, str]:
         env = dict(os.environ)
         env[ROUTER_ENV] = self.config.router
+        if self.auth is not None:  # each child joins as its role
+            env[credentials.AUTH_ENV] = str(self.auth)
+            env[credentials.IDENTITY_ENV] = child.spec.role
         env[PARENT_PID_ENV] = str(os.getpid())
         env[SERVICE_ID_ENV] = service_id()
         env["PYTHONUNBUFFERED"] = "1"
@@ -94,7 +114,7 @@ class Supervisor:
             stdout=subprocess.PIPE,
             stderr=subprocess.STDOUT,
             stdin=subprocess.DEVNULL,
-            env=self._env(),
+            env=self._env(child),
             start_new_session=True,
         )
         child.process, child.started_at, child.restart_at = process, time.monotonic(), None
@@ -189,5 +209,5 @@ def _host_port(endpoint: str) -> tuple[str, int]:
     return host.strip("[]"), int(port)
 
 
-def main(config: BusConfig, specs: tuple[ServiceSpec, ...]) -> int:
-    return Supervisor(config, specs).run()
+def main(config: BusConfig, specs: tuple[ServiceSpec, ...], auth: Path | None = None) -> int:
+    return Supervisor(config, specs, auth=auth).run()

@@ -22,16 +22,20 @@ def log_path() -> Path:
     return folder / "up.log"
 
 
-def main(config: BusConfig, specs: tuple[ServiceSpec, ...], user: str, robot: str) -> int:
+def main(
+    config: BusConfig, specs: tuple[ServiceSpec, ...], user: str, robot: str,
+    auth: Path | None = None,
+) -> int:  # fmt: skip
     from tui.app import TabletalkApp
 
     path = log_path()
     with path.open("a", encoding="utf-8") as log:
-        supervisor = Supervisor(config, specs, out=log)
+        supervisor = Supervisor(config, specs, out=log, auth=auth)
         thread = threading.Thread(target=supervisor.run, name="supervisor", daemon=True)
         thread.start()
-        try:
-            app = TabletalkApp(config, user, robot, log_file=str(path))
+        try:  # the app joins as its person (`up` gave them credentials)
+            person = BusConfig.from_env(config.router, config.mode, person=user)
+            app = TabletalkApp(person, user, robot, log_file=str(path))
             app.run()
         finally:
             supervisor.stop.set()

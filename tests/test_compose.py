@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import json
 import os
+import subprocess
 import sys
 
 import yaml
@@ -54,13 +55,26 @@ def _local_arg(arg: str, local: str, tmp_path) -> str:
 
 
 def test_compose_commands_bring_the_graph_up_as_local_processes(procs, tmp_path):
+    """With its credentials too: the router makes them in the shared volume, every service
+    joins as its role, and doctor (as the operator) sees them all."""
     local = f"tcp/127.0.0.1:{free_port()}"
+    env: dict[str, str] = {}
     for spec in _always_on(_compose()).values():
         argv = [_local_arg(arg, local, tmp_path) for arg in spec["command"][1:]]
-        env = {k: str(v) for k, v in spec.get("environment", {}).items()}
-        env["TABLETALK_ROUTER"] = local
+        env = {k: _local_arg(str(v), local, tmp_path) for k, v in spec["environment"].items()}
         procs.start([sys.executable, "-m", "tabletalk", *argv], env={**os.environ, **env})
-    result = procs.run("--router", local, "doctor", "--json", "--wait", str(UP_WITHIN_S))
+    operator = {**os.environ, **env, "TABLETALK_IDENTITY": "admin"}
+    result = subprocess.run(
+        [sys.executable, "-m", "tabletalk", "--router", local, "doctor", "--json", "--wait",
+         str(UP_WITHIN_S)], env=operator, cwd=REPO, capture_output=True, text=True, timeout=120,
+    )  # fmt: skip
     report = json.loads(result.stdout)
     assert result.returncode == 0, report
     assert sorted(s["role"] for s in report["services"]) == sorted(services.expected_roles())
+    assert (tmp_path / "auth" / "credentials.json").stat().st_mode & 0o077 == 0  # owner only
+    anonymous = {**operator, "TABLETALK_AUTH": "off"}
+    refused = subprocess.run(
+        [sys.executable, "-m", "tabletalk", "--router", local, "doctor", "--json"],
+        env=anonymous, cwd=REPO, capture_output=True, text=True, timeout=60,
+    )  # fmt: skip
+    assert refused.returncode != 0

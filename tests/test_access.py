@@ -1,0 +1,182 @@
+"""The bus as a trust boundary (issue 15), on a real router with a deployment's credentials
+and access control, a real sim and a real profiles service:
+
+- a client without credentials, or with a wrong password, is not admitted at all;
+- a person may talk as themself, read their own profile and look at the scene, and every
+  other action of the probe's matrix is refused by the router: another person's profile,
+  erasing it, resetting or disturbing the sim, answering as the model host, and publishing
+  the assistant's events, for themself or for anyone else.
+"""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+import threading
+from pathlib import Path
+
+import pytest
+import zenoh
+
+from bus import credentials, keys
+from bus.liveliness import list_alive
+from bus.profile_messages import (
+    ApplyReply,
+    ApplyRequest,
+    Counts,
+    ForgetRequest,
+    GetRequest,
+    ProfileView,
+)
+from bus.rpc import ServiceUnavailable, request
+from bus.schema import encode
+from bus.session import BusConfig, RouterUnreachable, open_session
+from bus.sim_client import SimClient
+from bus.sim_messages import (
+    Disturbance,
+    Observation,
+    ResetRequest,
+    Scene,
+    SceneObject,
+    StateRequest,
+)
+from tasks.goals import StackGoal
+from tests.conftest import Processes, wait_listening, wait_until
+
+REFUSED_S = 1.5  # a query the router drops finds nobody: it ends after its timeout
+
+
+@pytest.fixture
+def deployment(tmp_path: Path, endpoint: str) -> tuple[Path, credentials.Deployment]:
+    folder = tmp_path / "auth"
+    credentials.ensure(folder, endpoint)
+    credentials.add_person(folder, "ann")
+    deployment, _ = credentials.add_person(folder, "bob")
+    return folder, deployment
+
+
+@pytest.fixture
+def secured(deployment, endpoint: str, tmp_path: Path):
+    folder, _ = deployment
+    env = {**os.environ, "TABLETALK_ROUTER": endpoint, "PYTHONUNBUFFERED": "1",
+           credentials.AUTH_ENV: str(folder), "TABLETALK_PROFILES_DB": str(tmp_path / "p.db"),
+           "MUJOCO_GL": "egl", "HF_HUB_OFFLINE": "1"}  # fmt: skip
+    env.pop("TABLETALK_PARENT_PID", None)
+    procs = Processes(env)
+    try:
+        procs.tabletalk("router")
+        wait_listening(int(endpoint.rsplit(":", 1)[1]))
+        procs.start(procs_argv("sim", "--robot", "sim", "--publish-hz", "2", "--camera-hz", "0"),
+                    env={credentials.IDENTITY_ENV: "sim"})  # fmt: skip
+        procs.start(procs_argv("profiles"), env={credentials.IDENTITY_ENV: "profiles"})
+        with _as(deployment, endpoint, credentials.ADMIN) as admin:
+            wait_until(lambda: {s.role for s in list_alive(admin)} >= {"sim", "profiles"}, 60)
+        yield
+    finally:
+        procs.close()
+
+
+def procs_argv(*args: str) -> list[str]:
+    return [sys.executable, "-m", "tabletalk", *args]
+
+
+def _as(deployment, endpoint: str, who: str, password: str | None = None) -> zenoh.Session:
+    _, d = deployment
+    return open_session(BusConfig(router=endpoint, user=who, password=password or d.password(who)))
+
+
+def _answers(session: zenoh.Session, key: str, message, reply_type) -> bool:
+    """Whether anyone answered (a query the router drops reaches nobody)."""
+    try:
+        request(session, key, message, reply_type, timeout_s=REFUSED_S)
+    except ServiceUnavailable:
+        return False
+    return True
+
+
+def test_no_credentials_or_a_wrong_password_is_not_admitted(secured, deployment, endpoint):
+    with pytest.raises(RouterUnreachable, match="admits only a deployment's credentials"):
+        open_session(BusConfig(router=endpoint))
+    with pytest.raises(RouterUnreachable, match="refused the credentials of 'ann'"):
+        _as(deployment, endpoint, "ann", password="not-her-password")
+
+
+def test_a_person_reaches_only_their_own_keys_and_the_scene(secured, deployment, endpoint):
+    with _as(deployment, endpoint, credentials.ADMIN) as admin:
+        sim = SimClient(admin, "sim")
+        sim.reset(ResetRequest(seed=2, objects=3))
+        before = sim.state()
+        request(admin, keys.profiles("bob", "apply"), ApplyRequest(text="call me Bob"),
+                ApplyReply, timeout_s=20)  # fmt: skip
+    with _as(deployment, endpoint, "ann") as ann:
+        # allowed: her own profile, the scene
+        assert _answers(ann, keys.profiles("ann", "get"), GetRequest(), ProfileView)
+        assert _answers(ann, keys.sim("sim", "state"), StateRequest(), Observation)
+        # refused at the router: another's profile, erasing it, driving the sim
+        assert not _answers(ann, keys.profiles("bob", "get"), GetRequest(), ProfileView)
+        assert not _answers(ann, keys.profiles("bob", "forget"), ForgetRequest(), Counts)
+        reset = ResetRequest(seed=5, objects=4)
+        assert not _answers(ann, keys.sim("sim", "reset"), reset, Observation)
+        ann.put(keys.sim("sim", "disturb"), encode(Disturbance(object=1, to=[0.2, 0.2])))
+    got: list[zenoh.Sample] = []
+    seen = threading.Event()
+    with (
+        _as(deployment, endpoint, "bob") as bob,
+        _as(deployment, endpoint, credentials.ADMIN) as admin,
+        _as(deployment, endpoint, "ann") as ann,
+        bob.declare_subscriber(keys.assistant("bob", "events"),
+                               lambda s: (got.append(s), seen.set())),
+        # the impersonation: a model host of her own
+        ann.declare_queryable(keys.model("step"), lambda q: q.reply(q.key_expr, b"{}")),
+    ):  # fmt: skip
+        ann.put(keys.assistant("bob", "events"), b'{"forged": true}')  # forged events
+        assert not seen.wait(1.0), got
+        assert not list(admin.get(keys.model("step"), payload=b"{}", timeout=REFUSED_S))
+        view = request(admin, keys.profiles("bob", "get"), GetRequest(), ProfileView)
+        assert [p.words for p in view.preferences] == ["call me Bob"]  # not erased
+        after = SimClient(admin, "sim").state()
+        assert after.world == before.world and after.disturbances == before.disturbances
+
+
+def test_the_whole_graph_runs_under_its_credentials_and_a_person_gets_a_job_done(
+    deployment, endpoint, tmp_path
+):
+    """`tabletalk up` with credentials: every service joins as its role under the router's
+    access control, and a person's `ask` (their own credentials) moves the robot, judged
+    on the sim's state; a process without credentials cannot even join."""
+    folder, d = deployment
+    env = {**os.environ, "TABLETALK_ROUTER": endpoint, "PYTHONUNBUFFERED": "1",
+           credentials.AUTH_ENV: str(folder), "TABLETALK_PROFILES_DB": str(tmp_path / "p.db"),
+           "MUJOCO_GL": "egl", "HF_HUB_OFFLINE": "1"}  # fmt: skip
+    env.pop("TABLETALK_PARENT_PID", None)
+    procs = Processes(env)
+    try:
+        procs.tabletalk("up", "--headless")
+        doctor = procs.run("doctor", "--json", "--wait", "120", timeout=150)
+        assert doctor.returncode == 0, doctor.stdout + doctor.stderr
+        with _as(deployment, endpoint, credentials.ADMIN) as admin:
+            obs = SimClient(admin, "sim").reset(ResetRequest(scene=TWO_BLOCKS))
+        red, blue = (next(o.id for o in obs.objects if o.color == c) for c in ("red", "blue"))
+        said = procs.run("ask", "--user", "ann", "--json", "put the red block on the blue one",
+                         timeout=240)  # fmt: skip
+        assert said.returncode == 0, said.stderr[-2000:]
+        with _as(deployment, endpoint, credentials.ADMIN) as admin:
+            assert StackGoal(red, blue).holds(SimClient(admin, "sim").state())
+        anonymous = procs.run("sim", "state", timeout=60)  # no credentials at all
+        assert anonymous.returncode == 0  # (the operator's, from TABLETALK_AUTH)
+        env_off = {**env, credentials.AUTH_ENV: "off"}
+        refused = subprocess.run(procs_argv("sim", "state"), env=env_off, capture_output=True,
+                                 text=True, timeout=60)  # fmt: skip
+        assert refused.returncode != 0 and "admits only a deployment" in refused.stderr
+        assert d.password("ann") not in said.stdout + said.stderr
+    finally:
+        procs.close()
+
+
+TWO_BLOCKS = Scene(
+    objects=[
+        SceneObject(kind="block", color="red", shape="cube", size="large", position=[0.12, -0.05]),
+        SceneObject(kind="block", color="blue", shape="cube", size="large", position=[-0.1, -0.08]),
+    ]
+)
