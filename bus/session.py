@@ -14,7 +14,7 @@ from typing import Literal
 
 import zenoh
 
-from bus import credentials
+from bus import certs, credentials
 from bus.access import access_control
 
 ROUTER_ENV = "TABLETALK_ROUTER"
@@ -77,6 +77,8 @@ class BusConfig:
         config = zenoh.Config()
         config.insert_json5("mode", json.dumps(self.mode))
         config.insert_json5("scouting/multicast/enabled", "false")
+        if any(e.startswith("tls/") for e in (self.router, *self.listen)):
+            self._mutual_tls(config)
         if self.mode == "router":
             config.insert_json5("listen/endpoints", json.dumps(list(self.listen)))
             config.insert_json5("connect/endpoints", "[]")
@@ -90,6 +92,17 @@ class BusConfig:
             usrpwd = {"user": self.user, "password": self.password}
             config.insert_json5("transport/auth/usrpwd", json.dumps(usrpwd))
         return config
+
+    def _mutual_tls(self, config: zenoh.Config) -> None:
+        """tls/ endpoints: show this host's certificate, accept only peers the deployment's
+        CA signed (bus.certs)."""
+        host = certs.load_host(certs.host_folder())
+        tls = {"root_ca_certificate": str(host.ca), "enable_mtls": True}
+        if self.mode in ("router", "peer"):
+            tls |= {"listen_private_key": str(host.key), "listen_certificate": str(host.cert)}
+        if self.mode in ("client", "peer"):
+            tls |= {"connect_private_key": str(host.key), "connect_certificate": str(host.cert)}
+        config.insert_json5("transport/link/tls", json.dumps(tls))
 
     def _admit_only_the_deployment(self, config: zenoh.Config) -> None:
         folder = Path(self.auth)

@@ -33,11 +33,15 @@ def cmd_router(args: argparse.Namespace) -> int:
 
 
 def cmd_up(args: argparse.Namespace) -> int:
+    from bus import certs
     from tabletalk import services, supervisor
 
     router = args.router or os.environ.get(ROUTER_ENV) or DEFAULT_ROUTER
     try:
         auth = supervisor.deployment_credentials(router, None if args.headless else args.user)
+        if router.startswith("tls/") and not os.environ.get(certs.CERTS_ENV):
+            local = certs.ensure_local()  # a CA and this machine's certificate, once
+            os.environ[certs.CERTS_ENV] = str(local.cert.parent)
     except ValueError as error:  # a bad person name, an unreadable credentials file
         print(f"tabletalk up: {error}", file=sys.stderr)
         return 2
@@ -47,6 +51,29 @@ def cmd_up(args: argparse.Namespace) -> int:
     from tabletalk import up_with_tui
 
     return up_with_tui.main(config, services.graph(*_extra(args)), args.user, args.robot, auth)
+
+
+def cmd_certs(args: argparse.Namespace) -> int:
+    """`tabletalk certs init` (the CA) and `certs issue NAME --host H … --out FOLDER`."""
+    from pathlib import Path
+
+    from bus import certs
+
+    ca = Path(args.ca) if args.ca else certs.default_folder()
+    try:
+        if args.action == "init":
+            made = certs.init(ca)
+            print(f"{'made' if made else 'kept'} the deployment CA in {ca}")
+            return 0
+        if not args.name or not args.out:
+            raise certs.CertsError("issue needs NAME and --out FOLDER")
+        host = certs.issue(ca, args.name, args.host or [], Path(args.out))
+    except ValueError as error:
+        print(f"tabletalk certs: {error}", file=sys.stderr)
+        return 1
+    print(f"{args.name}: {host.cert} (key {host.key}, CA {host.ca}); on that host set "
+          f"{certs.CERTS_ENV}={Path(args.out)} and use tls/ endpoints")  # fmt: skip
+    return 0
 
 
 def cmd_user(args: argparse.Namespace) -> int:
@@ -333,6 +360,14 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--user", default="guest", help="who the app talks as (default: guest)")
     p.add_argument("--robot", default="sim", help="which robot the app shows (default: sim)")
     p.set_defaults(func=cmd_up)
+
+    p = sub.add_parser("certs", help="TLS certificates for a deployment across hosts")
+    p.add_argument("action", choices=["init", "issue"], help="make the CA, or a host's cert")
+    p.add_argument("name", nargs="?", help="the host's name (issue)")
+    p.add_argument("--host", action="append", help="a name or IP the host is reached at (repeat)")
+    p.add_argument("--out", help="the folder for that host: ca.pem, host.pem, host.key (issue)")
+    p.add_argument("--ca", help="the CA's folder (default: the user data folder's certs/)")
+    p.set_defaults(func=cmd_certs)
 
     p = sub.add_parser("user", help="a person's credentials for this deployment")
     p.add_argument("action", choices=["add", "list"], help="add a person, or list who can join")

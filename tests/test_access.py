@@ -19,7 +19,7 @@ from pathlib import Path
 import pytest
 import zenoh
 
-from bus import credentials, keys
+from bus import certs, credentials, keys
 from bus.liveliness import list_alive
 from bus.profile_messages import (
     ApplyReply,
@@ -180,3 +180,45 @@ TWO_BLOCKS = Scene(
         SceneObject(kind="block", color="blue", shape="cube", size="large", position=[-0.1, -0.08]),
     ]
 )
+
+
+def test_across_hosts_the_bus_is_mutual_tls_with_the_deployments_own_ca(
+    tmp_path, monkeypatch, endpoint
+):
+    """`tabletalk certs init` / `issue`: the router and the sim speak TLS with certificates
+    of the deployment's CA; a client showing one from another CA, or speaking plain TCP to
+    the TLS port, is not admitted (on top of the credentials)."""
+    tls = endpoint.replace("tcp/", "tls/")
+    ca, host, rogue = tmp_path / "ca", tmp_path / "host", tmp_path / "rogue"
+    for args in (("certs", "init", "--ca", str(ca)),
+                 ("certs", "issue", "h1", "--host", "127.0.0.1", "--host", "localhost",
+                  "--out", str(host), "--ca", str(ca)),
+                 ("certs", "init", "--ca", str(rogue)),
+                 ("certs", "issue", "x", "--host", "127.0.0.1", "--out", str(rogue / "x"),
+                  "--ca", str(rogue))):  # fmt: skip
+        made = subprocess.run(procs_argv(*args), capture_output=True, text=True, timeout=60)
+        assert made.returncode == 0, made.stderr
+    assert (host / "host.key").stat().st_mode & 0o077 == 0
+    auth = tmp_path / "auth"
+    deployment = credentials.ensure(auth, tls)
+    env = {**os.environ, "TABLETALK_ROUTER": tls, credentials.AUTH_ENV: str(auth),
+           certs.CERTS_ENV: str(host), "PYTHONUNBUFFERED": "1", "MUJOCO_GL": "egl"}  # fmt: skip
+    env.pop("TABLETALK_PARENT_PID", None)
+    procs = Processes(env)
+    admin = {"user": credentials.ADMIN, "password": deployment.password(credentials.ADMIN)}
+    try:
+        procs.tabletalk("router")
+        wait_listening(int(endpoint.rsplit(":", 1)[1]))
+        procs.start(procs_argv("sim", "--robot", "sim", "--publish-hz", "0", "--camera-hz", "0"),
+                    env={credentials.IDENTITY_ENV: "sim"})  # fmt: skip
+        monkeypatch.setenv(certs.CERTS_ENV, str(host))
+        with open_session(BusConfig(router=tls, **admin)) as session:
+            wait_until(lambda: any(s.role == "sim" for s in list_alive(session)), 60)
+            assert SimClient(session, "sim").state().robot == "sim"
+        monkeypatch.setenv(certs.CERTS_ENV, str(rogue / "x"))
+        with pytest.raises(RouterUnreachable):
+            open_session(BusConfig(router=tls, **admin))
+        with pytest.raises(RouterUnreachable):
+            open_session(BusConfig(router=endpoint, **admin))  # plain TCP to the TLS port
+    finally:
+        procs.close()
