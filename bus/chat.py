@@ -17,12 +17,16 @@ import zenoh
 
 from bus import keys
 from bus.assistant_messages import DEFAULT_ROBOT, AssistantEvent, ChatMessage, TurnSummary
-from bus.liveliness import list_alive
+from bus.liveliness import LiveService, list_alive, watch_alive
 from bus.schema import DecodeFailure, decode, encode
 
 ASSISTANT_ROLE = "assistant"
 DEFAULT_TURN_TIMEOUT_S = 300.0
 EVENT_DEPTH = 4096
+ASSISTANT_LEFT = (
+    "the assistant went away during this turn (it is restarting, or the router is), so the "
+    "turn is lost; say it again once `tabletalk doctor` shows the assistant back"
+)
 
 
 class AssistantUnavailable(RuntimeError):
@@ -43,6 +47,12 @@ class ChatClient:
         )
         self._thread = threading.Thread(target=self._pump, name=f"chat-{user}", daemon=True)
         self._thread.start()
+        self._assistant_left = threading.Event()  # set when an assistant's token goes
+        self._watch = watch_alive(session, self._on_alive)
+
+    def _on_alive(self, service: LiveService, alive: bool) -> None:
+        if service.role == ASSISTANT_ROLE and not alive:
+            self._assistant_left.set()
 
     def _pump(self) -> None:
         for sample in self._subscriber:
@@ -87,9 +97,12 @@ class ChatClient:
         giving up here also stops the robot."""
         if not timeout_s > 0:
             raise ValueError(f"bad timeout {timeout_s!r}: must be > 0 seconds")
+        self._assistant_left.clear()
         message_id = self.send(text)
         deadline = time.monotonic() + timeout_s
         while True:
+            if self._assistant_left.is_set():  # it died, or the router did: nothing will come
+                raise AssistantUnavailable(ASSISTANT_LEFT)
             left = deadline - time.monotonic()
             if left <= 0:
                 self.cancel(message_id)
@@ -111,6 +124,7 @@ class ChatClient:
                 return event.summary
 
     def close(self) -> None:
+        self._watch.close()
         self._subscriber.undeclare()
         self._thread.join(timeout=2.0)
 

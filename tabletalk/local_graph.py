@@ -15,6 +15,7 @@ from contextlib import ExitStack
 
 import zenoh
 
+from bus.credentials import AUTH_ENV
 from bus.liveliness import LiveService, list_alive
 from bus.node import open_session_retrying
 from bus.session import ROUTER_ENV, BusConfig
@@ -41,7 +42,8 @@ class LocalGraph:
         self.session: zenoh.Session
 
     def _start(self, args: list[str]) -> None:
-        env = {**os.environ, ROUTER_ENV: self.endpoint, "PYTHONUNBUFFERED": "1"}
+        env = {**os.environ, ROUTER_ENV: self.endpoint, "PYTHONUNBUFFERED": "1",
+               AUTH_ENV: "off"}  # a private graph on loopback admits its own processes  # fmt: skip
         env.pop("TABLETALK_PARENT_PID", None)
         self.processes.append(
             subprocess.Popen(

@@ -8,6 +8,7 @@ import json
 import os
 import signal
 import threading
+import time
 from collections.abc import Iterator
 
 import pytest
@@ -63,9 +64,13 @@ class Stack:
         self.endpoint = endpoint
         self.model: object = None
         self.sim: object = None
+        self.assistant: object = None
 
     def start_model(self) -> None:
         self.model = self.procs.tabletalk("model", "--threads", "1", "--id", "e2e")
+
+    def start_assistant(self) -> None:
+        self.assistant = self.procs.tabletalk("assistant")
 
     def start_sim(self) -> None:
         self.sim = self.procs.tabletalk(
@@ -98,7 +103,7 @@ def stack(tmp_path_factory) -> Iterator[Stack]:
         s.start_sim()
         s.start_model()
         procs.tabletalk("profiles")
-        procs.tabletalk("assistant")
+        s.start_assistant()
         with open_session(BusConfig(router=endpoint)) as session:
             wait_until(lambda: {x.role for x in list_alive(session)} >= ROLES, READY_S, 0.5)
         yield s
@@ -449,6 +454,26 @@ def test_a_sim_restarted_mid_episode_stops_the_job_instead_of_acting_on_a_new_ta
     assert "was reset or restarted" in result[0].reply, result[0].reply
     steps = [e for e in events if e.kind == "step_finished"]
     assert len(steps) == 1, steps  # nothing ran on the new table
+
+
+def test_an_assistant_that_dies_mid_turn_fails_the_ask_at_once_and_comes_back(session, stack):
+    """Issue 15's chaos: a turn whose assistant died waited out its whole timeout. The
+    client watches the assistant's liveliness and says at once that the turn is lost."""
+    reset(session, FOUR)
+    with ChatClient(session, "kim") as chat:
+
+        def kill(event: AssistantEvent) -> None:
+            if event.kind == "step_started":
+                os.killpg(stack.assistant.pid, signal.SIGKILL)  # type: ignore[attr-defined]
+
+        started = time.monotonic()
+        with pytest.raises(AssistantUnavailable, match="went away during this turn"):
+            chat.ask("sort the blocks by colour into corners", TURN_S, kill)
+        assert time.monotonic() - started < 60
+        stack.start_assistant()
+        wait_until(chat.assistant_alive, READY_S, 0.5)
+        again = chat.ask("what do you see?", TURN_S)
+    assert again.reply and again.intent == "question"
 
 
 def test_bench_e2e_json_has_its_figures(stack):
