@@ -231,6 +231,16 @@ def cmd_bench_understanding(args: argparse.Namespace) -> int:
     )
 
 
+def cmd_bench_chaos(args: argparse.Namespace) -> int:
+    from bench import chaos, harness
+
+    config = _bench_config(
+        chaos.ChaosConfig, minutes=args.minutes, users=args.users,
+        kill_every_s=args.kill_every, calm_s=args.calm, seed=args.seed,
+    )  # fmt: skip
+    return harness.main(chaos.run, chaos.rows, config, args.json, ("chaos", "calm"))
+
+
 def cmd_bench_reliability(args: argparse.Namespace) -> int:
     from bench import harness, reliability
 
@@ -319,6 +329,13 @@ def _positive_int(text: str) -> int:
     value = int(text)
     if value <= 0:
         raise argparse.ArgumentTypeError(f"must be a positive integer, got {text}")
+    return value
+
+
+def _positive_float(text: str) -> float:
+    value = float(text)
+    if not value > 0:
+        raise argparse.ArgumentTypeError(f"must be a positive number, got {text}")
     return value
 
 
@@ -539,6 +556,18 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--json", action="store_true", help="machine-readable output (see README)")
     p.add_argument("--episodes", type=_positive_int, default=40, help="oracle episodes to time")
     p.set_defaults(func=cmd_bench_sim)
+    p = bench_sub.add_parser(
+        "chaos", help="the stack under `up`, people chatting while services are killed -9"
+    )
+    p.add_argument("--json", action="store_true", help="machine-readable output (see README)")
+    p.add_argument("--minutes", type=_positive_float, default=3.0, help="of chaos (default 3)")
+    p.add_argument("--users", type=_positive_int, default=4, help="people chatting at once")
+    p.add_argument("--kill-every", type=_positive_float, default=10.0, metavar="S",
+                   help="seconds between kills (default 10)")  # fmt: skip
+    p.add_argument("--calm", type=_positive_float, default=45.0, metavar="S",
+                   help="the baseline: seconds of chat, nothing killed (default 45)")  # fmt: skip
+    p.add_argument("--seed", type=int, default=0, help="which services are killed, in turn")
+    p.set_defaults(func=cmd_bench_chaos)
     p = bench_sub.add_parser(
         "reliability", help="random feasible pick / place / stack / push, checked physically"
     )

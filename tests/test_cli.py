@@ -13,7 +13,7 @@ HELP_COMMANDS = [
     [], ["router"], ["up"], ["doctor"], ["bench"], ["bench", "bus"], ["bench", "sim"], ["sim"],
     ["sim", "reset"], ["sim", "state"], ["sim", "do"], ["eval"], ["train"], ["model"],
     ["bench", "model"], ["bench", "profiles"], ["bench", "e2e"], ["bench", "reliability"],
-    ["bench", "understanding"], ["train-understanding"], ["user"], ["certs"],
+    ["bench", "understanding"], ["bench", "chaos"], ["train-understanding"], ["user"], ["certs"],
 ]  # fmt: skip
 
 
