@@ -10,6 +10,7 @@ and a request that does not decode gets an error reply naming the field and the 
 from __future__ import annotations
 
 import logging
+import os
 import threading
 import time
 import traceback
@@ -22,6 +23,9 @@ from bus.messages import ErrorReply
 from bus.schema import DecodeFailure, M, Message, decode, decode_request, encode
 
 DEFAULT_TIMEOUT_S = 5.0
+STALL_ENV = "TABLETALK_STALL_S"
+STALL_S = 120.0  # a handler busy this long has stalled: the process exits to be restarted
+STALL_EXIT_CODE = 70  # EX_SOFTWARE
 NOBODY_ANSWERS_FRACTION = 0.5  # a get that ends this early found no queryable to ask
 QUERY_CHANNEL_DEPTH = 256
 log = logging.getLogger(__name__)
@@ -153,16 +157,32 @@ def serve_keyed(
     to (e.g. the user in ``tt/profiles/<user>/get``)."""
     queryable = session.declare_queryable(key, zenoh.handlers.FifoChannel(QUERY_CHANNEL_DEPTH))
 
+    stall_s = float(os.environ.get(STALL_ENV) or STALL_S)
+
     def loop() -> None:
         for query in queryable:
+            watchdog = threading.Timer(stall_s, _stalled, (service, key, stall_s))
+            watchdog.daemon = True
+            watchdog.start()
             try:
                 _answer(query, request_type, handler, service)
             finally:
+                watchdog.cancel()
                 query.drop()
 
     thread = threading.Thread(target=loop, name=f"serve:{key}", daemon=True)
     thread.start()
     return Served(queryable, thread)
+
+
+def _stalled(service: str, key: str, stall_s: float) -> None:
+    """A handler that never returns holds its queryable's queue (and, in the sim, every
+    queryable behind the one physics worker) while the liveliness token says all is well:
+    exit, so the token goes and the supervisor starts the service afresh."""
+    log.critical("%s: a request on %s has run %g s: stalled; exiting to be restarted",
+                 service, key, stall_s)  # fmt: skip
+    logging.shutdown()
+    os._exit(STALL_EXIT_CODE)
 
 
 def _answer(

@@ -30,7 +30,7 @@ def add_parsers(sub, bench_sub, bus_config: ConfigFn) -> None:
     )
     p.add_argument(
         "--timeout",
-        type=float,
+        type=_seconds,
         default=DEFAULT_TURN_TIMEOUT_S,
         metavar="S",
         help=f"give up after S seconds (default {DEFAULT_TURN_TIMEOUT_S:g})",
@@ -42,6 +42,14 @@ def add_parsers(sub, bench_sub, bus_config: ConfigFn) -> None:
     p.add_argument("--conversations", type=int, default=50, help="scripted conversations (≥ 1)")
     p.add_argument("--threads", type=int, default=1, help="torch threads in the model host")
     p.set_defaults(func=cmd_bench)
+
+
+def _seconds(text: str) -> float:
+    """A timeout: a number of seconds above 0 (0 used to give up at once, the turn running on)."""
+    value = float(text)
+    if not value > 0:
+        raise argparse.ArgumentTypeError(f"must be more than 0 seconds, got {text}")
+    return value
 
 
 def cmd_service(args: argparse.Namespace, bus_config: ConfigFn) -> int:

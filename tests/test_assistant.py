@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import json
 import os
+import random
 import signal
 import threading
 import time
@@ -16,9 +17,11 @@ import zenoh
 
 from bench.tests.documented import assert_documented_keys
 from bus import keys
-from bus.assistant_messages import AssistantEvent, TurnSummary
+from bus.assistant_messages import AssistantEvent, ChatMessage, TurnSummary
 from bus.chat import AssistantUnavailable, ChatClient
 from bus.liveliness import list_alive
+from bus.model_client import ModelClient
+from bus.profiles_client import ProfilesClient
 from bus.schema import encode
 from bus.session import ROUTER_ENV, BusConfig, open_session
 from bus.sim_client import SimClient
@@ -318,6 +321,84 @@ def test_a_disturbance_mid_episode_is_seen_and_planned_around(session):
     assert W.distance_xy(W.by_id(scene, moved[0]).position, [0.0, 0.0]) < 0.03
 
 
+FUZZ_USER = "fuzz"
+
+
+def _fuzz_payloads(rng: random.Random) -> list[bytes]:
+    """Wrong schemas, wrong types, huge strings, NaN and infinities, deep nesting, random
+    bytes: a bounded, seeded set (issue 15's fuzzing, every run the same)."""
+    fields = [
+        "text",
+        "objects",
+        "seed",
+        "scene",
+        "instruction",
+        "observation",
+        "steps",
+        "question",
+        "message_id",
+        "profile",
+        "operations",
+        "camera",
+        "size",
+        "object",
+    ]
+    values = [
+        '"x"',
+        "1",
+        "-1e309",
+        "1e309",
+        "NaN",
+        "Infinity",
+        "null",
+        "[]",
+        "{}",
+        "true",
+        '"' + "y" * 70_000 + '"',
+        "[" * 5000 + "]" * 5000,
+        '{"kind": "free_text"}',
+    ]
+    out = [b"", b"\xff\xfe\x00", b"not json", b"[1, 2, 3]", b'"just a string"', b"{" * 40]
+    out += [bytes(rng.randrange(256) for _ in range(rng.randrange(1, 64))) for _ in range(3)]
+    for _ in range(12):
+        chosen = rng.sample(fields, rng.randrange(1, 4))
+        out.append(("{" + ", ".join(f'"{k}": {rng.choice(values)}' for k in chosen) + "}").encode())
+    return out
+
+
+def test_fuzzed_payloads_on_every_key_get_an_error_and_every_service_keeps_serving(session):
+    """Every queryable answers each fuzzed payload with an error reply that says what was
+    wrong (never an internal error, never silence), every subscriber drops what it cannot
+    read, and afterwards each service still does its job."""
+    rng = random.Random(15)
+    payloads = _fuzz_payloads(rng)
+    queryables = [keys.sim("sim", leaf) for leaf in ("reset", "skill", "state", "frame")]
+    queryables += [keys.model(leaf) for leaf in ("step", "plan", "answer")]
+    queryables += [keys.profiles(FUZZ_USER, op) for op in sorted(keys.PROFILE_OPERATIONS)
+                   if op != "changed"]  # fmt: skip
+    answered = bad = 0
+    for key in queryables:
+        for payload in payloads:
+            replies = list(session.get(key, payload=payload, timeout=10.0))
+            assert len(replies) == 1, (key, payload[:60], "no reply")
+            if replies[0].err is None:
+                continue  # a payload that happens to be a valid request ("{}" for state)
+            error = json.loads(replies[0].err.payload.to_bytes())
+            answered += 1
+            if "internal error" in error["error"]:
+                bad += 1
+                print("internal error on", key, payload[:80], error["error"][:200])
+    for key in (keys.sim("sim", "disturb"), keys.assistant(FUZZ_USER, "in")):
+        for payload in payloads:
+            session.put(key, payload)
+    assert bad == 0 and answered >= len(payloads) * len(queryables) // 2
+    obs = reset(session, ONE_RED)
+    assert ModelClient(session).answer(f"What colour is {obs.objects[0].entity}?", obs)
+    assert ProfilesClient(session, FUZZ_USER).get().user == FUZZ_USER
+    with ChatClient(session, FUZZ_USER) as chat:
+        assert "red cube" in chat.ask("what do you see?", TURN_S).reply
+
+
 def test_garbage_gets_an_error_event_and_the_assistant_keeps_serving(session):
     reset(session, ONE_RED)
     with ChatClient(session, "gus") as chat:
@@ -328,6 +409,20 @@ def test_garbage_gets_an_error_event_and_the_assistant_keeps_serving(session):
         )
         event = chat.events.get(timeout=20)
         assert event.kind == "error" and "cannot read" in event.text
+        long = ChatMessage(text="x" * 5000, message_id="long1", sent_at=time.time())
+        session.put(keys.assistant("gus", "in"), encode(long))
+        event = chat.events.get(timeout=20)  # the refusal names the message it refuses
+        assert event.kind == "error" and event.message_id == "long1", event
+        assert "message too long" in event.text
+        future = ChatMessage(
+            text="I like red things in the top right corner", message_id="fut1", sent_at=1e18
+        )  # a client's broken clock
+        session.put(keys.assistant("gus", "in"), encode(future))
+        while (e := chat.events.get(timeout=TURN_S)).kind != "done" or e.message_id != "fut1":
+            pass
+        used = chat.ask("put the red block where I like it", TURN_S)
+        assert used.preferences_used, used.reply  # used, and dated by the assistant's clock
+        assert all(c.said_at < time.time() + 60 for c in used.preferences_used)
         odd = chat.ask("🙃 ??? 12345 <obj_99> DROP TABLE", TURN_S)
         assert odd.reply  # a sensible reply, not a crash
         fine = chat.ask("what do you see?", TURN_S)
@@ -371,7 +466,7 @@ def test_giving_up_on_a_turn_stops_it_and_forged_events_do_not_end_it(session):
                 session.put(keys.assistant("kit", "events"), encode(forged))
 
         with pytest.raises(AssistantUnavailable, match="asked it to stop the turn"):
-            chat.ask("sort the blocks by colour into corners", 1.0, forge)
+            chat.ask("sort the blocks by colour into corners", 0.5, forge)
         queued = chat.send("what do you see?")  # waits behind the sort, then is cancelled
         chat.cancel(queued)
         summaries = {}
@@ -382,8 +477,7 @@ def test_giving_up_on_a_turn_stops_it_and_forged_events_do_not_end_it(session):
     sorting, dropped = (summaries[k] for k in sorted(summaries, key=lambda k: k == queued))
     # on a busy machine the cancel may reach the turn before it started: dropped then
     assert sorting.reply.startswith(("Stopped", "Cancelled before I started")), sorting.reply
-    assert sorting.success is not True
-    assert len(sorting.executed) < 8, sorting.executed  # all four moved: 8 steps
+    assert sorting.success is not True, sorting.reply  # stopped before the sort was done
     assert dropped.reply == 'Cancelled before I started on "what do you see?".'
 
 

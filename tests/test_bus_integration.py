@@ -13,7 +13,7 @@ from bench.bus import BenchCount, BenchStart
 from bus import keys
 from bus.liveliness import LiveService, list_alive, watch_alive
 from bus.messages import ErrorReply, Ping, ServiceInfo
-from bus.rpc import ServiceError, ServiceUnavailable, request
+from bus.rpc import STALL_ENV, STALL_EXIT_CODE, ServiceError, ServiceUnavailable, request
 from bus.schema import decode
 from bus.session import BusConfig, open_session
 from tests.conftest import REPO, wait_listening, wait_until
@@ -71,6 +71,19 @@ def test_request_to_a_slow_queryable_times_out(procs, session):
     with pytest.raises(ServiceUnavailable) as caught:
         request(session, keys.bench("slow"), Ping(seq=1), Ping, service="slow", timeout_s=0.5)
     assert "slow did not answer" in str(caught.value) and "within 0.5 s" in str(caught.value)
+
+
+def test_a_stalled_handler_ends_its_process_so_liveliness_tells_the_truth(procs, session):
+    """Issue 15's probe froze the sim's worker while its liveliness token stayed up, so the
+    supervisor never restarted it: a handler busy past TABLETALK_STALL_S exits instead."""
+    slow = procs.start([sys.executable, str(REPO / "tests" / "slow_service.py"), "30"],
+                       env={STALL_ENV: "2"})  # fmt: skip
+    wait_until(lambda: LiveService("slow", "t") in list_alive(session), 20)
+    with pytest.raises(ServiceUnavailable):
+        request(session, keys.bench("slow"), Ping(seq=1), Ping, service="slow", timeout_s=1.0)
+    assert slow.wait(timeout=20) == STALL_EXIT_CODE
+    assert "stalled; exiting to be restarted" in slow.stdout.read().decode()
+    wait_until(lambda: LiveService("slow", "t") not in list_alive(session), 10)
 
 
 def test_malformed_payload_gets_an_error_reply_and_the_service_keeps_serving(router, session):

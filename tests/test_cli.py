@@ -52,3 +52,8 @@ def test_unknown_command_is_refused():
 def test_a_bad_user_name_is_refused_before_the_tui_starts():
     result = _tabletalk("tui", "--user", "a b", timeout=30)
     assert result.returncode == 2 and "bad user 'a b'" in result.stderr, result.stderr
+
+
+def test_ask_with_a_timeout_of_0_is_refused_before_anything_is_sent():
+    result = _tabletalk("ask", "--user", "a", "--timeout", "0", "hi", timeout=30)
+    assert result.returncode == 2 and "must be more than 0 seconds" in result.stderr

@@ -101,7 +101,7 @@ def test_scene_questions_are_answered_from_the_observation(obs, model):
     assert on_red.startswith("On the big red cube") and "the red cube (<obj_4>)" in on_red
     under = ask("under", ObjectRef(color="red", size="small", said="the small red cube")).text
     assert under.endswith("is on the big red cube (<obj_1>).")
-    assert ask("where", ObjectRef(name="bowl", said="the bowl")).text.startswith("the bowl")
+    assert ask("where", ObjectRef(name="bowl", said="the bowl")).text.startswith("The bowl")
     assert ask("holding").text == "I'm not holding anything."
     assert ask("other", ObjectRef(color="red")).text == CANNOT_TELL
     assert ask("which", ObjectRef(color="red", said="the red one")).clarify.startswith("Which")
