@@ -21,7 +21,7 @@ import sys
 import tempfile
 import threading
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import msgspec
@@ -29,7 +29,6 @@ import msgspec
 from bench.harness import Progress, Row, median
 from bus import credentials
 from bus.chat import AssistantUnavailable, ChatClient
-from bus.liveliness import list_alive
 from bus.profiles_client import ProfilesClient
 from bus.session import BusConfig, open_session
 from tabletalk.doctor import check
@@ -41,7 +40,7 @@ UP_TIMEOUT_S = 120.0
 RECOVERY_TIMEOUT_S = 60.0
 SETTLE_S = 15.0  # after the last kill, before the profiles are checked
 CLEAR_WORDS = ("not available", "not answering", "restarted", "went away", "unavailable",
-               "did not answer", "isn't running", "is not running")  # fmt: skip
+               "did not answer", "isn't running", "is not running", "did not take up")  # fmt: skip
 
 
 @dataclass(frozen=True)
@@ -94,7 +93,7 @@ class _Tally:
     completed: int = 0
     failed_clear: int = 0
     silent: int = 0
-    hangs: list[str] | None = None
+    hangs: list[str] = field(default_factory=list)
 
     def window(self, seconds: float) -> Window:
         turns = self.completed + self.failed_clear + self.silent
@@ -136,7 +135,7 @@ class _Person(threading.Thread):
                         tally.failed_clear += 1
                     else:
                         tally.silent += 1
-                        (tally.hangs or []).append(f"{self.person}: {text!r}: {said}")
+                        tally.hangs.append(f"{self.person}: {text!r}: {said}")
                     time.sleep(1.0)
                     continue
                 if any(w in summary.reply for w in CLEAR_WORDS):
@@ -155,13 +154,6 @@ def _up(endpoint: str, folder: Path, db: Path) -> subprocess.Popen[bytes]:
         [sys.executable, "-m", "tabletalk", "up", "--headless"], env=env,
         stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True,
     )  # fmt: skip
-
-
-def _all_up(session, roles: set[str]) -> bool:
-    try:
-        return roles <= {s.role for s in list_alive(session)}
-    except Exception:  # the router itself is down
-        return False
 
 
 def run(config: ChaosConfig, progress: Progress) -> ChaosResult:
@@ -190,14 +182,10 @@ def run(config: ChaosConfig, progress: Progress) -> ChaosResult:
 def _chaos(config, rng, endpoint, deployment, people, admin, progress) -> ChaosResult:
     roles = set(expected_roles())
     progress(f"chaos: starting the stack on {endpoint}")
-    deadline = time.monotonic() + UP_TIMEOUT_S
-    with open_session(admin) as session:
-        while not _all_up(session, roles):
-            if time.monotonic() > deadline:
-                raise RuntimeError(f"the stack did not come up within {UP_TIMEOUT_S:g} s")
-            time.sleep(0.5)
+    if _recovery(admin, roles, time.monotonic(), UP_TIMEOUT_S) >= UP_TIMEOUT_S:
+        raise RuntimeError(f"the stack did not come up within {UP_TIMEOUT_S:g} s")
     stop = threading.Event()
-    tallies = {"calm": _Tally(hangs=[]), "chaos": _Tally(hangs=[])}
+    tallies = {"calm": _Tally(), "chaos": _Tally()}
     phase = ["calm"]
     crowd = [
         _Person(name, BusConfig(router=endpoint, user=name, password=deployment.password(name)),
@@ -220,7 +208,7 @@ def _chaos(config, rng, endpoint, deployment, people, admin, progress) -> ChaosR
             continue
         os.kill(pid, signal.SIGKILL)
         kills[victim] += 1
-        recoveries.append(_recovery(admin, roles, time.monotonic()))
+        recoveries.append(_recovery(admin, roles, time.monotonic(), replaced=(victim, pid)))
         left = max(0.0, ends - time.monotonic())
         progress(f"chaos: killed {victim}, back in {recoveries[-1]:.1f} s ({left:.0f} s left)")
     stop.set()
@@ -237,7 +225,7 @@ def _chaos(config, rng, endpoint, deployment, people, admin, progress) -> ChaosR
         max_recovery_s=round(max(recoveries, default=0.0), 2),
         recovery_p50_s=round(median(recoveries), 2) if recoveries else 0.0,
         baseline=calm.window(config.calm_s), chaos=chaos.window(60.0 * config.minutes),
-        hangs=(calm.hangs or [])[:5] + (chaos.hangs or [])[:5],
+        hangs=calm.hangs[:5] + chaos.hangs[:5],
     )  # fmt: skip
 
 
@@ -250,18 +238,29 @@ def _pid_of(admin: BusConfig, role: str) -> int | None:
     return next((s.pid for s in report.services if s.role == role and s.pid), None)
 
 
-def _recovery(admin: BusConfig, roles: set[str], killed_at: float) -> float:
-    """Seconds from the kill until every role is alive again (a fresh session each try:
-    a killed router takes every session's routes with it)."""
-    while time.monotonic() - killed_at < RECOVERY_TIMEOUT_S:
+def _recovery(
+    admin: BusConfig,
+    roles: set[str],
+    since: float,
+    limit_s: float = RECOVERY_TIMEOUT_S,
+    replaced: tuple[str, int] | None = None,
+) -> float:
+    """Seconds from ``since`` (a kill, the start) until every role answers, the killed one
+    (``replaced``: role, pid) from a new process (its old token may linger a moment). A
+    fresh session each try: the router may not be up, and a killed one takes every
+    session's routes with it."""
+    while time.monotonic() - since < limit_s:
         try:
             with open_session(admin) as session:
-                if _all_up(session, roles):
-                    return time.monotonic() - killed_at
+                report = check(session, admin, sorted(roles))
         except Exception:
-            pass
+            report = None
+        if report is not None and report.ok:
+            pids = {s.role: s.pid for s in report.services if not s.error}
+            if replaced is None or pids.get(replaced[0]) not in (None, replaced[1]):
+                return time.monotonic() - since
         time.sleep(0.25)
-    return RECOVERY_TIMEOUT_S
+    return limit_s
 
 
 def _check_preferences(admin: BusConfig, crowd: list[_Person]) -> tuple[int, int]:

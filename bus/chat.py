@@ -23,6 +23,11 @@ from bus.schema import DecodeFailure, decode, encode
 ASSISTANT_ROLE = "assistant"
 DEFAULT_TURN_TIMEOUT_S = 300.0
 EVENT_DEPTH = 4096
+TAKEN_UP_S = 30.0  # a turn none of whose events came by then was lost on the way
+NOT_TAKEN_UP = (
+    "the assistant did not take up the message within {s:g} s (it or the router was "
+    "restarting as it was sent, so it was lost); say it again"
+)
 ASSISTANT_LEFT = (
     "the assistant went away during this turn (it is restarting, or the router is), so the "
     "turn is lost; say it again once `tabletalk doctor` shows the assistant back"
@@ -99,10 +104,14 @@ class ChatClient:
             raise ValueError(f"bad timeout {timeout_s!r}: must be > 0 seconds")
         self._assistant_left.clear()
         message_id = self.send(text)
-        deadline = time.monotonic() + timeout_s
+        sent = time.monotonic()
+        deadline = sent + timeout_s
+        heard = False  # any event of this turn yet
         while True:
             if self._assistant_left.is_set():  # it died, or the router did: nothing will come
                 raise AssistantUnavailable(ASSISTANT_LEFT)
+            if not heard and time.monotonic() - sent > min(TAKEN_UP_S, timeout_s):
+                raise AssistantUnavailable(NOT_TAKEN_UP.format(s=min(TAKEN_UP_S, timeout_s)))
             left = deadline - time.monotonic()
             if left <= 0:
                 self.cancel(message_id)
@@ -116,6 +125,7 @@ class ChatClient:
                 continue
             if event.message_id != message_id:
                 continue
+            heard = True
             if on_event is not None:
                 on_event(event)
             if event.kind == "error" and event.seq == 0:
