@@ -17,12 +17,13 @@ import zenoh
 
 from bus import keys
 from bus.assistant_messages import DEFAULT_ROBOT, AssistantEvent, ChatMessage, TurnSummary
-from bus.liveliness import LiveService, list_alive, watch_alive
+from bus.liveliness import LiveService, watch_alive
 from bus.schema import DecodeFailure, decode, encode
 
 ASSISTANT_ROLE = "assistant"
 DEFAULT_TURN_TIMEOUT_S = 300.0
 EVENT_DEPTH = 4096
+ALIVE_WAIT_S = 2.0  # how long assistant_alive waits for the watch's first report
 TAKEN_UP_S = 30.0  # a turn none of whose events came by then was lost on the way
 NOT_TAKEN_UP = (
     "the assistant did not take up the message within {s:g} s (it or the router was "
@@ -53,11 +54,20 @@ class ChatClient:
         self._thread = threading.Thread(target=self._pump, name=f"chat-{user}", daemon=True)
         self._thread.start()
         self._assistant_left = threading.Event()  # set when an assistant's token goes
+        self._assistants: set[str] = set()  # the assistants alive now, from the watch
+        self._changed = threading.Condition()
         self._watch = watch_alive(session, self._on_alive)
 
     def _on_alive(self, service: LiveService, alive: bool) -> None:
-        if service.role == ASSISTANT_ROLE and not alive:
-            self._assistant_left.set()
+        if service.role != ASSISTANT_ROLE:
+            return
+        with self._changed:
+            if alive:
+                self._assistants.add(service.id)
+            else:
+                self._assistants.discard(service.id)
+                self._assistant_left.set()
+            self._changed.notify_all()
 
     def _pump(self) -> None:
         for sample in self._subscriber:
@@ -68,8 +78,12 @@ class ChatClient:
             except DecodeFailure:
                 continue  # not ours to fix: the assistant's own events always decode
 
-    def assistant_alive(self) -> bool:
-        return any(s.role == ASSISTANT_ROLE for s in list_alive(self.session))
+    def assistant_alive(self, wait_s: float = ALIVE_WAIT_S) -> bool:
+        """Whether an assistant holds its liveliness token (the watch's history reports the
+        ones alive when it started; a second liveliness query right after it could miss
+        them)."""
+        with self._changed:
+            return self._changed.wait_for(lambda: bool(self._assistants), wait_s)
 
     def send(self, text: str, cancels: str = "") -> str:
         """Publish one message (or, with ``cancels``, the cancel of that turn); returns its
