@@ -14,6 +14,8 @@ import os
 import subprocess
 import sys
 import threading
+from collections.abc import Iterator
+from dataclasses import dataclass
 from pathlib import Path
 
 import pytest
@@ -37,33 +39,40 @@ from bus.sim_messages import (
     Disturbance,
     Observation,
     ResetRequest,
-    Scene,
-    SceneObject,
     StateRequest,
 )
-from tasks.goals import StackGoal
+from tabletalk.local_graph import free_endpoint
 from tests.conftest import Processes, wait_listening, wait_until
 
 REFUSED_S = 1.5  # a query the router drops finds nobody: it ends after its timeout
 
 
-@pytest.fixture
-def deployment(tmp_path: Path, endpoint: str) -> tuple[Path, credentials.Deployment]:
-    folder = tmp_path / "auth"
-    credentials.ensure(folder, endpoint)
-    credentials.add_person(folder, "ann")
-    deployment, _ = credentials.add_person(folder, "bob")
-    return folder, deployment
+@dataclass(frozen=True)
+class Secured:
+    """One stack for the module: a router with the deployment's credentials and access
+    control, a sim and a profiles service, each joined as its role; ann and bob are people."""
+
+    endpoint: str
+    deployment: tuple[Path, credentials.Deployment]
 
 
-@pytest.fixture
-def secured(deployment, endpoint: str, tmp_path: Path):
-    folder, _ = deployment
+def _secured_env(endpoint: str, folder: Path, tmp_path: Path) -> dict[str, str]:
+    """The environment of processes that join with the deployment in ``folder``."""
     env = {**os.environ, "TABLETALK_ROUTER": endpoint, "PYTHONUNBUFFERED": "1",
            credentials.AUTH_ENV: str(folder), "TABLETALK_PROFILES_DB": str(tmp_path / "p.db"),
            "MUJOCO_GL": "egl", "HF_HUB_OFFLINE": "1"}  # fmt: skip
     env.pop("TABLETALK_PARENT_PID", None)
-    procs = Processes(env)
+    return env
+
+
+@pytest.fixture(scope="module")
+def secured(tmp_path_factory) -> Iterator[Secured]:
+    tmp_path, endpoint = tmp_path_factory.mktemp("secured"), free_endpoint()
+    folder = tmp_path / "auth"
+    credentials.ensure(folder, endpoint)
+    credentials.add_person(folder, "ann")
+    deployment = (folder, credentials.add_person(folder, "bob")[0])
+    procs = Processes(_secured_env(endpoint, folder, tmp_path))
     try:
         procs.tabletalk("router")
         wait_listening(int(endpoint.rsplit(":", 1)[1]))
@@ -72,7 +81,7 @@ def secured(deployment, endpoint: str, tmp_path: Path):
         procs.start(procs_argv("profiles"), env={credentials.IDENTITY_ENV: "profiles"})
         with _as(deployment, endpoint, credentials.ADMIN) as admin:
             wait_until(lambda: {s.role for s in list_alive(admin)} >= {"sim", "profiles"}, 60)
-        yield
+        yield Secured(endpoint, deployment)
     finally:
         procs.close()
 
@@ -95,14 +104,16 @@ def _answers(session: zenoh.Session, key: str, message, reply_type) -> bool:
     return True
 
 
-def test_no_credentials_or_a_wrong_password_is_not_admitted(secured, deployment, endpoint):
+def test_no_credentials_or_a_wrong_password_is_not_admitted(secured):
+    endpoint, deployment = secured.endpoint, secured.deployment
     with pytest.raises(RouterUnreachable, match="admits only a deployment's credentials"):
         open_session(BusConfig(router=endpoint))
     with pytest.raises(RouterUnreachable, match="refused the credentials of 'ann'"):
         _as(deployment, endpoint, "ann", password="not-her-password")
 
 
-def test_a_person_reaches_only_their_own_keys_and_the_scene(secured, deployment, endpoint):
+def test_a_person_reaches_only_their_own_keys_and_the_scene(secured):
+    endpoint, deployment = secured.endpoint, secured.deployment
     with _as(deployment, endpoint, credentials.ADMIN) as admin:
         sim = SimClient(admin, "sim")
         sim.reset(ResetRequest(seed=2, objects=3))
@@ -137,49 +148,6 @@ def test_a_person_reaches_only_their_own_keys_and_the_scene(secured, deployment,
         assert [p.words for p in view.preferences] == ["call me Bob"]  # not erased
         after = SimClient(admin, "sim").state()
         assert after.world == before.world and after.disturbances == before.disturbances
-
-
-def test_the_whole_graph_runs_under_its_credentials_and_a_person_gets_a_job_done(
-    deployment, endpoint, tmp_path
-):
-    """`tabletalk up` with credentials: every service joins as its role under the router's
-    access control, and a person's `ask` (their own credentials) moves the robot, judged
-    on the sim's state; a process without credentials cannot even join."""
-    folder, d = deployment
-    env = {**os.environ, "TABLETALK_ROUTER": endpoint, "PYTHONUNBUFFERED": "1",
-           credentials.AUTH_ENV: str(folder), "TABLETALK_PROFILES_DB": str(tmp_path / "p.db"),
-           "MUJOCO_GL": "egl", "HF_HUB_OFFLINE": "1"}  # fmt: skip
-    env.pop("TABLETALK_PARENT_PID", None)
-    procs = Processes(env)
-    try:
-        procs.tabletalk("up", "--headless")
-        doctor = procs.run("doctor", "--json", "--wait", "120", timeout=150)
-        assert doctor.returncode == 0, doctor.stdout + doctor.stderr
-        with _as(deployment, endpoint, credentials.ADMIN) as admin:
-            obs = SimClient(admin, "sim").reset(ResetRequest(scene=TWO_BLOCKS))
-        red, blue = (next(o.id for o in obs.objects if o.color == c) for c in ("red", "blue"))
-        said = procs.run("ask", "--user", "ann", "--json", "put the red block on the blue one",
-                         timeout=240)  # fmt: skip
-        assert said.returncode == 0, said.stderr[-2000:]
-        with _as(deployment, endpoint, credentials.ADMIN) as admin:
-            assert StackGoal(red, blue).holds(SimClient(admin, "sim").state())
-        anonymous = procs.run("sim", "state", timeout=60)  # no credentials at all
-        assert anonymous.returncode == 0  # (the operator's, from TABLETALK_AUTH)
-        env_off = {**env, credentials.AUTH_ENV: "off"}
-        refused = subprocess.run(procs_argv("sim", "state"), env=env_off, capture_output=True,
-                                 text=True, timeout=60)  # fmt: skip
-        assert refused.returncode != 0 and "admits only a deployment" in refused.stderr
-        assert d.password("ann") not in said.stdout + said.stderr
-    finally:
-        procs.close()
-
-
-TWO_BLOCKS = Scene(
-    objects=[
-        SceneObject(kind="block", color="red", shape="cube", size="large", position=[0.12, -0.05]),
-        SceneObject(kind="block", color="blue", shape="cube", size="large", position=[-0.1, -0.08]),
-    ]
-)
 
 
 def test_across_hosts_the_bus_is_mutual_tls_with_the_deployments_own_ca(

@@ -487,19 +487,19 @@ def test_a_missing_simulator_is_named_plainly(session):
     assert "the simulator (robot nosuch) is not available" in summary.reply
 
 
-def test_the_model_host_killed_mid_episode_is_reported_then_work_resumes(session, stack):
-    obs = reset(session, ONE_RED)
-    red, blue = by_color(obs, "red"), by_color(obs, "blue")
+def _stack_while_killing(session, user: str, victim, restart) -> tuple[list, list]:
+    """ "put the red block on the blue one", ``victim`` (a process) killed -9 after the first
+    step, ``restart`` called once the turn says it is not answering: (result, events)."""
     events: list[AssistantEvent] = []
     killed = threading.Event()
 
     def on_event(event: AssistantEvent) -> None:
         events.append(event)
         if event.kind == "step_finished" and not killed.is_set():
-            os.killpg(stack.model.pid, signal.SIGKILL)  # type: ignore[attr-defined]
+            os.killpg(victim().pid, signal.SIGKILL)
             killed.set()
 
-    with ChatClient(session, "hal") as chat:
+    with ChatClient(session, user) as chat:
         result: list = []
         worker = threading.Thread(
             target=lambda: result.append(
@@ -510,8 +510,15 @@ def test_the_model_host_killed_mid_episode_is_reported_then_work_resumes(session
         wait_until(
             lambda: any(e.kind == "status" and "not answering" in e.text for e in events), 60, 0.1
         )
-        stack.start_model()
+        restart()
         worker.join(TURN_S)
+    return result, events
+
+
+def test_the_model_host_killed_mid_episode_is_reported_then_work_resumes(session, stack):
+    obs = reset(session, ONE_RED)
+    red, blue = by_color(obs, "red"), by_color(obs, "blue")
+    result, events = _stack_while_killing(session, "hal", lambda: stack.model, stack.start_model)
     statuses = [e.text for e in events if e.kind == "status"]
     assert any("model host is not answering" in s for s in statuses), statuses
     assert any("back" in s for s in statuses), statuses
@@ -523,27 +530,7 @@ def test_a_sim_restarted_mid_episode_stops_the_job_instead_of_acting_on_a_new_ta
     """Issue 15's probe: a restarted sim comes back with its seed scene, and the executor
     carried on by object id and reported "Done" for a table that showed something else."""
     reset(session, ONE_RED)
-    events: list[AssistantEvent] = []
-    killed = threading.Event()
-
-    def on_event(event: AssistantEvent) -> None:
-        events.append(event)
-        if event.kind == "step_finished" and not killed.is_set():
-            os.killpg(stack.sim.pid, signal.SIGKILL)  # type: ignore[attr-defined]
-            killed.set()
-
-    with ChatClient(session, "ian") as chat:
-        result: list = []
-        worker = threading.Thread(
-            target=lambda: result.append(
-                chat.ask("put the red block on the blue one", TURN_S, on_event)
-            )
-        )
-        worker.start()
-        wait_until(lambda: any(e.kind == "status" and "not answering" in e.text
-                               for e in events), 60, 0.1)  # fmt: skip
-        stack.start_sim()
-        worker.join(TURN_S)
+    result, events = _stack_while_killing(session, "ian", lambda: stack.sim, stack.start_sim)
     assert result and result[0].success is not True, result
     assert "was reset or restarted" in result[0].reply, result[0].reply
     steps = [e for e in events if e.kind == "step_finished"]

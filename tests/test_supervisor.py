@@ -6,8 +6,11 @@ import io
 import json
 import os
 import signal
+import subprocess
+import sys
 import threading
 
+from bus import credentials
 from bus.session import BusConfig
 from tabletalk import services
 from tabletalk.services import ServiceSpec
@@ -58,7 +61,15 @@ def test_doctor_names_a_missing_service(router, procs):
     assert report["missing"] == ["nosuchservice"] and not report["ok"]
 
 
-def test_up_restarts_a_killed_child_and_stops_cleanly(procs):
+def test_up_restarts_a_killed_child_and_stops_cleanly(procs, tmp_path, endpoint):
+    """Under the deployment's credentials, as `make run` starts it: the router, killed and
+    restarted, admits every service again, a person's `ask` (their own credentials) then
+    stacks the seed scene's red block on its blue one, judged on the sim's state, and a
+    process without credentials cannot even join."""
+    folder = tmp_path / "auth"
+    credentials.ensure(folder, endpoint)
+    credentials.add_person(folder, "ann")
+    procs.env[credentials.AUTH_ENV] = str(folder)
     up = procs.tabletalk("up", "--headless")
     code, report = _doctor(procs, wait=UP_READY_S)
     assert code == 0, report
@@ -74,6 +85,18 @@ def test_up_restarts_a_killed_child_and_stops_cleanly(procs):
         return code == 0 and victim in pids and pids[victim] != before[victim]
 
     wait_until(back, BACK_WITHIN_S, interval_s=0.5)
+    said = procs.run("ask", "--user", "ann", "--json", "put the red block on the blue one",
+                     timeout=240)  # fmt: skip
+    assert said.returncode == 0, said.stderr[-2000:]
+    state = json.loads(procs.run("sim", "state", "--json").stdout)
+    ids = {o["color"]: o["id"] for o in state["objects"]}
+    red = next(o for o in state["objects"] if o["color"] == "red")
+    assert red["resting_on"] == ids["blue"], state
+    anonymous = subprocess.run(
+        [sys.executable, "-m", "tabletalk", "sim", "state"], capture_output=True, text=True,
+        env={**procs.env, credentials.AUTH_ENV: "off"}, timeout=60,
+    )  # fmt: skip
+    assert anonymous.returncode != 0 and "admits only a deployment" in anonymous.stderr
     after = _service_pids(_doctor(procs)[1])
 
     up.send_signal(signal.SIGINT)  # Ctrl-C, as a person stops it
