@@ -29,7 +29,8 @@ from tabletalk.services import ServiceSpec
 
 POLL_S = 0.1
 BACKOFF_S = (0.5, 1.0, 2.0, 4.0, 8.0)
-HEALTHY_AFTER_S = 30.0  # a child up this long has its backoff reset
+HEALTHY_AFTER_S = 10.0  # a child up this long was not crash-looping: its backoff is reset (a
+# kill -9 of a running service is restarted after the first step, not an escalated one)
 MAX_CRASHES = 5
 CRASH_WINDOW_S = 60.0
 SLOW_RETRY_S = 30.0  # the retry period of a child that died MAX_CRASHES times in the window
