@@ -114,14 +114,16 @@ class UserWorker:
                 self.cancelled.add(message_id)
 
     def _next(self) -> ChatMessage | None:
-        try:
-            return self.inbox.get(timeout=self.idle_s)
-        except queue.Empty:
-            with self._lock:
-                if self.inbox.empty():
-                    self.thread = None
-                    return None
-            return self._next()
+        """The next message, or None once idle for ``idle_s`` (the thread then ends; a put
+        under the lock either lands before this check or starts a new thread)."""
+        while True:
+            try:
+                return self.inbox.get(timeout=self.idle_s)
+            except queue.Empty:
+                with self._lock:
+                    if self.inbox.empty():
+                        self.thread = None
+                        return None
 
     def _loop(self) -> None:
         while (message := self._next()) is not None:

@@ -101,7 +101,7 @@ def ensure(folder: Path, router: str) -> Deployment:
     for role in ROLES:
         deployment.roles.setdefault(role, _password())
     deployment.router = router
-    _save(folder, deployment)
+    write(folder, deployment)
     return deployment
 
 
@@ -116,7 +116,7 @@ def add_person(folder: Path, name: str) -> tuple[Deployment, bool]:
     added = name not in deployment.people
     if added:
         deployment.people[name] = _password()
-        _save(folder, deployment)
+        write(folder, deployment)
     return deployment, added
 
 
@@ -125,12 +125,8 @@ def _password() -> str:
 
 
 def write(folder: Path, deployment: Deployment) -> None:
-    """``deployment`` as ``folder``'s credentials (e.g. one person's, for their machine)."""
-    _save(folder, deployment)
-
-
-def _save(folder: Path, deployment: Deployment) -> None:
-    """Both files, each written whole (a temp file renamed over it), readable by the owner
+    """``deployment`` as ``folder``'s credentials (also one person's, for their machine):
+    both files, each written whole (a temp file renamed over it), readable by the owner
     only."""
     folder.mkdir(parents=True, exist_ok=True)
     folder.chmod(0o700)

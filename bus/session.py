@@ -53,7 +53,7 @@ class BusConfig:
         from the deployment's folder (bus.credentials), as ``person`` where they have their
         own, else as ``TABLETALK_IDENTITY`` (a service the supervisor started) or the
         operator."""
-        endpoint = router or os.environ.get(ROUTER_ENV) or DEFAULT_ROUTER
+        endpoint = router_endpoint(router)
         chosen = mode or os.environ.get(MODE_ENV) or "client"
         folder, deployment = _deployment_for(endpoint)
         if deployment is None:
@@ -112,6 +112,11 @@ class BusConfig:
         dictionary = {"dictionary_file": str(folder / credentials.DICTIONARY_FILE)}
         config.insert_json5("transport/auth/usrpwd", json.dumps(dictionary))
         config.insert_json5("access_control", json.dumps(access_control(deployment)))
+
+
+def router_endpoint(flag: str | None = None) -> str:
+    """The router to join: the flag, else ``TABLETALK_ROUTER``, else the default."""
+    return flag or os.environ.get(ROUTER_ENV) or DEFAULT_ROUTER
 
 
 def _deployment_for(router: str) -> tuple[Path | None, credentials.Deployment | None]:

@@ -12,6 +12,7 @@ import uuid
 import mujoco
 import numpy as np
 
+from bus.sim_client import WorldChanged
 from bus.sim_messages import Disturbance, Observation, ResetRequest, Scene, SkillResult
 from sim_host import constants as C
 from sim_host.geometry import free_point, spiral
@@ -121,9 +122,15 @@ class TabletopEnv:
         assert self.sim is not None, "reset() first"
         return self.sim
 
-    def do(self, text: str) -> SkillResult:
+    def do(self, text: str, world: str = "") -> SkillResult:
         """Run one skill given as text; ValueError if the text is malformed or names an
-        object that does not exist. A skill that runs but fails returns ok=False."""
+        object that does not exist, WorldChanged if ``world`` is set and names another table
+        than this one. A skill that runs but fails returns ok=False."""
+        if world and world != self.world:
+            raise WorldChanged(
+                f"world changed: this table is {self.world}, not {world} (the sim was reset or "
+                "restarted since)"
+            )
         skill = parse_skill(text, self.n_objects)
         assert self.skills is not None
         outcome = self.skills.run(skill)
@@ -149,9 +156,9 @@ class TabletopEnv:
             impulse = disturbance.impulse
             if impulse is None or len(impulse) != 2 or not all(math.isfinite(v) for v in impulse):
                 raise ValueError(f"a push needs impulse [vx, vy] in m/s, got {impulse}")
-            if math.hypot(*impulse) > C.MAX_PUSH_SPEED:
+            if (speed := math.hypot(*impulse)) > C.MAX_PUSH_SPEED:
                 raise ValueError(
-                    f"push impulse {list(impulse)} is {math.hypot(*impulse):.3g} m/s; at most "
+                    f"push impulse {list(impulse)} is {speed:.3g} m/s; at most "
                     f"{C.MAX_PUSH_SPEED:g} m/s"
                 )
             sim.add_velocity(obj, [float(impulse[0]), float(impulse[1]), 0.0])

@@ -27,6 +27,7 @@ from bus.node import ServiceNode
 from bus.rpc import RequestRejected, serve
 from bus.schema import DecodeFailure, decode_request, encode
 from bus.session import BusConfig
+from bus.sim_client import WorldChanged
 from bus.sim_messages import (
     CameraMeta,
     Disturbance,
@@ -119,12 +120,10 @@ class SimServer:
 
     def skill(self, request: SkillRequest) -> SkillResult:
         def job() -> SkillResult:
-            if request.world and request.world != self.env.world:
-                raise RequestRejected(
-                    f"world changed: this table is {self.env.world}, not {request.world} (the "
-                    "sim was reset or restarted since)", field="$.world", value=request.world,
-                )  # fmt: skip
-            result = self.env.do(request.text)
+            try:
+                result = self.env.do(request.text, request.world)
+            except WorldChanged as changed:  # the client tells it apart by the field
+                raise RequestRejected(str(changed), field="$.world", value=request.world) from None
             return msgspec.structs.replace(result, observation=self._observation())
 
         try:

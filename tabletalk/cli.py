@@ -7,7 +7,7 @@ import logging
 import os
 import sys
 
-from bus.session import DEFAULT_ROUTER, MODES, ROUTER_ENV, BusConfig, RouterUnreachable
+from bus.session import MODES, BusConfig, RouterUnreachable, router_endpoint
 from tabletalk import assistant_commands, profile_commands
 
 LOG_FORMAT = "%(asctime)s %(levelname).1s %(name)s: %(message)s"
@@ -27,7 +27,7 @@ def cmd_router(args: argparse.Namespace) -> int:
 
     folder = credentials.folder_from_env()
     if folder is not None:  # compose: the router makes the deployment's credentials
-        credentials.ensure(folder, args.router or os.environ.get(ROUTER_ENV) or DEFAULT_ROUTER)
+        credentials.ensure(folder, router_endpoint(args.router))
     router.main(_bus_config(args), listen=args.listen)
     return 0
 
@@ -36,7 +36,7 @@ def cmd_up(args: argparse.Namespace) -> int:
     from bus import certs
     from tabletalk import services, supervisor
 
-    router = args.router or os.environ.get(ROUTER_ENV) or DEFAULT_ROUTER
+    router = router_endpoint(args.router)
     try:
         auth = supervisor.deployment_credentials(router, None if args.headless else args.user)
         if router.startswith("tls/") and not os.environ.get(certs.CERTS_ENV):

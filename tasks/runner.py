@@ -17,7 +17,7 @@ from typing import Protocol
 import msgspec
 import numpy as np
 
-from bus.sim_client import DisturbanceRefused, SceneRefused, SkillRefused, WorldChanged
+from bus.sim_client import DisturbanceRefused, SceneRefused, SkillRefused
 from bus.sim_messages import Disturbance, Observation, ResetRequest, SkillResult
 from tasks.base import Episode, Rejected, Split, StepRecord, Task
 from tasks.episode import STRICT, Policy, run_instruction
@@ -78,10 +78,8 @@ class LocalSimClient:
             raise SceneRefused(str(error)) from None
 
     def skill(self, text: str, world: str = "") -> SkillResult:
-        if world and world != self.env.world:
-            raise WorldChanged(f"world changed: this table is {self.env.world}, not {world}")
         try:
-            return self.env.do(text)
+            return self.env.do(text, world)
         except ValueError as error:
             raise SkillRefused(str(error)) from None
 
