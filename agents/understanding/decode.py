@@ -21,6 +21,9 @@ gold ones, so both read a sentence by the same rules:
   (REL + ANCHOR [+ ANCHOR2]) of an action that puts something down is the target ("put X to
   the left of Y"). Every other relation describes the object span just before it ("the block
   left of the cube").
+- a constraint is said once however many spans say it: a clause span of a kind already
+  said, where one of the two names no object, is that clause's other words ("no more |
+  than two high", "leave | the phone | alone"); two that name different objects stay two.
 - attributes inside an object span come from :func:`agents.understanding.lexicon.normalise`.
 """
 
@@ -50,6 +53,31 @@ GIVE = "give"
 QUESTION_END = "?"
 FRONTED_PRONOUNS = frozenset({"it", "that", "this"})
 PARTICLES = frozenset({"up", "down", "away", "over", "back", "around"})
+
+
+def _said_once(clauses: list[Clause]) -> list[Clause]:
+    """The message's constraints, each once: a clause of a kind already kept merges into it
+    when either names no object or both name the same one (the kept one takes the object)."""
+    kept: list[Clause] = []
+    for clause in clauses:
+        same = next(
+            (
+                i for i, k in enumerate(kept)
+                if k.kind == clause.kind
+                and (k.object is None or clause.object is None or k.object == clause.object)
+            ),
+            None,
+        )  # fmt: skip
+        if same is None:
+            kept.append(clause)
+            continue
+        first = kept[same]
+        kept[same] = Clause(
+            kind=first.kind,
+            object=first.object if first.object is not None else clause.object,
+            said=f"{first.said} {clause.said}".strip(),
+        )
+    return kept
 
 
 @dataclass
@@ -243,6 +271,6 @@ def decode(
         text=text,
         intent=intent,  # type: ignore[arg-type]
         actions=actions,
-        clauses=clauses if intent in ACTION_INTENTS else [],
+        clauses=_said_once(clauses) if intent in ACTION_INTENTS else [],
         question=question,
     )

@@ -201,3 +201,28 @@ def test_an_actions_said_keeps_its_particle() -> None:
     ws, tags = _tagged(text, [("pick", "V.pick"), ("the red cube", "SUBJ"), ("up please", "O")])
     (action,) = decode(ws, tags, "instruction", None, text).actions
     assert action.said == "pick the red cube up"
+
+
+def test_a_constraint_split_over_spans_is_one_clause_and_two_objects_stay_two() -> None:
+    text = "no more than two high please"
+    ws, tags = _tagged(text, [("no more than", "CL.max_height"), ("two high", "CL.max_height"),
+                              ("please", "O")])  # fmt: skip
+    (clause,) = decode(ws, tags, "preference", None, text).clauses
+    assert (clause.kind, clause.object) == ("max_height", None)
+    assert clause.said == "no more than two high"
+
+    text = "leave the phone alone"
+    ws, tags = _tagged(
+        text, [("leave", "CL.no_touch"), ("the phone", "AVOID"), ("alone", "CL.no_touch")]
+    )
+    (clause,) = decode(ws, tags, "preference", None, text).clauses
+    assert clause.kind == "no_touch" and clause.object is not None
+    assert clause.object.name == "phone"
+
+    text = "don't touch the phone or the cup"
+    ws, tags = _tagged(
+        text, [("don't touch", "CL.no_touch"), ("the phone", "AVOID"), ("or", "O"),
+               ("the cup", "AVOID")],
+    )  # fmt: skip
+    clauses = decode(ws, tags, "preference", None, text).clauses
+    assert [c.object.name for c in clauses if c.object is not None] == ["phone", "cup"]
