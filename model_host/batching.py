@@ -22,9 +22,16 @@ import torch
 from tokenizers import Tokenizer
 
 from bus.sim_messages import Observation
+from model_host import text_path
 from model_host.features import STATE_DIM, object_ids, state_matrix
-from model_host.model import FIRST_IMAGE_SLOT, IGNORE_INDEX, TEXT_SLOT, EmbodiedLMConfig
-from model_host.points import hide_point
+from model_host.model import (
+    FIRST_IMAGE_SLOT,
+    IGNORE_INDEX,
+    NO_TEXT,
+    TEXT_SLOT,
+    EmbodiedLMConfig,
+)
+from model_host.points import POINT, hide_point
 from model_host.tokenizer import BOS, EOS, OBS, PAD, knows_points, special_id
 from tasks.prompts import entity_prefix
 
@@ -38,11 +45,12 @@ class PromptFormat:
     referrals: bool = True  # "Obj j is <obj_j>" and state on every entity mention
     state: bool = True  # object slots carry φ_state
     image_tokens: int = 0  # TokenLearner tokens per frame in <observation> (0: no ViT)
+    text: bool = False  # the instruction's words carry the text encoder's states
 
     @classmethod
     def of(cls, config: EmbodiedLMConfig, referrals: bool = True) -> PromptFormat:
         tokens = config.n_learned_tokens if config.uses_vit else 0
-        return cls(referrals, config.uses_state, tokens)
+        return cls(referrals, config.uses_state, tokens, config.text_dim > 0)
 
 
 STATE_ONLY = PromptFormat()
@@ -58,6 +66,8 @@ class Encoded:
     states: np.ndarray  # (n_objects, STATE_DIM), rows in ascending object id
     image: np.ndarray | None = None  # (H, W, 3) uint8 camera frame, for the ViT
     point: str | None = None  # the table point the prompt names, read as <point> (points.py)
+    text_rows: list[int] | None = None  # per position, its row of text_states (NO_TEXT: none)
+    text_states: np.ndarray | None = None  # (n_words, TEXT_DIM): the instruction's words
 
 
 def full_prompt(obs: Observation, body: str, referrals: bool = True) -> str:
@@ -70,49 +80,75 @@ def encode_prompt(
     image: np.ndarray | None = None,
 ) -> Encoded:  # fmt: skip
     """[<bos>] + the full prompt with observation slots; ValueError for a prompt naming an
-    object the observation does not have, or an observation the model cannot read."""
+    object the observation does not have, or an observation the model cannot read. With
+    the text path the instruction's words carry the text encoder's states (text_path.py)."""
     if fmt.image_tokens and image is None:
         raise ValueError("this model reads camera frames: the request has none")
     referrals = fmt.referrals
     states = state_matrix(obs)
     ids_in_scene = object_ids(obs)
     row = {object_id: i for i, object_id in enumerate(ids_in_scene)}
-    prompt, point = hide_point(full_prompt(obs, body, referrals))
+    body, point = hide_point(body)
     if point is not None and not knows_points(tokenizer):
         raise ValueError(f"the prompt names the table point {point}; this model has not "
                          "learned to place at points (its tokenizer has no <point>)")  # fmt: skip
-    ids, slots = [special_id(tokenizer, BOS)], [TEXT_SLOT]
-    at = 0
+    ids, slots, text_rows = [special_id(tokenizer, BOS)], [TEXT_SLOT], [NO_TEXT]
 
     def text(piece: str) -> None:
         if piece:
             encoded = tokenizer.encode(piece).ids
             ids.extend(encoded)
             slots.extend([TEXT_SLOT] * len(encoded))
+            text_rows.extend([NO_TEXT] * len(encoded))
 
-    for match in PIECE_RE.finditer(prompt):
-        text(prompt[at : match.start()])
-        at = match.end()
-        if match.group(1) is not None:
-            j = int(match.group(1))
-            if j not in row:
-                raise ValueError(
-                    f"prompt names <obj_{j}> but the scene's objects are "
-                    f"{', '.join(f'<obj_{i}>' for i in ids_in_scene)}"
-                )
-            ids.append(special_id(tokenizer, f"<obj_{j}>"))
-            slots.append(row[j] if referrals and fmt.state else TEXT_SLOT)
-            continue
-        if fmt.state and referrals:  # every object, each position tagged with its entity token
-            ids.extend(special_id(tokenizer, f"<obj_{j}>") for j in ids_in_scene)
-            slots.extend(range(len(ids_in_scene)))
-        elif fmt.state:  # bare object embeddings, in id order
-            ids.extend([special_id(tokenizer, OBS)] * len(ids_in_scene))
-            slots.extend(range(len(ids_in_scene)))
-        ids.extend([special_id(tokenizer, OBS)] * fmt.image_tokens)  # the frame's tokens
-        slots.extend(FIRST_IMAGE_SLOT - k for k in range(fmt.image_tokens))
-    text(prompt[at:])
-    return Encoded(ids, slots, len(ids), states, image if fmt.image_tokens else None, point)
+    def entity(j: int, text_row: int = NO_TEXT) -> None:
+        if j not in row:
+            raise ValueError(
+                f"prompt names <obj_{j}> but the scene's objects are "
+                f"{', '.join(f'<obj_{i}>' for i in ids_in_scene)}"
+            )
+        ids.append(special_id(tokenizer, f"<obj_{j}>"))
+        slots.append(row[j] if referrals and fmt.state else TEXT_SLOT)
+        text_rows.append(text_row)
+
+    def pieces(prompt: str) -> None:
+        at = 0
+        for match in PIECE_RE.finditer(prompt):
+            text(prompt[at : match.start()])
+            at = match.end()
+            if match.group(1) is not None:
+                entity(int(match.group(1)))
+                continue
+            if fmt.state and referrals:  # every object, each position tagged with its entity
+                ids.extend(special_id(tokenizer, f"<obj_{j}>") for j in ids_in_scene)
+                slots.extend(range(len(ids_in_scene)))
+            elif fmt.state:  # bare object embeddings, in id order
+                ids.extend([special_id(tokenizer, OBS)] * len(ids_in_scene))
+                slots.extend(range(len(ids_in_scene)))
+            ids.extend([special_id(tokenizer, OBS)] * fmt.image_tokens)  # the frame's tokens
+            slots.extend(FIRST_IMAGE_SLOT - k for k in range(fmt.image_tokens))
+            text_rows.extend([NO_TEXT] * (len(ids) - len(text_rows)))
+        text(prompt[at:])
+
+    cut = text_path.split_body(body) if fmt.text else None
+    text_states = None
+    if cut is None:
+        pieces(full_prompt(obs, body, referrals))
+    else:
+        pieces(full_prompt(obs, cut.before.rstrip(), referrals))
+        said = text_path.words(cut.instruction)
+        text_states = text_path.word_states(said)
+        for k, word in enumerate(said):
+            found = PIECE_RE.fullmatch(word)
+            if found is not None and found.group(1) is not None:
+                entity(int(found.group(1)), k)
+                continue
+            ids.append(special_id(tokenizer, POINT if word == POINT else PAD))
+            slots.append(TEXT_SLOT)
+            text_rows.append(k)
+        pieces(cut.after)
+    return Encoded(ids, slots, len(ids), states, image if fmt.image_tokens else None, point,
+                   text_rows, text_states)  # fmt: skip
 
 
 def encode_example(
@@ -127,6 +163,7 @@ def encode_example(
     answer_ids = [*tokenizer.encode(" " + answer).ids, special_id(tokenizer, EOS)]
     encoded.ids.extend(answer_ids)
     encoded.slots.extend([TEXT_SLOT] * len(answer_ids))
+    encoded.text_rows.extend([NO_TEXT] * len(answer_ids))
     return encoded
 
 
@@ -139,6 +176,29 @@ class Batch:
     states: torch.Tensor  # (B, N, STATE_DIM)
     state_mask: torch.Tensor  # (B, N) bool
     images: torch.Tensor | None = None  # (B, 3, H, W) in [0, 1], for the ViT
+    text_rows: torch.Tensor | None = None  # (B, T) int64, NO_TEXT where no text state
+    text_states: torch.Tensor | None = None  # (B, W, TEXT_DIM), the instructions' words
+
+
+def text_tensors(
+    examples: list[Encoded], length: int, left: bool = False
+) -> tuple[torch.Tensor | None, torch.Tensor | None]:
+    """The examples' text rows (B, length), padded on the right (or ``left``), and their
+    word states (B, W, TEXT_DIM); (None, None) when no example has any."""
+    if all(e.text_states is None for e in examples):
+        return None, None
+    words = max(1, max(len(e.text_states) for e in examples if e.text_states is not None))
+    rows = torch.full((len(examples), length), NO_TEXT, dtype=torch.long)
+    states = torch.zeros((len(examples), words, text_path.TEXT_DIM))
+    for i, e in enumerate(examples):
+        t = len(e.text_rows)
+        if left:
+            rows[i, length - t :] = torch.tensor(e.text_rows)
+        else:
+            rows[i, :t] = torch.tensor(e.text_rows)
+        if e.text_states is not None:
+            states[i, : len(e.text_states)] = torch.from_numpy(e.text_states)
+    return rows, states
 
 
 def image_tensor(frames: list[np.ndarray]) -> torch.Tensor:
@@ -170,4 +230,6 @@ def collate(tokenizer: Tokenizer, examples: list[Encoded]) -> Batch:
     if frames and len(frames) != b:
         raise ValueError("a batch mixes examples with and without camera frames")
     images = image_tensor(frames) if frames else None
-    return Batch(idx, slots, targets, targets != IGNORE_INDEX, states, state_mask, images)
+    text_rows, text_states = text_tensors(examples, length)
+    return Batch(idx, slots, targets, targets != IGNORE_INDEX, states, state_mask, images,
+                 text_rows, text_states)  # fmt: skip

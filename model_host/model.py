@@ -11,7 +11,10 @@ encoder outputs living in the token-embedding space (PaLM-E, Driess et al. 2023)
   (φ_vit: a small ViT followed by TokenLearner, Ryoo et al. 2021).
 
 At an object position the token (the entity token <obj_j>) is embedded too and the object's
-state embedding is added to it; at an image position the token id is ignored.
+state embedding is added to it; at an image position the token id is ignored. With the
+text path (``text_dim`` > 0, model_host/text_path.py) a position whose ``text_rows[b, t]``
+is a row r >= 0 also adds the projection of ``text_states[b, r]``, a pretrained text
+encoder's state of one of the instruction's words.
 
 Training is prefix-LM: cross-entropy only where ``loss_mask`` is true (the answer).
 Decoding is greedy with a per-layer KV cache: :meth:`EmbodiedLM.generate` decodes examples
@@ -33,6 +36,7 @@ from torch.nn import functional as F
 
 TEXT_SLOT = -1  # obs_slots value for an ordinary text position
 FIRST_IMAGE_SLOT = -2  # obs_slots value -2 - k selects TokenLearner token k
+NO_TEXT = -1  # text_rows value for a position without a text-encoder state
 IGNORE_INDEX = -100  # target value that never contributes to the loss
 INIT_STD = 0.02  # nanoGPT / GPT-2 weight init
 MLP_EXPANSION = 4  # hidden width of a transformer MLP, in multiples of the embedding
@@ -61,6 +65,7 @@ class EmbodiedLMConfig:
     n_learned_tokens: int = 8  # TokenLearner output tokens per frame
     encoder: EncoderKind = "state"
     freeze_backbone: bool = False
+    text_dim: int = 0  # width of the text encoder's word states (0: no text path)
 
     def __post_init__(self) -> None:
         if self.encoder not in ("state", "vit", "both"):
@@ -262,6 +267,11 @@ class EmbodiedLM(nn.Module):
             StateEncoder(config.state_dim, config.n_embd) if config.uses_state else None
         )
         self.phi_vit = ViTEncoder(config) if config.uses_vit else None
+        self.phi_text = (
+            nn.Sequential(nn.LayerNorm(config.text_dim, eps=LN_EPS),
+                          nn.Linear(config.text_dim, config.n_embd))
+            if config.text_dim else None
+        )  # fmt: skip
 
         self.apply(self._init_weights)
         for name, p in self.named_parameters():
@@ -312,6 +322,8 @@ class EmbodiedLM(nn.Module):
         states: Tensor | None = None,
         state_mask: Tensor | None = None,
         images: Tensor | None = None,
+        text_rows: Tensor | None = None,
+        text_states: Tensor | None = None,
     ) -> Tensor:
         """Assemble the (B, T, n_embd) input: wte for text, encoder outputs elsewhere."""
         if idx.shape != obs_slots.shape:
@@ -347,6 +359,11 @@ class EmbodiedLM(nn.Module):
             gathered = self._gather(tokens, k.clamp(0, k_tokens - 1))
             x = torch.where(image_pos.unsqueeze(-1), gathered, x)
 
+        if text_rows is not None and bool((text_rows >= 0).any()):
+            if self.phi_text is None or text_states is None:
+                raise ValueError("text_rows reference text states but there is no text path")
+            words = self._gather(self.phi_text(text_states.to(x.dtype)), text_rows.clamp(min=0))
+            x = torch.where((text_rows >= 0).unsqueeze(-1), x + words, x)
         return x
 
     @staticmethod
@@ -399,6 +416,8 @@ class EmbodiedLM(nn.Module):
         targets: Tensor | None = None,
         loss_mask: Tensor | None = None,
         pos_offset: Tensor | None = None,
+        text_rows: Tensor | None = None,
+        text_states: Tensor | None = None,
     ) -> tuple[Tensor, Tensor | None]:
         """Return (logits (B, T, V), loss or None).
 
@@ -407,7 +426,7 @@ class EmbodiedLM(nn.Module):
         true and ``targets != IGNORE_INDEX``; without ``loss_mask``, over all non-ignored
         targets.
         """
-        x = self.embed(idx, obs_slots, states, state_mask, images)
+        x = self.embed(idx, obs_slots, states, state_mask, images, text_rows, text_states)
         logits, _ = self._decode(x, pos_offset=pos_offset)
         if targets is None:
             return logits, None
@@ -432,6 +451,8 @@ class EmbodiedLM(nn.Module):
         max_new_tokens: int = 32,
         stop_token: int | None = None,
         prompt_mask: Tensor | None = None,
+        text_rows: Tensor | None = None,
+        text_states: Tensor | None = None,
     ) -> list[list[int]]:
         """Greedy decoding with a KV cache; returns the new tokens of each example.
 
@@ -455,6 +476,8 @@ class EmbodiedLM(nn.Module):
                         None if images is None else images[b : b + 1],
                         max_new_tokens,
                         stop_token,
+                        None if text_rows is None else text_rows[b : b + 1, keep],
+                        None if text_states is None else text_states[b : b + 1],
                     )
                 )
             return out
@@ -470,9 +493,12 @@ class EmbodiedLM(nn.Module):
         images: Tensor | None,
         max_new_tokens: int,
         stop_token: int | None,
+        text_rows: Tensor | None = None,
+        text_states: Tensor | None = None,
     ) -> list[int]:
         """One prompt forward pass, then one length-1 step per token on the cache."""
-        logits, cache = self._decode(self.embed(idx, obs_slots, states, state_mask, images))
+        x = self.embed(idx, obs_slots, states, state_mask, images, text_rows, text_states)
+        logits, cache = self._decode(x)
         length = idx.size(1)
         new: list[int] = []
         for _ in range(max_new_tokens):
@@ -508,6 +534,8 @@ class EmbodiedLM(nn.Module):
         images: Tensor | None = None,
         max_new_tokens: int = 32,
         stop_token: int | None = None,
+        text_rows: Tensor | None = None,
+        text_states: Tensor | None = None,
     ) -> list[list[int]]:
         """Greedy decoding of a whole batch at once; the same tokens as :meth:`generate`.
 
@@ -536,7 +564,7 @@ class EmbodiedLM(nn.Module):
             causal = torch.ones(T, T, dtype=torch.bool, device=device).tril()
             itself = torch.eye(T, dtype=torch.bool, device=device)
             mask = (causal & real[:, None, :]) | itself  # (B, T, T): query row, key column
-            x = self.embed(idx, obs_slots, states, state_mask, images)
+            x = self.embed(idx, obs_slots, states, state_mask, images, text_rows, text_states)
             logits, cache = self._decode_rows(x, pos, mask[:, None], None)
 
             out: list[list[int]] = [[] for _ in range(B)]

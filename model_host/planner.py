@@ -14,7 +14,7 @@ from safetensors.torch import load_file
 
 from bus.sim_messages import Observation
 from model_host import tokenizer as tok
-from model_host.batching import PromptFormat, encode_prompt, image_tensor
+from model_host.batching import PromptFormat, encode_prompt, image_tensor, text_tensors
 from model_host.datagen import qa_prompt
 from model_host.model import EmbodiedLM
 from model_host.points import show_point
@@ -71,10 +71,12 @@ class LoadedModel:
             return ""  # longer than the model can read: an empty (failing) answer, not a crash
         states = torch.from_numpy(e.states)[None]
         images = None if e.image is None else image_tensor([e.image])
+        text_rows, text_states = text_tensors([e], len(e.ids))
         out = self.model.generate(
             torch.tensor([e.ids]), torch.tensor([e.slots]), states,
             torch.ones(states.shape[:2], dtype=torch.bool), images,
             max_new_tokens=MAX_ANSWER_TOKENS, stop_token=self.eos,
+            text_rows=text_rows, text_states=text_states,
         )  # fmt: skip
         return show_point(tok.decode(self.tokenizer, out[0]).strip(), e.point)
 

@@ -17,7 +17,7 @@ import torch
 
 from bus.sim_messages import Observation
 from model_host import tokenizer as tok
-from model_host.batching import Encoded, encode_prompt, image_tensor
+from model_host.batching import Encoded, encode_prompt, image_tensor, text_tensors
 from model_host.datagen import qa_prompt
 from model_host.features import STATE_DIM
 from model_host.model import TEXT_SLOT
@@ -103,10 +103,12 @@ def complete_batch(
         states[row, : e.states.shape[0]] = torch.from_numpy(e.states)
         state_mask[row, : e.states.shape[0]] = True
     images = [e.image for _, e in ready]
+    text_rows, text_states = text_tensors([e for _, e in ready], length, left=True)
     out = loaded.model.generate_batch(
         idx, slots, mask, states, state_mask,
         None if any(image is None for image in images) else image_tensor(images),
         max_new_tokens=MAX_ANSWER_TOKENS, stop_token=loaded.eos,
+        text_rows=text_rows, text_states=text_states,
     )  # fmt: skip
     for (i, encoded), new in zip(ready, out, strict=True):
         results[i].new_tokens = len(new)

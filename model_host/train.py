@@ -15,6 +15,7 @@ import torch
 from safetensors.torch import load_file, save_file
 
 from bus.images import rgb_from_png
+from model_host import text_path, wording
 from model_host import tokenizer as tok
 from model_host.augment import relabel
 from model_host.batching import Encoded, PromptFormat, collate, encode_example, full_prompt
@@ -22,6 +23,7 @@ from model_host.datagen import DataMix, Example, build
 from model_host.features import STATE_DIM
 from model_host.model import EmbodiedLM, EmbodiedLMConfig
 from model_host.plot import loss_png
+from model_host.text_path import TEXT_DIM
 from tasks.suites import SUITES
 
 CHECKPOINT = "model.safetensors"
@@ -39,6 +41,7 @@ class TrainConfig:
     color_episodes: int = 0  # per object-naming family, objects named by colour
     disturb_episodes: int = 0  # per planning family, an object moved after the first step
     relabel_fraction: float = 0.5  # share of each batch with objects renamed (augment.py)
+    reword_fraction: float = 0.0  # share of each batch asked with a wide template (wording.py)
     # "examples": uniform over examples, so a family weighs what its episodes yield (a plan
     # gives one example per step); "tasks": each family equally often
     sampling: Literal["examples", "tasks"] = "examples"
@@ -51,6 +54,7 @@ class TrainConfig:
     separate: tuple[tuple[str, str], ...] = ()
     position_shift: float = 0.0  # share of rows whose positions start at a random offset
     referrals: bool = True  # entity referrals "Obj j is <obj_j>" (False: PaLM-E's ablation)
+    text_path: bool = False  # instructions read by the pretrained text encoder (text_path.py)
     data_workers: int = 2  # processes generating oracle episodes
     batch_size: int = 32
     lr: float = 3e-4
@@ -97,19 +101,47 @@ CONFIGS["default-assist"] = replace(
 )  # fmt: skip
 
 
+# issue 14: the pretrained text path (model_host/text_path.py) fine-tuned into the shipped
+# model with --init: the instruction's words now arrive as projected MiniLM states instead of
+# the model's own token embeddings, so the decoder re-learns to read them; the new projection
+# starts from scratch, hence a higher rate than default-assist's. The same data and weights.
+CONFIGS["default-text"] = replace(
+    CONFIGS["default-assist"], name="default-text", text_path=True, steps=3000, lr=2e-4,
+    warmup=100,
+)  # fmt: skip
+
+
 def data_mix(config: TrainConfig, encoder: str = "state") -> DataMix:
     frame_size = IMAGE_SIZE if encoder in ("vit", "both") else 0
     return DataMix(config.episodes_per_task, config.qa_episodes, config.color_episodes,
                    config.disturb_episodes, config.counts, config.seed, frame_size)  # fmt: skip
 
 
-def _encode(tokenizer, example: Example, fmt: PromptFormat, rng: random.Random | None) -> Encoded:
-    """One training sequence; with ``rng`` the objects are renamed first (augment.py)."""
+def _encode(
+    tokenizer, example: Example, fmt: PromptFormat, rng: random.Random | None,
+    reworded: bool = False,
+) -> Encoded:  # fmt: skip
+    """One training sequence; with ``rng`` the objects are renamed (augment.py), and when
+    ``reworded`` the instruction is first asked another way (wording.py)."""
     body, answer, obs = example.body, example.answer, example.observation
+    if reworded and rng is not None and (cut := text_path.split_body(body)) is not None:
+        said = wording.reword(example.task, cut.instruction, obs, rng)
+        body = f"{cut.before}{said}{cut.after}"
     if rng is not None:
         body, answer, obs = relabel(body, answer, obs, rng)
     image = rgb_from_png(example.frame) if fmt.image_tokens else None
     return encode_example(tokenizer, body, answer, obs, fmt, image)
+
+
+def _row(
+    tokenizer, config: TrainConfig, example: Example, plain: Encoded, fmt: PromptFormat,
+    rng: random.Random,
+) -> Encoded:  # fmt: skip
+    """One batch row: the example as generated, or renamed and/or reworded."""
+    reworded = rng.random() < config.reword_fraction
+    if reworded or rng.random() < config.relabel_fraction:
+        return _encode(tokenizer, example, fmt, rng, reworded)
+    return plain
 
 
 def _tokenizer_corpus(examples: list[Example], referrals: bool, rng: random.Random):
@@ -213,9 +245,12 @@ def main(
         vocab_size=tokenizer.get_vocab_size(), block_size=config.block_size,
         n_layer=config.n_layer, n_head=config.n_head, n_embd=config.n_embd,
         state_dim=STATE_DIM, encoder=encoder, image_size=IMAGE_SIZE,
-        freeze_backbone=freeze_backbone,
+        freeze_backbone=freeze_backbone, text_dim=TEXT_DIM if config.text_path else 0,
     )  # fmt: skip
     fmt = PromptFormat.of(model_config, config.referrals)
+    if fmt.text:
+        progress("text path: encoding the distinct instructions")
+        text_path.warm([c.instruction for e in examples if (c := text_path.split_body(e.body))])
     encoded: list[Encoded] = [_encode(tokenizer, e, fmt, None) for e in examples]
     longest = max(len(e.ids) for e in encoded)
     if longest > config.block_size:
@@ -253,17 +288,15 @@ def main(
     tokens, tick = 0, time.monotonic()
     while step < config.steps:
         picks = _pick(config, by_task, len(examples), rng)
-        batch = collate(tokenizer, [
-            _encode(tokenizer, examples[i], fmt, rng)
-            if rng.random() < config.relabel_fraction else encoded[i]
-            for i in picks
-        ])  # fmt: skip
+        batch = collate(tokenizer, [_row(tokenizer, config, examples[i], encoded[i], fmt, rng)
+                                    for i in picks])  # fmt: skip
         for group in optimizer.param_groups:
             group["lr"] = _lr(config, step)
         _, loss = model(
             batch.idx, batch.slots, batch.states, batch.state_mask, batch.images,
             targets=batch.targets, loss_mask=batch.loss_mask,
             pos_offset=_position_offsets(config, batch.idx.shape, rng),
+            text_rows=batch.text_rows, text_states=batch.text_states,
         )  # fmt: skip
         optimizer.zero_grad(set_to_none=True)
         loss.backward()
