@@ -110,6 +110,14 @@ CONFIGS["default-text"] = replace(
     warmup=100,
 )  # fmt: skip
 
+# issue 14 item 2: the same with half of every batch asked in one of the wide templates
+# (model_host/data/instruction_templates.json, wording.py), and its ablation without the
+# text path: the same rewording read by the model's own token embeddings
+CONFIGS["default-text-wide"] = replace(CONFIGS["default-text"], name="default-text-wide",
+                                       reword_fraction=0.5)  # fmt: skip
+CONFIGS["default-wide"] = replace(CONFIGS["default-text-wide"], name="default-wide",
+                                  text_path=False)  # fmt: skip
+
 
 def data_mix(config: TrainConfig, encoder: str = "state") -> DataMix:
     frame_size = IMAGE_SIZE if encoder in ("vit", "both") else 0
