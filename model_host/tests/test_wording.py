@@ -51,7 +51,7 @@ def test_no_template_is_a_held_out_paraphrase_or_a_near_copy_of_one():
             assert nearest < NEAR_COPY, template
 
 
-@pytest.mark.parametrize("family", sorted(TEMPLATES) + ["c1", "c2", "c3"])
+@pytest.mark.parametrize("family", [*sorted(TEMPLATES), "c1", "c2", "c3"])
 def test_a_reworded_instruction_keeps_its_slot_values(family):
     task = all_tasks()[family]
     rng = random.Random(7)
