@@ -294,6 +294,7 @@ def main(
         by_task.setdefault(e.task, []).append(i)
     model.train()
     tokens, tick = 0, time.monotonic()
+    started, first_step = tick, step  # this run's pace, for the ETA
     while step < config.steps:
         picks = _pick(config, by_task, len(examples), rng)
         batch = collate(tokenizer, [_row(tokenizer, config, examples[i], encoded[i], fmt, rng)
@@ -319,9 +320,12 @@ def main(
             rr.set_time("step", sequence=step, recording=recording)
             rr.log("train/loss", rr.Scalars(loss.item()), recording=recording)
         if step % config.log_every == 0 or step == config.steps:
-            rate = tokens / max(time.monotonic() - tick, 1e-9)
-            progress(f"step {step}/{config.steps}  loss {loss.item():.4f}  {rate:,.0f} tok/s")
-            tokens, tick = 0, time.monotonic()
+            now = time.monotonic()
+            rate = tokens / max(now - tick, 1e-9)
+            eta = (now - started) / (step - first_step) * (config.steps - step)
+            progress(f"step {step}/{config.steps}  loss {loss.item():.4f}  {rate:,.0f} tok/s  "
+                     f"eta {eta / 60:.0f} min")  # fmt: skip
+            tokens, tick = 0, now
         if step % config.checkpoint_every == 0 or step == config.steps:
             _save(out, model, optimizer, step, history, separated, config, model_config)
     return {"steps": step, "final_loss": history[-1][1], "examples": len(encoded),

@@ -290,6 +290,29 @@ def cmd_bench_model(args: argparse.Namespace) -> int:
         raise SystemExit(f"tabletalk bench model: {error}") from None
 
 
+def cmd_probe(args: argparse.Namespace) -> int:
+    import msgspec
+
+    from model_host.planner import DEFAULT_CHECKPOINT
+    from model_host.probe import probe
+
+    say = (lambda _: None) if args.json else (lambda line: print(line, file=sys.stderr))
+    report = probe(str(args.checkpoint or DEFAULT_CHECKPOINT), args.episodes, args.objects,
+                   args.seed, say)  # fmt: skip
+    if args.json:
+        print(msgspec.json.encode(report).decode())
+        return 0
+    phi = report.phi_state
+    print(f"phi_state ({phi.objects} objects): x R2 {phi.x_r2:.3f} (raw state {phi.raw_x_r2:.3f}), "
+          f"y R2 {phi.y_r2:.3f} (raw {phi.raw_y_r2:.3f})")  # fmt: skip
+    for family, p in report.families.items():
+        print(f"{family} ({p.episodes} questions): model {p.model_accuracy:.3f}, most frequent "
+              f"answer {p.most_frequent_answer_share:.3f}, majority {p.majority_baseline:.3f}; "
+              f"last prompt state -> answer {p.hidden_to_answer_accuracy:.3f}, -> position R2 "
+              f"{p.hidden_to_position_r2:.3f}")  # fmt: skip
+    return 0
+
+
 def cmd_train(args: argparse.Namespace) -> int:
     import json
     from pathlib import Path
@@ -466,11 +489,25 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--json", action="store_true", help="machine-readable output (see README)")
     p.set_defaults(func=cmd_eval)
 
+    p = sub.add_parser(
+        "probe", help="linear probes: where a checkpoint loses the spatial questions (q2, q3)"
+    )
+    p.add_argument("--checkpoint", help="model checkpoint folder (default: the shipped one)")
+    p.add_argument("--episodes", type=_positive_int, default=400, help="test episodes per family")
+    p.add_argument("--objects", type=_positive_int, default=4, help="objects per scene")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--json", action="store_true", help="the report as JSON (see README)")
+    p.set_defaults(func=cmd_probe)
+
     p = sub.add_parser("train", help="generate oracle data and train the EmbodiedLM")
     p.add_argument(
         "--config", default="default",
-        help="tiny (under a minute), small, default, or default-l1x4 (the shipped model's "
-        "last phase: l1 drawn 4x as often, the top/bottom embeddings parted once)",
+        help="tiny (under a minute), small, default, default-l1x4 (l1 drawn 4x as often, the "
+        "top/bottom embeddings parted once), default-assist (adds l2 placing at a point; with "
+        "--init), default-text (the pretrained MiniLM text path; with --init), "
+        "default-text-wide (the text path and half of every batch reworded with the wide "
+        "templates) or default-wide (the same rewording without the text path); "
+        "model_host/train.py holds each as data",
     )  # fmt: skip
     p.add_argument("--encoder", choices=["state", "vit", "both"], default="state")
     p.add_argument("--resume", action="store_true", help="continue from the last checkpoint")
