@@ -30,9 +30,12 @@ from bus.liveliness import LiveService
 from bus.model_messages import StepReply, StepRequest
 from bus.rpc import request
 from bus.sim_messages import Observation
+from model_host.batching import text_tensors
+from model_host.model import NO_TEXT
 from model_host.planner import DEFAULT_CHECKPOINT, LoadedModel
 from model_host.service import checkpoint_hash
 from model_host.serving import complete_batch, encode, step_body
+from model_host.text_path import TEXT_DIM
 from model_host.train import CHECKPOINT
 from sim_host.env import TabletopEnv
 from tabletalk.local_graph import LocalGraph
@@ -184,9 +187,11 @@ def _step_latency(loaded: LoadedModel, scenes: list[Scene], requests: int, place
 def _inputs(loaded: LoadedModel, scene: Scene) -> dict[str, torch.Tensor]:
     e = encode(loaded, step_body(scene[0], []), scene[1])
     states = torch.from_numpy(e.states)[None]
+    text_rows, text_states = text_tensors([e], len(e.ids))  # None, None without the text path
     return dict(
         idx=torch.tensor([e.ids]), obs_slots=torch.tensor([e.slots]), states=states,
-        state_mask=torch.ones(states.shape[:2], dtype=torch.bool),
+        state_mask=torch.ones(states.shape[:2], dtype=torch.bool), text_rows=text_rows,
+        text_states=text_states,
     )  # fmt: skip
 
 
@@ -212,12 +217,15 @@ def _decode_rates(loaded: LoadedModel, scenes: list[Scene]) -> tuple[Figure, Fig
         model.generate(**one, max_new_tokens=n)  # no stop token: exactly n tokens
 
     def uncached(n: int) -> None:  # greedy, the whole sequence through forward() per token
-        idx, slots = one["idx"], one["obs_slots"]
+        idx, slots, text_rows = one["idx"], one["obs_slots"], one["text_rows"]
         for _ in range(n):
-            logits, _ = model(idx, slots, one["states"], one["state_mask"])
+            logits, _ = model(idx, slots, one["states"], one["state_mask"],
+                              text_rows=text_rows, text_states=one["text_states"])  # fmt: skip
             token = logits[:, -1].argmax(-1, keepdim=True)
             idx = torch.cat([idx, token], dim=1)
             slots = torch.cat([slots, torch.full_like(token, -1)], dim=1)
+            if text_rows is not None:
+                text_rows = torch.cat([text_rows, torch.full_like(token, NO_TEXT)], dim=1)
 
     kv, no_kv = rate(cached), rate(uncached)
 
@@ -229,14 +237,22 @@ def _decode_rates(loaded: LoadedModel, scenes: list[Scene]) -> tuple[Figure, Fig
     n_obj = max(r["states"].size(1) for r in rows)
     states = torch.zeros(BATCH_ROWS, n_obj, rows[0]["states"].size(2))
     state_mask = torch.zeros(BATCH_ROWS, n_obj, dtype=torch.bool)
+    texts = rows[0]["text_states"] is not None
+    words = max(r["text_states"].size(1) for r in rows) if texts else 0
+    text_rows = torch.full((BATCH_ROWS, length), NO_TEXT, dtype=torch.long) if texts else None
+    text_states = torch.zeros(BATCH_ROWS, words, TEXT_DIM) if texts else None
     for b, r in enumerate(rows):
         t, k = r["idx"].size(1), r["states"].size(1)
         idx[b, length - t :], slots[b, length - t :] = r["idx"][0], r["obs_slots"][0]
         mask[b, length - t :] = True
         states[b, :k], state_mask[b, :k] = r["states"][0], True
+        if text_rows is not None and text_states is not None:
+            text_rows[b, length - t :] = r["text_rows"][0]
+            text_states[b, : r["text_states"].size(1)] = r["text_states"][0]
 
     def batched(n: int) -> None:
-        model.generate_batch(idx, slots, mask, states, state_mask, max_new_tokens=n)
+        model.generate_batch(idx, slots, mask, states, state_mask, max_new_tokens=n,
+                             text_rows=text_rows, text_states=text_states)  # fmt: skip
 
     batch_rate = rate(batched, BATCH_ROWS)
     return Figure.beside(kv, no_kv), Figure.beside(batch_rate, kv)
