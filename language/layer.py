@@ -1,6 +1,7 @@
 """One post-LayerNorm BERT layer in nanoGPT's style: the one implementation of
 all-MiniLM-L6-v2's layer in the project. The encoder runs its frozen copies of all six
-(language.encoder), and the understanding reader tunes copies of the top ones
+(language.encoder, loaded from the package's weights by ``load_bert``), and the
+understanding reader tunes copies of the top ones
 (agents.understanding.model), so a tuned top starts exactly where the encoder is.
 """
 
@@ -43,22 +44,34 @@ class Block(nn.Module):
         return self.ln_2(x + self.dropout(self.down(F.gelu(self.up(x)))))
 
     @torch.no_grad()
-    def copy_from(self, layer: nn.Module) -> None:
-        """Start as ``layer``: a transformers BertLayer, or another Block."""
-        if isinstance(layer, Block):
-            self.load_state_dict(layer.state_dict())
-            return
-        a = layer.attention
+    def copy_from(self, layer: Block) -> None:
+        """Start as another Block (a tuned top starts as the encoder's layer)."""
+        self.load_state_dict(layer.state_dict())
+
+    @torch.no_grad()
+    def load_bert(self, weights: dict[str, torch.Tensor], prefix: str) -> None:
+        """Start as the BERT layer stored under ``prefix`` in a transformers state dict
+        (``encoder.layer.3.``): its query, key and value fused into one matmul."""
+
+        def get(name: str) -> torch.Tensor:
+            key = prefix + name
+            if key not in weights:
+                raise KeyError(f"no {key!r} in the encoder's weights")
+            return weights[key]
+
+        attention = "attention.self."
         self.qkv.weight.copy_(
-            torch.cat([a.self.query.weight, a.self.key.weight, a.self.value.weight])
+            torch.cat([get(f"{attention}{n}.weight") for n in ("query", "key", "value")])
         )
-        self.qkv.bias.copy_(torch.cat([a.self.query.bias, a.self.key.bias, a.self.value.bias]))
-        pairs = ((self.proj, a.output.dense), (self.ln_1, a.output.LayerNorm),
-                 (self.up, layer.intermediate.dense), (self.down, layer.output.dense),
-                 (self.ln_2, layer.output.LayerNorm))  # fmt: skip
+        self.qkv.bias.copy_(
+            torch.cat([get(f"{attention}{n}.bias") for n in ("query", "key", "value")])
+        )
+        pairs = ((self.proj, "attention.output.dense"), (self.ln_1, "attention.output.LayerNorm"),
+                 (self.up, "intermediate.dense"), (self.down, "output.dense"),
+                 (self.ln_2, "output.LayerNorm"))  # fmt: skip
         for mine, theirs in pairs:
-            mine.weight.copy_(theirs.weight)
-            mine.bias.copy_(theirs.bias)
+            mine.weight.copy_(get(f"{theirs}.weight"))
+            mine.bias.copy_(get(f"{theirs}.bias"))
 
     @torch.no_grad()
     def freeze(self) -> Block:
