@@ -28,7 +28,7 @@ from model_host.points import POINT
 
 TEXT_DIM = DIM  # the encoder's width, what the model's projection reads
 TEXT_LAYER = -1  # the encoder's output
-CACHE_SIZE = 20_000  # distinct instructions kept (a training mixture has a few thousand)
+CACHE_SIZE = 4096  # distinct instructions kept (~24 KB each; the training data has 2,010)
 WORD_RE = re.compile(r"<obj_\d+>|<point>|[\w'-]+|[^\w\s]")
 ENTITY_RE = re.compile(r"<obj_\d+>")
 SPOKEN = {"entity": "object", POINT: "point"}  # how the encoder reads the bound tokens
@@ -98,3 +98,5 @@ def warm(instructions: list[str]) -> None:
         states = shared_model().token_states([list(k) for k in chunk], (TEXT_LAYER,))
         with _lock:
             _cache.update(zip(chunk, states, strict=True))
+            while len(_cache) > CACHE_SIZE:
+                _cache.popitem(last=False)
