@@ -297,8 +297,12 @@ def cmd_probe(args: argparse.Namespace) -> int:
     from model_host.probe import probe
 
     say = (lambda _: None) if args.json else (lambda line: print(line, file=sys.stderr))
-    report = probe(str(args.checkpoint or DEFAULT_CHECKPOINT), args.episodes, args.objects,
-                   args.seed, say)  # fmt: skip
+    try:
+        report = probe(str(args.checkpoint or DEFAULT_CHECKPOINT), args.episodes, args.objects,
+                       args.seed, say)  # fmt: skip
+    except (FileNotFoundError, ValueError) as error:
+        print(f"tabletalk probe: {error}", file=sys.stderr)
+        return 1
     if args.json:
         print(msgspec.json.encode(report).decode())
         return 0
