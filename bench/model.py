@@ -30,12 +30,11 @@ from bus.liveliness import LiveService
 from bus.model_messages import StepReply, StepRequest
 from bus.rpc import request
 from bus.sim_messages import Observation
-from model_host.batching import text_tensors
+from model_host.batching import Encoded, text_tensors
 from model_host.model import NO_TEXT
 from model_host.planner import DEFAULT_CHECKPOINT, LoadedModel
 from model_host.service import checkpoint_hash
 from model_host.serving import complete_batch, encode, step_body
-from model_host.text_path import TEXT_DIM
 from model_host.train import CHECKPOINT
 from sim_host.env import TabletopEnv
 from tabletalk.local_graph import LocalGraph
@@ -184,8 +183,11 @@ def _step_latency(loaded: LoadedModel, scenes: list[Scene], requests: int, place
     )  # fmt: skip
 
 
-def _inputs(loaded: LoadedModel, scene: Scene) -> dict[str, torch.Tensor]:
-    e = encode(loaded, step_body(scene[0], []), scene[1])
+def _prompt(loaded: LoadedModel, scene: Scene) -> Encoded:
+    return encode(loaded, step_body(scene[0], []), scene[1])
+
+
+def _inputs(e: Encoded) -> dict[str, torch.Tensor]:
     states = torch.from_numpy(e.states)[None]
     text_rows, text_states = text_tensors([e], len(e.ids))  # None, None without the text path
     return dict(
@@ -199,7 +201,7 @@ def _inputs(loaded: LoadedModel, scene: Scene) -> dict[str, torch.Tensor]:
 def _decode_rates(loaded: LoadedModel, scenes: list[Scene]) -> tuple[Figure, Figure]:
     """Tokens/s of the incremental steps alone: (time for 1 + N tokens) - (time for 1)."""
     model = loaded.model
-    one = _inputs(loaded, scenes[0])
+    one = _inputs(_prompt(loaded, scenes[0]))
 
     def fastest(job: Callable[[int], None], n: int) -> float:
         times = []
@@ -229,7 +231,8 @@ def _decode_rates(loaded: LoadedModel, scenes: list[Scene]) -> tuple[Figure, Fig
 
     kv, no_kv = rate(cached), rate(uncached)
 
-    rows = [_inputs(loaded, scenes[i % len(scenes)]) for i in range(BATCH_ROWS)]
+    prompts = [_prompt(loaded, scenes[i % len(scenes)]) for i in range(BATCH_ROWS)]
+    rows = [_inputs(e) for e in prompts]
     length = max(r["idx"].size(1) for r in rows)
     idx = torch.zeros(BATCH_ROWS, length, dtype=torch.long)
     slots = torch.full((BATCH_ROWS, length), -1, dtype=torch.long)
@@ -237,18 +240,12 @@ def _decode_rates(loaded: LoadedModel, scenes: list[Scene]) -> tuple[Figure, Fig
     n_obj = max(r["states"].size(1) for r in rows)
     states = torch.zeros(BATCH_ROWS, n_obj, rows[0]["states"].size(2))
     state_mask = torch.zeros(BATCH_ROWS, n_obj, dtype=torch.bool)
-    texts = rows[0]["text_states"] is not None
-    words = max(r["text_states"].size(1) for r in rows) if texts else 0
-    text_rows = torch.full((BATCH_ROWS, length), NO_TEXT, dtype=torch.long) if texts else None
-    text_states = torch.zeros(BATCH_ROWS, words, TEXT_DIM) if texts else None
     for b, r in enumerate(rows):
         t, k = r["idx"].size(1), r["states"].size(1)
         idx[b, length - t :], slots[b, length - t :] = r["idx"][0], r["obs_slots"][0]
         mask[b, length - t :] = True
         states[b, :k], state_mask[b, :k] = r["states"][0], True
-        if text_rows is not None and text_states is not None:
-            text_rows[b, length - t :] = r["text_rows"][0]
-            text_states[b, : r["text_states"].size(1)] = r["text_states"][0]
+    text_rows, text_states = text_tensors(prompts, length, left=True)
 
     def batched(n: int) -> None:
         model.generate_batch(idx, slots, mask, states, state_mask, max_new_tokens=n,

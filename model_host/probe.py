@@ -29,7 +29,7 @@ import msgspec
 import numpy as np
 import torch
 
-from model_host.batching import encode_prompt, text_tensors
+from model_host.batching import Encoded, encode_prompt, text_tensors
 from model_host.datagen import Example, examples_from_run
 from model_host.planner import LoadedModel
 from tasks.oracle import OraclePlanner
@@ -110,6 +110,11 @@ def _rows(family: str, examples: list[Example]) -> list[_Row]:
     return rows
 
 
+def _fitted(n: int, seed: int) -> np.ndarray:
+    """Which of ``n`` rows the probes are fitted on (the rest score them)."""
+    return np.array([random.Random(seed + i).random() < FIT_SHARE for i in range(n)])
+
+
 def _ridge(x_fit: np.ndarray, y_fit: np.ndarray, x_test: np.ndarray) -> np.ndarray:
     """Closed-form ridge regression with a bias: predictions for ``x_test``."""
     mean, scale = x_fit.mean(0), x_fit.std(0) + 1e-6
@@ -135,8 +140,7 @@ def _accuracy(x: np.ndarray, labels: list[str], fit: np.ndarray) -> float:
 
 
 @torch.no_grad()
-def _last_prompt_state(loaded: LoadedModel, e: Example) -> np.ndarray:
-    encoded = encode_prompt(loaded.tokenizer, e.body, e.observation, loaded.format)
+def _last_prompt_state(loaded: LoadedModel, encoded: Encoded) -> np.ndarray:
     rows, states = text_tensors([encoded], len(encoded.ids))
     model = loaded.model
     x = model.embed(torch.tensor([encoded.ids]), torch.tensor([encoded.slots]),
@@ -155,9 +159,11 @@ def probe(checkpoint: str, episodes: int = 400, objects: int = 4, seed: int = 0,
     for family in FAMILIES:
         progress(f"probe: {episodes} oracle episodes of {family} on the physics")
         rows = _rows(family, _episodes(family, episodes, objects, seed))
-        fit = np.array([random.Random(seed + i).random() < FIT_SHARE for i in range(len(rows))])
+        fit = _fitted(len(rows), seed)
         progress(f"probe: {len(rows)} {family} questions through the model")
-        hidden = np.stack([_last_prompt_state(loaded, r.example) for r in rows])
+        prompts = [encode_prompt(loaded.tokenizer, r.example.body, r.example.observation,
+                                 loaded.format) for r in rows]  # fmt: skip
+        hidden = np.stack([_last_prompt_state(loaded, e) for e in prompts])
         said = [loaded.complete(r.example.body, r.example.observation) for r in rows]
         right = [_same_answer(family, s, r) for s, r in zip(said, rows, strict=True)]
         labels = [r.answer_class for r in rows]
@@ -172,12 +178,11 @@ def probe(checkpoint: str, episodes: int = 400, objects: int = 4, seed: int = 0,
             hidden_to_position_r2=_r2(hidden, np.array([r.target for r in rows]), fit),
             majority_baseline=Counter(labels).most_common(1)[0][1] / len(labels),
         )
-        phi_in += [encode_prompt(loaded.tokenizer, r.example.body, r.example.observation,
-                                 loaded.format).states for r in rows]  # fmt: skip
+        phi_in += [e.states for e in prompts]
     raw = np.concatenate(phi_in)
     with torch.no_grad():
         encoded = model.phi_state(torch.from_numpy(raw)).numpy()
-    fit = np.array([random.Random(seed + i).random() < FIT_SHARE for i in range(len(raw))])
+    fit = _fitted(len(raw), seed)
     phi = PhiState(len(raw), _r2(encoded, raw[:, 0], fit), _r2(encoded, raw[:, 1], fit),
                    _r2(raw, raw[:, 0], fit), _r2(raw, raw[:, 1], fit))  # fmt: skip
     return Report(checkpoint, objects, phi, families)

@@ -24,13 +24,13 @@ from dataclasses import dataclass
 import numpy as np
 
 from language.encoder import DIM, shared_model
+from model_host.augment import ENTITY_RE
 from model_host.points import POINT
 
 TEXT_DIM = DIM  # the encoder's width, what the model's projection reads
 TEXT_LAYER = -1  # the encoder's output
 CACHE_SIZE = 4096  # distinct instructions kept (~24 KB each; the training data has 2,010)
 WORD_RE = re.compile(r"<obj_\d+>|<point>|[\w'-]+|[^\w\s]")
-ENTITY_RE = re.compile(r"<obj_\d+>")
 SPOKEN = {"entity": "object", POINT: "point"}  # how the encoder reads the bound tokens
 PROMPT_RE = re.compile(r"^(Human: )(.*?)( Robot: .*)$|^(Q: )(.*?)( A:)$", re.DOTALL)
 
@@ -71,32 +71,36 @@ _cache: OrderedDict[tuple[str, ...], np.ndarray] = OrderedDict()
 _lock = threading.Lock()
 
 
+def _key(said: list[str]) -> tuple[str, ...]:
+    return tuple(spoken(w) for w in said)
+
+
+def _store(keys: list[tuple[str, ...]], states: list[np.ndarray]) -> None:
+    with _lock:
+        _cache.update(zip(keys, states, strict=True))
+        while len(_cache) > CACHE_SIZE:
+            _cache.popitem(last=False)
+
+
 def word_states(said: list[str]) -> np.ndarray:
     """(len(said), TEXT_DIM) float32: the encoder's state of each word (as ``spoken``), cached
     by the spoken words (relabelled entities read the same)."""
-    key = tuple(spoken(w) for w in said)
+    key = _key(said)
     with _lock:
         hit = _cache.get(key)
         if hit is not None:
             _cache.move_to_end(key)
             return hit
     states = shared_model().token_states([list(key)], (TEXT_LAYER,))[0]
-    with _lock:
-        _cache[key] = states
-        while len(_cache) > CACHE_SIZE:
-            _cache.popitem(last=False)
+    _store([key], [states])
     return states
 
 
 def warm(instructions: list[str]) -> None:
     """Encode many instructions at once (batched: training's first pass over its data)."""
-    todo = list(dict.fromkeys(tuple(spoken(w) for w in words(i)) for i in instructions))
+    todo = list(dict.fromkeys(_key(words(i)) for i in instructions))
     with _lock:
         todo = [key for key in todo if key not in _cache and key]
     for start in range(0, len(todo), 256):
         chunk = todo[start : start + 256]
-        states = shared_model().token_states([list(k) for k in chunk], (TEXT_LAYER,))
-        with _lock:
-            _cache.update(zip(chunk, states, strict=True))
-            while len(_cache) > CACHE_SIZE:
-                _cache.popitem(last=False)
+        _store(chunk, shared_model().token_states([list(k) for k in chunk], (TEXT_LAYER,)))

@@ -20,6 +20,7 @@ from pathlib import Path
 import msgspec
 
 from bus.sim_messages import Observation
+from model_host.augment import ENTITY_RE
 from tasks.prompts import CONSTRAINT_CLAUSES, TEMPLATES
 
 TEMPLATES_PATH = Path(__file__).resolve().parent / "data" / "instruction_templates.json"
@@ -28,7 +29,6 @@ STACKING = "p2"
 P_DESCRIBED = 0.3  # an entity mention named by colour instead, where the colour is unique
 NOT_DESCRIBED = frozenset({"q1"})  # asks the object's colour: naming it by colour answers it
 SLOT_RE = re.compile(r"\{(\w+)\}")
-ENTITY_RE = re.compile(r"<obj_(\d+)>")
 DESCRIPTIONS = ("the {color} block", "the {color} {shape}", "the {color} one")
 
 
