@@ -14,6 +14,7 @@ from __future__ import annotations
 import ipaddress
 import os
 import shutil
+import socket
 import subprocess
 import tempfile
 from dataclasses import dataclass
@@ -26,6 +27,7 @@ CA_CERT, CA_KEY = "ca.pem", "ca.key"
 HOST_CERT, HOST_KEY = "host.pem", "host.key"
 DAYS = 825  # the longest validity TLS clients accept for a leaf certificate
 CURVE = "prime256v1"
+LOOPBACK_NAMES = frozenset({"localhost", "ip6-localhost", "ip6-loopback"})
 
 
 class CertsError(ValueError):
@@ -98,15 +100,57 @@ def issue(ca_folder: Path, name: str, hosts: list[str], out: Path) -> HostCerts:
     return load_host(out)
 
 
-def ensure_local(folder: Path | None = None) -> HostCerts:
-    """A CA and this machine's loopback certificate, made once: what `up` uses when its
-    router endpoint is tls/ and no TABLETALK_CERTS names other certificates."""
+def ensure_local(folder: Path | None = None, router: str | None = None) -> HostCerts:
+    """A CA and this machine's certificate, made once: what `up` uses when its router
+    endpoint is tls/ and no TABLETALK_CERTS names other certificates. It is valid for
+    loopback, and for the ``router`` endpoint's host where that is reachable from other
+    hosts (a wildcard address adds this machine's name)."""
     ca = folder or default_folder()
-    local = ca / "local"
+    hosts = ["localhost", "127.0.0.1"]
+    if router is not None and beyond_loopback(router):
+        host = endpoint_host(router)
+        hosts += [host, socket.gethostname()] if _is_unspecified(host) else [host]
+    local = ca / ("local" if len(hosts) == 2 else "local-" + _safe_name(hosts[2]))
     if not (local / HOST_CERT).is_file():
         init(ca)
-        issue(ca, "localhost", ["localhost", "127.0.0.1"], local)
+        issue(ca, "localhost", hosts, local)
     return load_host(local)
+
+
+def endpoint_host(endpoint: str) -> str:
+    """The host part of a Zenoh endpoint ("tcp/10.0.0.2:7447" -> "10.0.0.2"; IPv6
+    brackets dropped); "" for a unix socket."""
+    proto, _, address = endpoint.partition("/")
+    if proto == "unixsock-stream":
+        return ""
+    return address.rpartition(":")[0].strip("[]")
+
+
+def beyond_loopback(endpoint: str) -> bool:
+    """Whether other hosts may reach ``endpoint``: a host name, a LAN address or a
+    wildcard (0.0.0.0, ::) rather than loopback or a unix socket."""
+    host = endpoint_host(endpoint)
+    if not host or host.lower() in LOOPBACK_NAMES:
+        return False
+    try:
+        return not ipaddress.ip_address(host).is_loopback
+    except ValueError:
+        return True  # a host name: other machines resolve it too
+
+
+def secured(endpoint: str) -> str:
+    """Mutual TLS by default across hosts: a tcp/ endpoint other hosts may reach becomes
+    tls/ at the same address; anything else is kept as it is."""
+    proto, _, address = endpoint.partition("/")
+    return f"tls/{address}" if proto == "tcp" and beyond_loopback(endpoint) else endpoint
+
+
+def _is_unspecified(host: str) -> bool:
+    return _is_ip(host) and ipaddress.ip_address(host).is_unspecified
+
+
+def _safe_name(host: str) -> str:
+    return "".join(c if c.isalnum() or c in ".-" else "_" for c in host)
 
 
 def _is_ip(host: str) -> bool:

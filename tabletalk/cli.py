@@ -37,10 +37,14 @@ def cmd_up(args: argparse.Namespace) -> int:
     from tabletalk import services, supervisor
 
     router = router_endpoint(args.router)
+    if not args.plain_tcp and certs.secured(router) != router:
+        print(f"tabletalk up: other hosts may reach {router}, so the bus speaks mutual TLS: "
+              f"{certs.secured(router)} (--plain-tcp keeps tcp/)", file=sys.stderr)  # fmt: skip
+        router = args.router = certs.secured(router)
     try:
         auth = supervisor.deployment_credentials(router, None if args.headless else args.user)
         if router.startswith("tls/") and not os.environ.get(certs.CERTS_ENV):
-            local = certs.ensure_local()  # a CA and this machine's certificate, once
+            local = certs.ensure_local(router=router)  # a CA and this machine's cert, once
             os.environ[certs.CERTS_ENV] = str(local.cert.parent)
     except ValueError as error:  # a bad person name, an unreadable credentials file
         print(f"tabletalk up: {error}", file=sys.stderr)
@@ -123,10 +127,16 @@ def cmd_tui(args: argparse.Namespace) -> int:
 
 def _extra(args: argparse.Namespace) -> tuple:
     """`up --rerun PATH.rrd` / `--rerun-spawn`: the recorder joins the graph."""
-    from tabletalk import services
+    from pathlib import Path
+
+    from tabletalk import recorder, services
 
     if not args.rerun and not args.rerun_spawn:
         return ()
+    try:  # checked here too, so a bad path is said once instead of restarted forever
+        recorder.RecordConfig(Path(args.rerun) if args.rerun else None, args.rerun_spawn)
+    except ValueError as error:
+        raise SystemExit(f"tabletalk up: {error}") from None
     return services.recorder(args.rerun, args.rerun_spawn)
 
 
@@ -135,9 +145,10 @@ def cmd_record(args: argparse.Namespace) -> int:
 
     from tabletalk import recorder
 
-    if not args.rerun and not args.spawn:
-        raise SystemExit("tabletalk record: give --rerun PATH.rrd, --spawn, or both")
-    config = recorder.RecordConfig(path=Path(args.rerun) if args.rerun else None, spawn=args.spawn)
+    try:
+        config = recorder.RecordConfig(Path(args.rerun) if args.rerun else None, args.spawn)
+    except ValueError as error:
+        raise SystemExit(f"tabletalk record: {error}") from None
     recorder.main(_bus_config(args), config)
     return 0
 
@@ -403,6 +414,11 @@ def build_parser() -> argparse.ArgumentParser:
     )  # fmt: skip
     p.add_argument("--user", default="guest", help="who the app talks as (default: guest)")
     p.add_argument("--robot", default="sim", help="which robot the app shows (default: sim)")
+    p.add_argument(
+        "--plain-tcp", action="store_true",
+        help="keep a tcp/ router endpoint that other hosts may reach as plain TCP (default: "
+        "such an endpoint becomes tls/, mutual TLS with this deployment's certificates)",
+    )  # fmt: skip
     p.set_defaults(func=cmd_up)
 
     p = sub.add_parser("certs", help="TLS certificates for a deployment across hosts")

@@ -81,7 +81,9 @@ class RecordConfig:
 
     def __post_init__(self) -> None:
         if self.path is None and not self.spawn:
-            raise ValueError("nothing to record to: give --rerun PATH.rrd and/or --spawn")
+            raise ValueError("nothing to record to: give --rerun PATH.rrd, --spawn, or both")
+        if self.path is not None and self.path.is_dir():
+            raise ValueError(f"--rerun {self.path} is a folder: give the .rrd file to write")
 
 
 def blueprint(cameras: dict[str, list[str]]):

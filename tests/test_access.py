@@ -190,3 +190,30 @@ def test_across_hosts_the_bus_is_mutual_tls_with_the_deployments_own_ca(
             open_session(BusConfig(router=endpoint, **admin))  # plain TCP to the TLS port
     finally:
         procs.close()
+
+
+@pytest.mark.parametrize(
+    ("endpoint", "secured"),
+    [
+        ("tcp/127.0.0.1:7447", "tcp/127.0.0.1:7447"),  # this machine only: kept
+        ("tcp/localhost:7447", "tcp/localhost:7447"),
+        ("tcp/[::1]:7447", "tcp/[::1]:7447"),
+        ("tcp/192.168.1.20:7447", "tls/192.168.1.20:7447"),  # other hosts may reach it
+        ("tcp/0.0.0.0:7447", "tls/0.0.0.0:7447"),
+        ("tcp/robots.lab:7447", "tls/robots.lab:7447"),
+        ("tls/192.168.1.20:7447", "tls/192.168.1.20:7447"),
+        ("unixsock-stream//tmp/tt.sock", "unixsock-stream//tmp/tt.sock"),
+    ],
+)
+def test_a_router_other_hosts_may_reach_speaks_tls_by_default(endpoint, secured):
+    assert certs.secured(endpoint) == secured
+
+
+def test_ups_certificate_names_the_routers_host_when_other_hosts_may_reach_it(tmp_path):
+    """What `up --router tcp/10.1.2.3:P` makes: a CA and a certificate valid for loopback
+    and for 10.1.2.3, so services here and hosts there verify the same router."""
+    local = certs.ensure_local(tmp_path, router="tls/10.1.2.3:7447")
+    shown = ["openssl", "x509", "-in", str(local.cert), "-noout", "-ext", "subjectAltName"]
+    text = subprocess.run(shown, capture_output=True, text=True, check=True).stdout
+    assert "IP Address:10.1.2.3" in text and "IP Address:127.0.0.1" in text
+    assert certs.ensure_local(tmp_path).cert != local.cert  # loopback only: its own folder

@@ -6,7 +6,6 @@ from __future__ import annotations
 
 import json
 import os
-import random
 import signal
 import threading
 import time
@@ -14,6 +13,8 @@ from collections.abc import Iterator
 
 import pytest
 import zenoh
+from hypothesis import HealthCheck, example, given, settings
+from hypothesis import strategies as st
 
 from bench.tests.documented import assert_documented_keys
 from bus import keys
@@ -324,74 +325,69 @@ def test_a_disturbance_mid_episode_is_seen_and_planned_around(session):
 FUZZ_USER = "fuzz"
 
 
-def _fuzz_payloads(rng: random.Random) -> list[bytes]:
-    """Wrong schemas, wrong types, huge strings, NaN and infinities, deep nesting, random
-    bytes: a bounded, seeded set (issue 15's fuzzing, every run the same)."""
-    fields = [
-        "text",
-        "objects",
-        "seed",
-        "scene",
-        "instruction",
-        "observation",
-        "steps",
-        "question",
-        "message_id",
-        "profile",
-        "operations",
-        "camera",
-        "size",
-        "object",
-    ]
-    values = [
-        '"x"',
-        "1",
-        "-1e309",
-        "1e309",
-        "NaN",
-        "Infinity",
-        "null",
-        "[]",
-        "{}",
-        "true",
-        '"' + "y" * 70_000 + '"',
-        "[" * 5000 + "]" * 5000,
-        '{"kind": "free_text"}',
-    ]
-    out = [b"", b"\xff\xfe\x00", b"not json", b"[1, 2, 3]", b'"just a string"', b"{" * 40]
-    out += [bytes(rng.randrange(256) for _ in range(rng.randrange(1, 64))) for _ in range(3)]
-    for _ in range(12):
-        chosen = rng.sample(fields, rng.randrange(1, 4))
-        out.append(("{" + ", ".join(f'"{k}": {rng.choice(values)}' for k in chosen) + "}").encode())
-    return out
+FUZZ_FIELDS = (
+    "text", "objects", "seed", "scene", "instruction", "observation", "steps", "question",
+    "message_id", "profile", "operations", "camera", "size", "object",
+)  # fmt: skip
+FUZZ_EXAMPLES = 24  # generated payloads, each sent to every key (the explicit ones come on top)
+
+
+def _json_values() -> st.SearchStrategy:
+    """Any JSON our schemas might half-recognise: their field names with values of the
+    wrong type, NaN and infinities, nested lists and objects."""
+    leaves = st.none() | st.booleans() | st.integers() | st.floats() | st.text(max_size=12)
+    names = st.sampled_from(FUZZ_FIELDS) | st.text(max_size=6)
+
+    def nested(inner: st.SearchStrategy) -> st.SearchStrategy:
+        return st.lists(inner, max_size=3) | st.dictionaries(names, inner, max_size=4)
+
+    return st.recursive(leaves, nested, max_leaves=10)
+
+
+FUZZ_PAYLOADS = st.binary(max_size=64) | _json_values().map(lambda v: json.dumps(v).encode())
+KNOWN_BAD = (  # always tried: the probe's worst cases
+    b"", b"\xff\xfe\x00", b"not json", b"{" * 40, b"[" * 5000 + b"]" * 5000,
+    json.dumps({"text": "y" * 70_000}).encode(), b'{"seed": NaN, "objects": Infinity}',
+    b'{"instruction": -1e309, "observation": {"kind": "free_text"}}',
+)  # fmt: skip
 
 
 def test_fuzzed_payloads_on_every_key_get_an_error_and_every_service_keeps_serving(session):
-    """Every queryable answers each fuzzed payload with an error reply that says what was
-    wrong (never an internal error, never silence), every subscriber drops what it cannot
-    read, and afterwards each service still does its job."""
-    rng = random.Random(15)
-    payloads = _fuzz_payloads(rng)
+    """Every queryable answers each hypothesis-generated payload (and the probe's worst
+    cases) with an error reply that says what was wrong (never an internal error, never
+    silence), every subscriber drops what it cannot read, and afterwards each service
+    still does its job. Derandomized and bounded: every run sends the same payloads."""
     queryables = [keys.sim("sim", leaf) for leaf in ("reset", "skill", "state", "frame")]
     queryables += [keys.model(leaf) for leaf in ("step", "plan", "answer")]
     queryables += [keys.profiles(FUZZ_USER, op) for op in sorted(keys.PROFILE_OPERATIONS)
                    if op != "changed"]  # fmt: skip
-    answered = bad = 0
-    for key in queryables:
-        for payload in payloads:
+    subscribers = (keys.sim("sim", "disturb"), keys.assistant(FUZZ_USER, "in"))
+    sent, answered, internal = [], 0, []
+
+    @settings(max_examples=FUZZ_EXAMPLES, derandomize=True, database=None, deadline=None,
+              suppress_health_check=list(HealthCheck))  # fmt: skip
+    @given(payload=FUZZ_PAYLOADS)
+    def every_key_refuses(payload: bytes) -> None:
+        nonlocal answered
+        sent.append(payload)
+        for key in queryables:
             replies = list(session.get(key, payload=payload, timeout=10.0))
             assert len(replies) == 1, (key, payload[:60], "no reply")
             if replies[0].err is None:
                 continue  # a payload that happens to be a valid request ("{}" for state)
-            error = json.loads(replies[0].err.payload.to_bytes())
             answered += 1
-            if "internal error" in error["error"]:
-                bad += 1
-                print("internal error on", key, payload[:80], error["error"][:200])
-    for key in (keys.sim("sim", "disturb"), keys.assistant(FUZZ_USER, "in")):
-        for payload in payloads:
+            error = json.loads(replies[0].err.payload.to_bytes())["error"]
+            if "internal error" in error:
+                internal.append((key, payload[:80], error[:200]))
+        for key in subscribers:
             session.put(key, payload)
-    assert bad == 0 and answered >= len(payloads) * len(queryables) // 2
+
+    for known in KNOWN_BAD:
+        every_key_refuses = example(payload=known)(every_key_refuses)
+    every_key_refuses()
+    assert not internal, internal
+    assert len(sent) >= len(KNOWN_BAD) + FUZZ_EXAMPLES // 2, len(sent)
+    assert answered >= len(sent) * len(queryables) // 2
     obs = reset(session, ONE_RED)
     assert ModelClient(session).answer(f"What colour is {obs.objects[0].entity}?", obs)
     assert ProfilesClient(session, FUZZ_USER).get().user == FUZZ_USER

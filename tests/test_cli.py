@@ -57,3 +57,25 @@ def test_a_bad_user_name_is_refused_before_the_tui_starts():
 def test_ask_with_a_timeout_of_0_is_refused_before_anything_is_sent():
     result = _tabletalk("ask", "--user", "a", "--timeout", "0", "hi", timeout=30)
     assert result.returncode == 2 and "must be more than 0 seconds" in result.stderr
+
+
+@pytest.mark.parametrize(
+    ("command", "said"),
+    [
+        (["profile", "show", "--user", "sam", "--db", "{junk}"], "is not a profile database"),
+        (["profile", "export", "--user", "sam", "--db", "{junk}"], "is not a profile database"),
+        (["record", "--rerun", "{folder}"], "is a folder: give the .rrd file"),
+        (["up", "--headless", "--rerun", "{folder}"], "is a folder: give the .rrd file"),
+    ],
+    ids=["show a non-database", "export a non-database", "record into a folder", "up --rerun"],
+)
+def test_a_wrong_kind_of_file_is_named_not_a_traceback(tmp_path, command, said):
+    """Paths the probe found printing raw tracebacks: a file that is not SQLite given as
+    --db (it is left as it was), and a folder given as the recording."""
+    junk = tmp_path / "notes.txt"
+    junk.write_bytes(b"\x00\xff not sqlite")
+    paths = {"{junk}": str(junk), "{folder}": str(tmp_path)}
+    result = _tabletalk(*(paths.get(arg, arg) for arg in command), timeout=60)
+    assert result.returncode == 1 and said in result.stderr, result.stderr
+    assert "Traceback" not in result.stderr
+    assert junk.read_bytes() == b"\x00\xff not sqlite"
