@@ -63,10 +63,6 @@ P_HEDGE = 0.15  # "I think" before a preference or correction
 P_FILLER = 0.03  # "um" before a slot
 P_DROP_ARTICLE = 0.12
 P_TYPO = 0.025  # per word of at least TYPO_MIN_LENGTH letters
-# Train only: some messages are typed sloppily (many typos, no capitals, no end stop), so
-# the heads meet noisier spellings than dev and test show (which stay as they were).
-P_SLOPPY = 0.15
-P_TYPO_SLOPPY = 0.12
 TYPO_MIN_LENGTH = 4
 P_CAPITALISE = 0.5
 P_SHOUT = 0.02
@@ -212,7 +208,6 @@ class _Builder:
     fronted: ObjectRef | None = None  # {FRONT}: the subject the next pronoun stands for
     template_start: int = 0  # where the template's words begin, after a greeting
     gerund_next_verb: bool = False
-    sloppy: bool = False  # typed in a hurry: P_TYPO_SLOPPY, no capitals, no end stop
 
     # words ----------------------------------------------------------------
     def plain(self, text: str, typos: bool = True) -> None:
@@ -228,8 +223,7 @@ class _Builder:
         return start, len(self.ws)
 
     def _typo(self, word: str) -> str:
-        p_typo = P_TYPO_SLOPPY if self.sloppy else P_TYPO
-        if len(word) < TYPO_MIN_LENGTH or not word.isalpha() or self.rng.random() >= p_typo:
+        if len(word) < TYPO_MIN_LENGTH or not word.isalpha() or self.rng.random() >= P_TYPO:
             return word
         chars = list(word)
         i = self.rng.randrange(len(chars) - 1)
@@ -766,21 +760,19 @@ def _fill(b: _Builder, template: str) -> None:
             b.plain(token)
     if fam.intent == "instruction" and rng.random() < P_POLITE_SUFFIX:
         b.plain(_choose(rng, lex.politeness.suffix))
-    if b.sloppy:
-        return
     if rng.random() < P_END_PUNCT and not (b.ws and b.tags[-1] == "O" and b.ws[-1] in "?.!"):
         b.plain("?" if fam.intent == "question" else _choose(rng, [".", "!", "."]))
 
 
-def _render(rng: random.Random, ws: list[str], sloppy: bool = False) -> str:
-    """The message as typed: punctuation against its word, some casing (none if sloppy)."""
+def _render(rng: random.Random, ws: list[str]) -> str:
+    """The message as typed: punctuation against its word, some casing."""
     out: list[str] = []
-    shout = not sloppy and rng.random() < P_SHOUT
+    shout = rng.random() < P_SHOUT
     for i, w in enumerate(ws):
         shown = w.upper() if shout else w
-        if i == 0 and not sloppy and rng.random() < P_CAPITALISE:
+        if i == 0 and rng.random() < P_CAPITALISE:
             shown = shown[:1].upper() + shown[1:]
-        if not sloppy and (shown == "i" or shown.startswith("i'")):
+        if shown == "i" or shown.startswith("i'"):
             shown = "I" + shown[1:]
         decimal = i >= 2 and ws[i - 1] == "." and ws[i - 2].isdigit() and w.isdigit()  # 0.1
         if out and (w in NO_SPACE_BEFORE or out[-1][-1:] in NO_SPACE_AFTER or decimal):
@@ -810,10 +802,10 @@ def _question(b: _Builder) -> Question:
     return Question(kind=kind, object=b.question_object, said=join_words(asked))  # type: ignore[arg-type]
 
 
-def _example(rng: random.Random, fam: Family, index: int, sloppy: bool = False) -> Example:
-    b = _Builder(rng=rng, family=fam, sloppy=sloppy)
+def _example(rng: random.Random, fam: Family, index: int) -> Example:
+    b = _Builder(rng=rng, family=fam)
     _fill(b, fam.templates[index])
-    text = _render(rng, b.ws, sloppy)
+    text = _render(rng, b.ws)
     acts = fam.intent in ACTION_INTENTS
     request = Request(
         text=text,
@@ -860,9 +852,7 @@ def generate(n: int, seed: int = 0, split: Split | None = None) -> list[Example]
             fam = group[rng.randrange(len(group))]
         else:
             fam = pool[rng.randrange(len(pool))]
-        index = rng.randrange(len(fam.templates))
-        sloppy = split == "train" and rng.random() < P_SLOPPY  # dev and test: drawn as before
-        example = _example(rng, fam, index, sloppy)
+        example = _example(rng, fam, rng.randrange(len(fam.templates)))
         key = " ".join(example.words)
         if key not in seen:
             seen.add(key)

@@ -106,19 +106,3 @@ def test_gold_requests_are_valid_messages(sample: list[Example]) -> None:
     """A Struct built in code skips validation; decoding its JSON does not."""
     for e in sample:
         assert msgspec.json.decode(msgspec.json.encode(e.request), type=Request) == e.request
-
-
-def test_sloppy_typing_is_in_training_only_and_dev_and_test_stay_as_they_were(monkeypatch):
-    """Train messages may be typed in a hurry (no capitals, no end stop, more typos), and
-    the gold still decodes; the held-out splits' messages do not depend on it at all."""
-    from agents.understanding import generator
-
-    held_out = {split: generate(200, 5, split) for split in ("dev", "test")}
-    monkeypatch.setattr(generator, "P_SLOPPY", 1.0)
-    hurried = generate(300, 5, "train")
-    assert all(e.text == e.text.lower() or "<" in e.text for e in hurried)
-    assert not any(e.text.endswith((".", "!")) for e in hurried)
-    for e in hurried:
-        assert decode(e.words, e.tags, e.intent, e.question_kind, e.text) == e.request, e.text
-    for split, before in held_out.items():
-        assert [e.text for e in generate(200, 5, split)] == [e.text for e in before], split
