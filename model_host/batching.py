@@ -46,11 +46,13 @@ class PromptFormat:
     state: bool = True  # object slots carry φ_state
     image_tokens: int = 0  # TokenLearner tokens per frame in <observation> (0: no ViT)
     text: bool = False  # the instruction's words carry the text encoder's states
+    names: bool = False  # each object's referral carries its name's text state as well
 
     @classmethod
     def of(cls, config: EmbodiedLMConfig, referrals: bool = True) -> PromptFormat:
         tokens = config.n_learned_tokens if config.uses_vit else 0
-        return cls(referrals, config.uses_state, tokens, config.text_dim > 0)
+        names = config.object_names and referrals and config.uses_state
+        return cls(referrals, config.uses_state, tokens, config.text_dim > 0, names)
 
 
 STATE_ONLY = PromptFormat()
@@ -93,6 +95,10 @@ def encode_prompt(
         raise ValueError(f"the prompt names the table point {point}; this model has not "
                          "learned to place at points (its tokenizer has no <point>)")  # fmt: skip
     ids, slots, text_rows = [special_id(tokenizer, BOS)], [TEXT_SLOT], [NO_TEXT]
+    # text_states' first rows are the objects' names (in id order), then the instruction's
+    by_id = {o.id: o.name for o in obs.objects}
+    names = text_path.name_states([by_id[i] for i in ids_in_scene]) if fmt.names else None
+    first_word = 0 if names is None else len(names)
 
     def text(piece: str) -> None:
         if piece:
@@ -122,6 +128,8 @@ def encode_prompt(
             if fmt.state and referrals:  # every object, each position tagged with its entity
                 ids.extend(special_id(tokenizer, f"<obj_{j}>") for j in ids_in_scene)
                 slots.extend(range(len(ids_in_scene)))
+                if names is not None:  # and its name's state
+                    text_rows.extend(range(len(ids_in_scene)))
             elif fmt.state:  # bare object embeddings, in id order
                 ids.extend([special_id(tokenizer, OBS)] * len(ids_in_scene))
                 slots.extend(range(len(ids_in_scene)))
@@ -131,14 +139,16 @@ def encode_prompt(
         text(prompt[at:])
 
     cut = text_path.split_body(body) if fmt.text else None
-    text_states = None
+    text_states = names
     if cut is None:
         pieces(full_prompt(obs, body, referrals))
     else:
         pieces(full_prompt(obs, cut.before.rstrip(), referrals))
         said = text_path.words(cut.instruction)
         text_states = text_path.word_states(said)
-        for k, word in enumerate(said):
+        if names is not None:
+            text_states = np.concatenate([names, text_states])
+        for k, word in enumerate(said, start=first_word):
             found = PIECE_RE.fullmatch(word)
             if found is not None and found.group(1) is not None:
                 entity(int(found.group(1)), k)

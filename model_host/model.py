@@ -66,6 +66,7 @@ class EmbodiedLMConfig:
     encoder: EncoderKind = "state"
     freeze_backbone: bool = False
     text_dim: int = 0  # width of the text encoder's word states (0: no text path)
+    object_names: bool = False  # each object's referral also carries its name's text state
 
     def __post_init__(self) -> None:
         if self.encoder not in ("state", "vit", "both"):
@@ -74,6 +75,8 @@ class EmbodiedLMConfig:
             raise ValueError("n_embd and vit_embd must be divisible by n_head")
         if self.image_size % self.patch_size:
             raise ValueError("image_size must be divisible by patch_size")
+        if self.object_names and not self.text_dim:
+            raise ValueError("object_names needs the text path (text_dim > 0)")
 
     @property
     def uses_state(self) -> bool:

@@ -96,6 +96,16 @@ def word_states(said: list[str]) -> np.ndarray:
     return states
 
 
+def name_states(names: list[str]) -> np.ndarray:
+    """(len(names), TEXT_DIM) float32: each object's name ("small red cube") as the encoder
+    reads it alone, its words' states averaged. At the object's referral position it puts
+    the object's looks in the same space as the instruction's words, so "the red one" can
+    be matched to the object whose name says red (issue 14's colour split)."""
+    if not names:
+        return np.zeros((0, TEXT_DIM), np.float32)
+    return np.stack([word_states(words(name)).mean(0) for name in names]).astype(np.float32)
+
+
 def warm(instructions: list[str]) -> None:
     """Encode many instructions at once (batched: training's first pass over its data)."""
     todo = list(dict.fromkeys(_key(words(i)) for i in instructions))

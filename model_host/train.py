@@ -55,6 +55,7 @@ class TrainConfig:
     position_shift: float = 0.0  # share of rows whose positions start at a random offset
     referrals: bool = True  # entity referrals "Obj j is <obj_j>" (False: PaLM-E's ablation)
     text_path: bool = False  # instructions read by the pretrained text encoder (text_path.py)
+    object_names: bool = False  # with the text path: each referral carries its object's name
     data_workers: int = 2  # processes generating oracle episodes
     batch_size: int = 32
     lr: float = 3e-4
@@ -117,6 +118,12 @@ CONFIGS["default-text-wide"] = replace(CONFIGS["default-text"], name="default-te
                                        reword_fraction=0.5)  # fmt: skip
 CONFIGS["default-wide"] = replace(CONFIGS["default-text-wide"], name="default-wide",
                                   text_path=False)  # fmt: skip
+# issue 14, colour binding: the probe found "the red block" was not bound to the red
+# object. Each object's referral now also carries its name ("small red cube") as the text
+# encoder reads it, through the same projection as the instruction's words; no new weights,
+# fine-tuned from the shipped default-text-wide checkpoint with --init
+CONFIGS["default-text-names"] = replace(CONFIGS["default-text-wide"], name="default-text-names",
+                                        object_names=True, steps=2000)  # fmt: skip
 
 
 def data_mix(config: TrainConfig, encoder: str = "state") -> DataMix:
@@ -254,6 +261,7 @@ def main(
         n_layer=config.n_layer, n_head=config.n_head, n_embd=config.n_embd,
         state_dim=STATE_DIM, encoder=encoder, image_size=IMAGE_SIZE,
         freeze_backbone=freeze_backbone, text_dim=TEXT_DIM if config.text_path else 0,
+        object_names=config.object_names,
     )  # fmt: skip
     fmt = PromptFormat.of(model_config, config.referrals)
     if fmt.text:

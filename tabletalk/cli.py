@@ -526,7 +526,9 @@ def build_parser() -> argparse.ArgumentParser:
         "top/bottom embeddings parted once), default-assist (adds l2 placing at a point; with "
         "--init), default-text (the pretrained MiniLM text path; with --init), "
         "default-text-wide (the text path and half of every batch reworded with the wide "
-        "templates) or default-wide (the same rewording without the text path); "
+        "templates), default-wide (the same rewording without the text path) or "
+        "default-text-names (default-text-wide with each object's name read at its referral; "
+        "with --init); "
         "model_host/train.py holds each as data",
     )  # fmt: skip
     p.add_argument("--encoder", choices=["state", "vit", "both"], default="state")

@@ -58,6 +58,26 @@ def test_each_word_is_one_position_and_entities_keep_their_token_and_state(token
     assert plain.text_states is None and set(plain.text_rows) == {NO_TEXT}
 
 
+def test_with_object_names_each_referral_carries_its_objects_name(tokenizer):
+    """The referral "Obj j is <obj_j>"... position of each object also reads the encoder's
+    state of its name, rows first in text_states; the instruction's rows come after."""
+    named = encode_prompt(tokenizer, BODY, OBS, PromptFormat(text=True, names=True))
+    plain = encode_prompt(tokenizer, BODY, OBS, TEXT)
+    names = text_path.name_states([o.name for o in OBS.objects])
+    assert named.text_states is not None and len(named.text_states) == 3 + 5
+    assert np.array_equal(named.text_states[:3], names)
+    assert np.array_equal(named.text_states[3:], plain.text_states)
+    referral = [(s, r) for s, r in zip(named.slots, named.text_rows, strict=True)
+                if s >= 0 and r < 3 and r != NO_TEXT]  # fmt: skip
+    assert referral == [(0, 0), (1, 1), (2, 2)]  # object row j carries name row j
+    instruction = [r for r in named.text_rows if r >= 3]
+    assert instruction == [r + 3 for r in plain.text_rows if r >= 0]
+    # names that differ in colour read differently; the same name reads the same
+    red, blue, red_again = text_path.name_states(["small red cube", "small blue cube",
+                                                  "small red cube"])  # fmt: skip
+    assert np.array_equal(red, red_again) and not np.allclose(red, blue)
+
+
 def test_a_paraphrase_lands_nearer_its_family_than_another_familys():
     def mean(said: str) -> np.ndarray:
         return text_path.word_states(text_path.words(said)).mean(0)
