@@ -98,7 +98,11 @@ def test_forget_leaves_no_row_anywhere(store, tmp_path):
     store.apply("bob", [_op("name", Name(name="Bob"), kind="name")], text="call me Bob")
     counts = store.forget("alice")
     assert counts["users"] == 1 and counts["preferences"] == 6 and counts["messages"] == 1
-    store.db.execute("PRAGMA wal_checkpoint(TRUNCATE)")
+    # no checkpoint of our own: forget leaves the write-ahead log holding nothing of hers
+    # (before it truncated the log, the log kept the erased pages until the next checkpoint)
+    for name in ("p.db", "p.db-wal"):
+        on_disk = tmp_path / name
+        assert not on_disk.exists() or secret.encode() not in on_disk.read_bytes(), name
     tables = [r[0] for r in store.db.execute("SELECT name FROM sqlite_master WHERE type='table'")]
     for table in tables:
         for row in store.db.execute(f"SELECT * FROM {table}"):
@@ -144,6 +148,9 @@ def test_import_replace_that_fails_midway_leaves_the_profile_as_it_was(store):
     assert store.import_profile("sam", only_good, replace=True) == 1
     assert [p.value for p in store.preferences("sam")] == [Name(name="Kim")]
     assert store.examples("sam") == [] and store.integrity_problems() == []
+    wal = Path(f"{store.path}-wal")  # the replaced profile is off the disk, log included
+    assert not wal.exists() or b"red stuff goes top left" not in wal.read_bytes()
+    assert b"red stuff goes top left" not in store.path.read_bytes()
 
 
 WRITER = """
