@@ -187,9 +187,15 @@ class TextModel:
                 yield batch, _Batch.of(encodings)
 
     def clear_cache(self) -> None:
-        """Forget cached embeddings (benchmarks time real encodes this way)."""
+        """Forget cached embeddings (benchmarks time real encodes this way; a forgotten
+        person's texts leave the process this way)."""
         with self._lock:
             self._cache.clear()
+
+    def cached_texts(self) -> list[str]:
+        """The texts whose embeddings are cached now (what a forget must not leave)."""
+        with self._lock:
+            return list(self._cache)
 
     def similarity(self, a: Sequence[str], b: Sequence[str]) -> np.ndarray:
         """Cosine similarities, shape (len(a), len(b))."""

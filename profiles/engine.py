@@ -110,9 +110,16 @@ class ProfileEngine:
         check_user(user)
         with self._lock:
             written = self.store.import_profile(user, profile, replace=replace)
+            if replace:
+                self.model.clear_cache()  # the replaced profile's words: see forget
         return Counts(user=user, rows={"preferences": written})
 
     def forget(self, user: str) -> Counts:
+        """Erase the person from the store and their words from this process: the encoder's
+        embedding cache is keyed by the texts it embedded (preferences, messages), so it is
+        emptied whole; other people's texts are embedded again when next asked for."""
         check_user(user)
         with self._lock:
-            return Counts(user=user, rows=self.store.forget(user))
+            rows = self.store.forget(user)
+            self.model.clear_cache()
+        return Counts(user=user, rows=rows)
