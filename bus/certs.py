@@ -106,14 +106,14 @@ def ensure_local(folder: Path | None = None, router: str | None = None) -> HostC
     loopback, and for the ``router`` endpoint's host where that is reachable from other
     hosts (a wildcard address adds this machine's name)."""
     ca = folder or default_folder()
-    hosts = ["localhost", "127.0.0.1"]
+    reached: list[str] = []  # the names other hosts reach this router by
     if router is not None and beyond_loopback(router):
         host = endpoint_host(router)
-        hosts += [host, socket.gethostname()] if _is_unspecified(host) else [host]
-    local = ca / ("local" if len(hosts) == 2 else "local-" + _safe_name(hosts[2]))
+        reached = [host, socket.gethostname()] if _is_unspecified(host) else [host]
+    local = ca / (f"local-{_safe_name(reached[0])}" if reached else "local")
     if not (local / HOST_CERT).is_file():
         init(ca)
-        issue(ca, "localhost", hosts, local)
+        issue(ca, "localhost", ["localhost", "127.0.0.1", *reached], local)
     return load_host(local)
 
 

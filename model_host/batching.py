@@ -96,8 +96,10 @@ def encode_prompt(
                          "learned to place at points (its tokenizer has no <point>)")  # fmt: skip
     ids, slots, text_rows = [special_id(tokenizer, BOS)], [TEXT_SLOT], [NO_TEXT]
     # text_states' first rows are the objects' names (in id order), then the instruction's
-    by_id = {o.id: o.name for o in obs.objects}
-    names = text_path.name_states([by_id[i] for i in ids_in_scene]) if fmt.names else None
+    names = None
+    if fmt.names:
+        by_id = {o.id: o.name for o in obs.objects}
+        names = text_path.name_states([by_id[i] for i in ids_in_scene])
     first_word = 0 if names is None else len(names)
 
     def text(piece: str) -> None:

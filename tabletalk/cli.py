@@ -37,10 +37,11 @@ def cmd_up(args: argparse.Namespace) -> int:
     from tabletalk import services, supervisor
 
     router = router_endpoint(args.router)
-    if not args.plain_tcp and certs.secured(router) != router:
+    secured = certs.secured(router)
+    if not args.plain_tcp and secured != router:
         print(f"tabletalk up: other hosts may reach {router}, so the bus speaks mutual TLS: "
-              f"{certs.secured(router)} (--plain-tcp keeps tcp/)", file=sys.stderr)  # fmt: skip
-        router = args.router = certs.secured(router)
+              f"{secured} (--plain-tcp keeps tcp/)", file=sys.stderr)  # fmt: skip
+        router = args.router = secured
     try:
         auth = supervisor.deployment_credentials(router, None if args.headless else args.user)
         if router.startswith("tls/") and not os.environ.get(certs.CERTS_ENV):

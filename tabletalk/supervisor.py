@@ -22,7 +22,7 @@ from collections import deque
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from bus import credentials
+from bus import certs, credentials
 from bus.node import PARENT_PID_ENV, SERVICE_ID_ENV, install_stop_signals
 from bus.session import ROUTER_ENV, BusConfig
 from tabletalk.services import ServiceSpec
@@ -205,9 +205,7 @@ def _signal(process: subprocess.Popen[bytes], signum: int) -> None:
 
 
 def _host_port(endpoint: str) -> tuple[str, int]:
-    _, _, address = endpoint.partition("/")
-    host, _, port = address.rpartition(":")
-    return host.strip("[]"), int(port)
+    return certs.endpoint_host(endpoint), int(endpoint.rpartition(":")[2])
 
 
 def main(config: BusConfig, specs: tuple[ServiceSpec, ...], auth: Path | None = None) -> int:
