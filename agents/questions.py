@@ -11,11 +11,9 @@ import re
 from collections.abc import Callable
 from dataclasses import dataclass
 
-import msgspec
-
 from agents.grounding import describe, ground, listed
 from agents.intents import understand as rules_understand
-from agents.references import resolve
+from agents.references import PERSON_REGION, resolve
 from bus.request_messages import ObjectRef, Question, Request
 from bus.sim_messages import ObjectState, Observation
 from tasks import world_view as W
@@ -140,9 +138,9 @@ def answer_question(
         return _holding(obs)
     if q.kind == "other" or (q.object is None and q.kind not in ("count", "nearest")):
         return Answer(CANNOT_TELL, False)
+    if q.kind == "nearest":
+        return _nearest(q, obs, last)
     ref = q.object or ObjectRef(said="anything")
-    if q.kind == "nearest" and ref.superlative is None:
-        ref = msgspec.structs.replace(ref, superlative="closest_to_me")
     found = resolve(ref, obs, last)
     if found.unresolved:
         return Answer(found.unresolved, False)
@@ -175,6 +173,34 @@ def answer_question(
         return Answer(_sentence(f"{describe(o)} is on {describe(below)}."), False)
     question = MODEL_FAMILIES[q.kind].format(e=o.entity)
     return Answer(model(question, obs), True, question)
+
+
+def _nearest(q: Question, obs: Observation, last: int | None) -> Answer:
+    """ "What is nearest to me" / "what is furthest from the bowl": of the objects on the
+    table, the one nearest to (or farthest from) the person, or the named object, read off
+    the observation; the named object itself is never its own answer."""
+    way = "farthest from" if q.farthest else "nearest to"
+    pick = max if q.farthest else min
+    if q.object is None:
+        person = obs.regions[PERSON_REGION]
+        if not obs.objects:
+            return Answer("I don't see anything on the table.", False)
+        o = pick(obs.objects, key=lambda o: W.distance_xy(o.position, person))
+        return Answer(_sentence(f"{describe(o)} is the one {way} you."), False)
+    found = resolve(q.object, obs, last)
+    if found.unresolved:
+        return Answer(found.unresolved, False)
+    said = q.object.said or "that"
+    if not found.matches:
+        return Answer(f"I can't see {said} on the table.", False)
+    if found.ambiguous:
+        return Answer("", False, clarify=f"Which one do you mean: {listed(found.matches)}?")
+    anchor = found.matches[0]
+    others = [o for o in obs.objects if o.id != anchor.id]
+    if not others:
+        return Answer(_sentence(f"{describe(anchor)} is the only thing on the table."), False)
+    o = pick(others, key=lambda o: W.distance_xy(o.position, anchor.position))
+    return Answer(_sentence(f"{describe(o)} is the one {way} {describe(anchor)}."), False)
 
 
 def _sentence(text: str) -> str:

@@ -141,6 +141,7 @@ class Question(Message):
     kind: QuestionKind
     object: ObjectRef | None = None  # what the question is about, when it names something
     said: str = ""
+    farthest: bool = False  # a "nearest" question asked the other way ("what's farthest from me")
 
 
 class Request(Message):

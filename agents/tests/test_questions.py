@@ -11,6 +11,7 @@ import pytest
 from agents.questions import CANNOT_TELL, answer, answer_request
 from bus.sim_messages import ResetRequest, Scene, SceneObject
 from sim_host.env import TabletopEnv
+from tasks import world_view as W
 from tasks.base import BLOCK_COLORS
 
 BARE = {"yes", "no", *BLOCK_COLORS}
@@ -117,3 +118,34 @@ def test_the_assistants_reading_gives_no_bare_answer_outside_the_models_families
 def test_the_assistants_reading_answers_from_the_observation(obs, model, reader, question, starts):
     result = answer_request(reader.read(question), obs, model, None)
     assert result.text.startswith(starts) and not result.by_model, result.text
+
+
+@pytest.mark.parametrize(
+    ("question", "way", "anchor"),
+    [
+        ("which thing is furthest from me?", "far", None),
+        ("what is farthest from me", "far", None),
+        ("what's closest to me?", "near", None),
+        ("what is nearest to the red cube?", "near", "red"),
+        ("what is furthest from the red cube?", "far", "red"),
+        ("which thing is closest to the blue cylinder?", "near", "blue"),
+    ],
+)
+def test_distance_questions_go_the_way_asked_and_never_name_their_anchor(
+    obs, model, reader, question, way, anchor
+):
+    """The question kind says "distance"; which way comes from the words, and what it is
+    measured from is the person (at -y) or the named object, which is not its own answer."""
+    pick = max if way == "far" else min
+    if anchor is None:
+        person = obs.regions["bottom"]
+        want = pick(obs.objects, key=lambda o: W.distance_xy(o.position, person))
+    else:
+        a = next(o for o in obs.objects if o.color == anchor)
+        others = [o for o in obs.objects if o.id != a.id]
+        want = pick(others, key=lambda o: W.distance_xy(o.position, a.position))
+    result = answer_request(reader.read(question), obs, model, None)
+    assert not result.by_model
+    assert result.text.startswith("The ") and f"({want.entity})" in result.text.split(" is ")[0]
+    if anchor is not None:
+        assert a.entity not in result.text.split(" is ")[0], result.text

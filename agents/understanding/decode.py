@@ -24,6 +24,9 @@ gold ones, so both read a sentence by the same rules:
 - a constraint is said once however many spans say it: a clause span of a kind already
   said, where one of the two names no object, is that clause's other words ("no more |
   than two high", "leave | the phone | alone"); two that name different objects stay two.
+- a ``nearest`` question is asked the other way (``farthest``) when a word outside its object
+  span is a far word of the lexicon ("what is furthest from the cube"); the question kind says
+  it is about distance, the word says which way.
 - attributes inside an object span come from :func:`agents.understanding.lexicon.normalise`.
 """
 
@@ -31,7 +34,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
-from agents.understanding.lexicon import normalise, without_leading_noise
+from agents.understanding.lexicon import canonical, far_words, normalise, without_leading_noise
 from agents.understanding.tags import Span, join_words, spans
 from bus.request_messages import (
     Action,
@@ -51,6 +54,7 @@ IMPLICIT_VERB = "place"
 IMPLICIT_ONTO_OBJECT_VERB = "stack"
 GIVE = "give"
 QUESTION_END = "?"
+NEAREST_QUESTION = "nearest"
 FRONTED_PRONOUNS = frozenset({"it", "that", "this"})
 PARTICLES = frozenset({"up", "down", "away", "over", "back", "around"})
 
@@ -188,6 +192,7 @@ def decode(
     drafts: list[_ActionDraft] = []
     clauses: list[Clause] = []
     question_object: ObjectRef | None = None
+    question_object_words: set[int] = set()  # the positions of the question's object span
     loose: list[_RelationSpan] = []  # relations outside any action (a question's)
     last_object: ObjectRef | None = None
     last_start = 0  # where last_object's span begins
@@ -251,6 +256,7 @@ def decode(
         elif role == "QOBJ":
             question_object = last_object = _object(ws, span)
             last_start = span.start
+            question_object_words.update(range(span.start, span.end))
         i += 1
 
     for rel in loose:
@@ -266,6 +272,12 @@ def decode(
             kind=question_kind or UNKNOWN_QUESTION,  # type: ignore[arg-type]
             object=question_object,
             said=question_said(ws),
+            farthest=question_kind == NEAREST_QUESTION
+            and any(
+                canonical(w) in far_words()
+                for j, w in enumerate(ws)
+                if j not in question_object_words
+            ),
         )
     return Request(
         text=text,

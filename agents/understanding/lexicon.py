@@ -154,6 +154,13 @@ def _object_phrases() -> dict[tuple[str, ...], tuple[Feature, ...]]:
 
 
 @cache
+def far_words() -> frozenset[str]:
+    """The words that turn a distance question around ("what is furthest from me"): the head
+    words of the lexicon's ``farthest_from_me`` phrases."""
+    return frozenset(phrase.split()[0] for phrase in lexicon().superlatives["farthest_from_me"])
+
+
+@cache
 def _region_words() -> dict[str, str]:
     return {w: axis for axis, ws in lexicon().region_words.items() for w in ws}
 
