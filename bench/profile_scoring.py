@@ -16,6 +16,9 @@ from profiles.inference import TidyInference, nearest_example
 from profiles.understanding import Understanding, signature
 
 LABELLED_FILE = "extraction.jsonl"
+HELDOUT_FILE = "extraction_heldout.jsonl"
+# fixed before any score on the file was seen: rules may be mended on dev, never on test
+HELDOUT_WRITERS = {"dev": ("h1", "h3", "h5", "h7"), "test": ("h2", "h4", "h6", "h8")}
 
 
 class Labelled(msgspec.Struct, frozen=True, forbid_unknown_fields=True):
@@ -26,11 +29,29 @@ class Labelled(msgspec.Struct, frozen=True, forbid_unknown_fields=True):
     ops: list[Operation]
 
 
+class Written(Labelled, frozen=True, forbid_unknown_fields=True):
+    """A held-out message, with who wrote it (each writer has their own phrasing habit)."""
+
+    writer: str
+
+
 def labelled_messages() -> list[Labelled]:
-    """The shipped labelled set (profiles/data/extraction.jsonl), one message a line."""
+    """The shipped labelled set (profiles/data/extraction.jsonl), one message a line: the
+    set the rules were written against, so not a measure of generalisation."""
     text = resources.files("profiles").joinpath("data", LABELLED_FILE).read_text()
     decoder = msgspec.json.Decoder(Labelled)
     return [decoder.decode(line) for line in text.splitlines() if line.strip()]
+
+
+def heldout_messages(split: str) -> list[Written]:
+    """The held-out messages of ``split`` (profiles/data/extraction_heldout.jsonl, written
+    apart from the rules by eight writers of different habits; see HELDOUT_WRITERS)."""
+    if split not in HELDOUT_WRITERS:
+        raise ValueError(f"bad split {split!r}: use one of {', '.join(HELDOUT_WRITERS)}")
+    text = resources.files("profiles").joinpath("data", HELDOUT_FILE).read_text()
+    decoder = msgspec.json.Decoder(Written)
+    items = [decoder.decode(line) for line in text.splitlines() if line.strip()]
+    return [item for item in items if item.writer in HELDOUT_WRITERS[split]]
 
 
 @dataclass

@@ -3,6 +3,8 @@ extraction latency and precision/recall on the labelled messages, and tidying ac
 held-out synthetic scenarios — each beside a baseline measured in the same run:
 
 - retrieval: a full scan (every active preference read and scored, no term index);
+- a write of one free-text preference (its embedding included): the same write of a
+  placement, which has no embedding;
 - extraction latency: one bare text-model encode of the message; precision/recall: the
   rules alone, without the text model;
 - inference: each unseen object placed where its nearest seen example (by name) went.
@@ -20,20 +22,26 @@ import msgspec
 
 from bench import tidy_scenarios as synthetic
 from bench.harness import Progress, Row, percentiles, ratio
-from bench.profile_scoring import labelled_messages, score_extraction, score_inference
+from bench.profile_scoring import (
+    HELDOUT_WRITERS,
+    heldout_messages,
+    labelled_messages,
+    score_extraction,
+    score_inference,
+)
 from bus import vocab
 from bus.preference_values import FreeText, Placement, Subject, Target
-from bus.profile_messages import Operation, SceneItem
+from bus.profile_messages import ApplyRequest, Operation, RetrieveRequest, SceneItem
 from language.encoder import TextModel
 from profiles.engine import ProfileEngine
-from profiles.retrieval import KIND_PRIOR, TERM_WEIGHT, query_terms, retrieve
-from profiles.store import ProfileStore
+from profiles.retrieval import full_scan, retrieve
 from profiles.understanding import Understanding
 
 USER = "bench"
 BASELINE_QUERIES = 20  # the full scan is slow at 100,000: fewer, still a p50
 INSERT_BATCH = 5000
 TOP_K = 10  # preferences asked for per retrieval
+WRITES = 100  # single writes timed of each kind, after the largest size is filled
 
 
 @dataclass(frozen=True)
@@ -61,9 +69,27 @@ class Latency(msgspec.Struct):
     baseline_queries: int
     terms_only_p50_ms: float  # the index alone, no text model
     terms_only_p99_ms: float
+    encode_p50_ms: float  # one bare encode of the same instructions: the text model's share
+    encode_p99_ms: float
+
+
+class HeldOut(msgspec.Struct):
+    """Extraction on messages written apart from the rules (by writer: dev or test)."""
+
+    messages: int
+    writers: list[str]
+    precision: float
+    recall: float
+    f1: float
+    no_preference_correct: float
+    baseline_precision: float  # rules alone
+    baseline_recall: float
 
 
 class Extraction(msgspec.Struct):
+    """``messages`` .. ``baseline_recall``: on the set the rules were written against
+    (profiles/data/extraction.jsonl); ``dev`` and ``test``: on the held-out writers."""
+
     messages: int
     precision: float
     recall: float
@@ -77,6 +103,8 @@ class Extraction(msgspec.Struct):
     p99_ms: float
     baseline_p50_ms: float  # one bare encode
     ratio_p50: float
+    dev: HeldOut
+    test: HeldOut
 
 
 class Inference(msgspec.Struct):
@@ -89,8 +117,19 @@ class Inference(msgspec.Struct):
     split: str = "test"
 
 
+class Writes(msgspec.Struct):
+    at: int  # preferences the person held
+    writes: int
+    p50_ms: float  # one free-text preference through the engine, its embedding included
+    p99_ms: float
+    baseline_p50_ms: float  # one placement (no embedding) through the engine
+    baseline_p99_ms: float
+
+
 class ProfilesBench(msgspec.Struct):
     retrieval: dict[str, Latency]
+    writes: Writes
+    write_p50_ms: float  # = writes.p50_ms, the issue's figure at the top level
     extraction: Extraction
     inference: Inference
     model_load_s: float
@@ -132,22 +171,6 @@ def _synthetic_ops(n: int, rng: random.Random) -> list[Operation]:
     return ops
 
 
-def _full_scan(store: ProfileStore, instruction: str, scene: list[SceneItem]) -> list:
-    """The baseline: read every active preference and score it by the same terms."""
-    from profiles.retrieval import preference_terms
-
-    terms = query_terms(instruction, scene)
-    scored = []
-    for pref in store.preferences(USER):
-        score = KIND_PRIOR.get(pref.kind, 0.0)
-        for term in preference_terms(pref.value):
-            if term in terms:
-                score += TERM_WEIGHT.get(term.partition(":")[0], 0.3) * terms[term]
-        scored.append((score, pref.id))
-    scored.sort(reverse=True)
-    return scored[:TOP_K]
-
-
 def _queries(rng: random.Random, n: int) -> list[tuple[str, list[SceneItem]]]:
     out = []
     for _ in range(n):
@@ -166,34 +189,64 @@ def _retrieval(
     all_ops = _synthetic_ops(max(sizes), rng)
     for size in sorted(sizes):
         progress(f"retrieval at {size:,} preferences ...")
-        for start in range(done, size, INSERT_BATCH):
-            engine.store.apply(USER, all_ops[start : min(size, start + INSERT_BATCH)])
+        for start in range(done, size, INSERT_BATCH):  # free text embedded as it is written
+            batch = all_ops[start : min(size, start + INSERT_BATCH)]
+            engine.apply(USER, ApplyRequest(operations=batch))
+            progress(f"  written {start + len(batch):,} of {size:,} (free text embedded)")
         done = size
-        from bus.profile_messages import RetrieveRequest
 
         qs = _queries(rng, queries)
         engine.retrieve(USER, RetrieveRequest(instruction=qs[0][0], scene=qs[0][1]))  # warm
-        ours, terms_only = [], []
+        ours, terms_only, encode = [], [], []
         for instruction, scene in qs:
             engine.model.clear_cache()  # every query pays its real encodes
             t0 = time.perf_counter()
             engine.retrieve(USER, RetrieveRequest(instruction=instruction, scene=scene))
             ours.append(1000 * (time.perf_counter() - t0))
             t0 = time.perf_counter()
-            retrieve(engine.store, USER, instruction, scene, TOP_K, None)
+            retrieve(engine.store, engine.index.of(USER), USER, instruction, scene, TOP_K)
             terms_only.append(1000 * (time.perf_counter() - t0))
+            t0 = time.perf_counter()
+            engine.model.encode([instruction], cache=False)
+            encode.append(1000 * (time.perf_counter() - t0))
         base = []
         for instruction, scene in qs[: min(queries, BASELINE_QUERIES)]:
             t0 = time.perf_counter()
-            _full_scan(engine.store, instruction, scene)
+            full_scan(engine.store, USER, instruction, scene)[:TOP_K]
             base.append(1000 * (time.perf_counter() - t0))
         p50, p99 = percentiles(ours, 0.5, 0.99)
         b50, b99 = percentiles(base, 0.5, 0.99)
         t50, t99 = percentiles(terms_only, 0.5, 0.99)
+        e50, e99 = percentiles(encode, 0.5, 0.99)
         out[str(size)] = Latency(
-            p50, p99, b50, b99, ratio(p50, b50), len(ours), len(base), t50, t99
+            p50, p99, b50, b99, ratio(p50, b50), len(ours), len(base), t50, t99, e50, e99
         )
     return out
+
+
+def _writes(engine: ProfileEngine, at: int, progress: Progress) -> Writes:
+    """One-preference writes into the filled profile, as a message's extraction makes them:
+    free text (embedded at write time) against placements (no embedding)."""
+    progress(f"{WRITES} writes of each kind at {at:,} preferences ...")
+    rng = random.Random(1)
+    ours, base = [], []
+    for i in range(WRITES):
+        obj, place = rng.choice(vocab.OBJECTS), rng.choice(vocab.RECEPTACLES)
+        text = f"I would like my {obj} w{i} kept close to the {place}"
+        free = Operation(op="add", kind="free_text", key=f"free_text:w{i}",
+                         value=FreeText(text=text), words=text)  # fmt: skip
+        placed = Placement(subject=Subject(object=f"{obj} w{i}"), target=Target(receptacle=place))
+        placement = Operation(op="add", kind="placement", key=f"placement:w{i}", value=placed,
+                              words=f"the {obj} w{i} goes in the {place}")  # fmt: skip
+        t0 = time.perf_counter()
+        engine.apply(USER, ApplyRequest(operations=[free]))
+        ours.append(1000 * (time.perf_counter() - t0))
+        t0 = time.perf_counter()
+        engine.apply(USER, ApplyRequest(operations=[placement]))
+        base.append(1000 * (time.perf_counter() - t0))
+    p50, p99 = percentiles(ours, 0.5, 0.99)
+    b50, b99 = percentiles(base, 0.5, 0.99)
+    return Writes(at, WRITES, p50, p99, b50, b99)
 
 
 def _extraction(model: TextModel, progress: Progress) -> Extraction:
@@ -201,7 +254,8 @@ def _extraction(model: TextModel, progress: Progress) -> Extraction:
     data = labelled_messages()
     understanding = Understanding(model)
     score = score_extraction(understanding, data)
-    baseline = score_extraction(RulesOnly(model), data)
+    baseline_rules = RulesOnly(model)
+    baseline = score_extraction(baseline_rules, data)
     ours, bare = [], []
     for item in data:
         model.clear_cache()  # time real encodes, not cache hits
@@ -214,12 +268,27 @@ def _extraction(model: TextModel, progress: Progress) -> Extraction:
         bare.append(1000 * (time.perf_counter() - t0))
     p50, p99 = percentiles(ours, 0.5, 0.99)
     (b50,) = percentiles(bare, 0.5)
+    held: dict[str, HeldOut] = {}
+    for split in ("dev", "test"):
+        progress(f"extraction on the held-out {split} writers ...")
+        messages = heldout_messages(split)
+        got, rules = (
+            score_extraction(understanding, messages),
+            score_extraction(baseline_rules, messages),
+        )
+        held[split] = HeldOut(
+            messages=got.messages, writers=list(HELDOUT_WRITERS[split]),
+            precision=got.precision, recall=got.recall, f1=got.f1,
+            no_preference_correct=got.no_preference_correct,
+            baseline_precision=rules.precision, baseline_recall=rules.recall,
+        )  # fmt: skip
     return Extraction(
         messages=score.messages, precision=score.precision, recall=score.recall, f1=score.f1,
         kind_precision=score.kind_precision, kind_recall=score.kind_recall,
         no_preference_correct=score.no_preference_correct,
         baseline_precision=baseline.precision, baseline_recall=baseline.recall,
         p50_ms=p50, p99_ms=p99, baseline_p50_ms=b50, ratio_p50=ratio(p50, b50),
+        dev=held["dev"], test=held["test"],
     )  # fmt: skip
 
 
@@ -233,6 +302,7 @@ def run(config: ProfilesBenchConfig, progress: Progress) -> ProfilesBench:
         engine = ProfileEngine(Path(tmp) / "bench.db", model)
         try:
             retrieval = _retrieval(engine, config.sizes, config.queries, progress)
+            writes = _writes(engine, max(config.sizes), progress)
         finally:
             engine.close()
     extraction = _extraction(model, progress)
@@ -245,7 +315,7 @@ def run(config: ProfilesBenchConfig, progress: Progress) -> ProfilesBench:
         baseline_accuracy=score.baseline_accuracy, by_rule=score.by_rule,
         ms_per_scenario=score.ms_per_scenario,
     )  # fmt: skip
-    return ProfilesBench(retrieval, extraction, inference, load_s)
+    return ProfilesBench(retrieval, writes, writes.p50_ms, extraction, inference, load_s)
 
 
 def rows(b: ProfilesBench) -> list[Row]:
@@ -256,7 +326,14 @@ def rows(b: ProfilesBench) -> list[Row]:
                 "(baseline: full scan)"),
             Row(f"retrieval p99 ms @ {size}", r.p99_ms, r.baseline_p99_ms),
             Row(f"  terms only p50 / p99 ms @ {size}", r.terms_only_p50_ms, r.terms_only_p99_ms),
+            Row(f"  one bare encode p50 / p99 ms @ {size}", r.encode_p50_ms, r.encode_p99_ms),
         ]  # fmt: skip
+    w = b.writes
+    out += [
+        Row(f"write p50 ms @ {w.at}", w.p50_ms, w.baseline_p50_ms,
+            ratio(w.p50_ms, w.baseline_p50_ms), "(free text, embedded; baseline: a placement)"),
+        Row(f"write p99 ms @ {w.at}", w.p99_ms, w.baseline_p99_ms),
+    ]  # fmt: skip
     e = b.extraction
     out += [
         Row("extraction p50 ms", e.p50_ms, e.baseline_p50_ms, e.ratio_p50,
@@ -267,6 +344,12 @@ def rows(b: ProfilesBench) -> list[Row]:
         Row("extraction recall", e.recall, e.baseline_recall, digits=3),
         Row("extraction messages", e.messages),
     ]  # fmt: skip
+    for split, h in (("dev", e.dev), ("test", e.test)):
+        out += [
+            Row(f"  held-out {split} precision", h.precision, h.baseline_precision,
+                note=f"({h.messages} messages, writers {', '.join(h.writers)})", digits=3),
+            Row(f"  held-out {split} recall", h.recall, h.baseline_recall, digits=3),
+        ]  # fmt: skip
     i = b.inference
     out.append(
         Row("inference accuracy (test split)", i.accuracy, i.baseline_accuracy,

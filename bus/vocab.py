@@ -83,16 +83,21 @@ def find_shapes(text: str) -> list[str]:
     return found
 
 
+_CATEGORY_RE = tuple(
+    (re.compile(rf"\b{re.escape(alias)}\b"), category)
+    for alias, category in sorted(CATEGORY_ALIASES.items(), key=lambda kv: -len(kv[0]))
+) + tuple((re.compile(rf"\b{c}s?\b"), c) for c in CATEGORIES if c != "block")
+_OBJECT_RE = tuple(
+    (re.compile(rf"\b{re.escape(name)}(e?s)?\b"), name)
+    for name in sorted(OBJECTS, key=len, reverse=True)
+)
+
+
 def find_categories(text: str) -> list[str]:
     low = text.lower()
     found = []
-    for alias, category in sorted(CATEGORY_ALIASES.items(), key=lambda kv: -len(kv[0])):
-        if re.search(rf"\b{re.escape(alias)}\b", low) and category not in found:
-            found.append(category)
-    for category in CATEGORIES:
-        if category == "block":
-            continue
-        if re.search(rf"\b{category}s?\b", low) and category not in found:
+    for pattern, category in _CATEGORY_RE:  # the longest alias first
+        if category not in found and pattern.search(low):
             found.append(category)
     return found
 
@@ -100,8 +105,8 @@ def find_categories(text: str) -> list[str]:
 def find_objects(text: str) -> list[str]:
     low = text.lower()
     found = []
-    for name in sorted(OBJECTS, key=len, reverse=True):
-        if re.search(rf"\b{re.escape(name)}(e?s)?\b", low) and not any(name in f for f in found):
+    for pattern, name in _OBJECT_RE:  # the longest name first
+        if pattern.search(low) and not any(name in f for f in found):
             found.append(name)
     return found
 

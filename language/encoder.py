@@ -95,12 +95,14 @@ class TextModel:
         """The transformer's layers (6)."""
         return len(self.layers)
 
-    def encode(self, texts: Sequence[str]) -> np.ndarray:
+    def encode(self, texts: Sequence[str], cache: bool = True) -> np.ndarray:
         """(len(texts), 384) float32, unit rows: the mean of the last layer's wordpiece
-        states, as sentence-transformers pools all-MiniLM-L6-v2."""
+        states, as sentence-transformers pools all-MiniLM-L6-v2. ``cache=False`` for a
+        person's own words: they are embedded and not kept in this process."""
         import torch
 
         with self._lock:
+            fresh: dict[str, np.ndarray] = {}
             missing = list(dict.fromkeys(t for t in texts if t not in self._cache))
             with torch.inference_mode():
                 for batch, encoded in self._tokenized([t.strip() for t in missing], split=False):
@@ -109,12 +111,14 @@ class TextModel:
                     pooled = summed / real.sum(1).clamp(min=1e-9)
                     vectors = torch.nn.functional.normalize(pooled, p=2, dim=1).numpy()
                     for row, i in enumerate(batch):
-                        self._cache[missing[i]] = vectors[row].astype(np.float32)
-            while len(self._cache) > CACHE_SIZE:
-                self._cache.popitem(last=False)
+                        fresh[missing[i]] = vectors[row].astype(np.float32)
+            if cache:
+                self._cache.update(fresh)
+                while len(self._cache) > CACHE_SIZE:
+                    self._cache.popitem(last=False)
             if not texts:
                 return np.zeros((0, DIM), np.float32)
-            return np.stack([self._cache[t] for t in texts])
+            return np.stack([fresh[t] if t in fresh else self._cache[t] for t in texts])
 
     def token_states(
         self, texts: Sequence[Sequence[str]], layers: Sequence[int] = LAST_LAYER

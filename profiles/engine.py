@@ -10,6 +10,8 @@ import threading
 import time
 from pathlib import Path
 
+import numpy as np
+
 from bus.profile_messages import (
     ApplyReply,
     ApplyRequest,
@@ -24,6 +26,7 @@ from bus.profile_messages import (
     Scenario,
 )
 from language.encoder import TextModel
+from profiles.index import ProfileIndex
 from profiles.inference import TidyInference
 from profiles.retrieval import preference_terms, retrieve
 from profiles.store import ProfileStore, check_user
@@ -35,13 +38,18 @@ MAX_RETRIEVE = 100
 class ProfileEngine:
     def __init__(self, db: str | Path, model: TextModel) -> None:
         self.model = model
-        self.store = ProfileStore(db, terms=preference_terms)
+        self.store = ProfileStore(db, terms=preference_terms, embed=self._embed)
+        self.index = ProfileIndex(self.store, preference_terms, self._embed)
         self.understanding = Understanding(model)
         self.inference = TidyInference(model)
         self._lock = threading.Lock()
 
     def close(self) -> None:
         self.store.close()
+
+    def _embed(self, texts: list[str]) -> np.ndarray:
+        """A person's words as vectors, not kept in the encoder's cache."""
+        return self.model.encode(texts, cache=False)
 
     def get(self, user: str, history: bool = False) -> ProfileView:
         check_user(user)
@@ -66,6 +74,7 @@ class ProfileEngine:
                 user, ops, text=request.text, message_id=request.message_id,
                 said_at=request.said_at or time.time(), examples=request.examples,
             )  # fmt: skip
+            self.index.changed(user, applied.changed)
         return ApplyReply(
             user=user, operations=applied.operations, changed=applied.changed,
             examples=applied.examples,
@@ -77,8 +86,9 @@ class ProfileEngine:
             raise ValueError(f"bad limit {request.limit}: use 1..{MAX_RETRIEVE}")
         with self._lock:
             items = retrieve(
-                self.store, user, request.instruction, request.scene, request.limit, self.model
-            )
+                self.store, self.index.of(user), user, request.instruction, request.scene,
+                request.limit, self.model,
+            )  # fmt: skip
         return RetrieveReply(user=user, items=items)
 
     def infer(self, user: str, request: InferRequest) -> InferReply:
@@ -110,16 +120,19 @@ class ProfileEngine:
         check_user(user)
         with self._lock:
             written = self.store.import_profile(user, profile, replace=replace)
+            self.index.drop(user)  # loaded again, the imported texts embedded, when searched
             if replace:
                 self.model.clear_cache()  # the replaced profile's words: see forget
         return Counts(user=user, rows={"preferences": written})
 
     def forget(self, user: str) -> Counts:
-        """Erase the person from the store and their words from this process: the encoder's
-        embedding cache is keyed by the texts it embedded (preferences, messages), so it is
-        emptied whole; other people's texts are embedded again when next asked for."""
+        """Erase the person from the store and their words from this process: their index
+        here, and the encoder's cache, emptied whole (a person's messages and preferences
+        are embedded uncached, but the object names of their tidying examples are cached
+        by text, with no owner); other texts are embedded again when next asked for."""
         check_user(user)
         with self._lock:
             rows = self.store.forget(user)
+            self.index.drop(user)
             self.model.clear_cache()
         return Counts(user=user, rows=rows)

@@ -3,9 +3,11 @@
 Each preference is indexed by the terms it is about ("color:red", "object:apple",
 "region:top_left", words of free text); the instruction and the scene give the query terms,
 so even 100,000 preferences cost one indexed lookup. Preferences that bear on every request
-(handedness, style, name, confirmation, constraints) are always candidates. Candidates are
-scored by the terms they meet, their kind and confidence; the best free-text candidates
-also by how close (all-MiniLM-L6-v2) the person's words are to the instruction.
+(handedness, style, name, confirmation, constraints) are always candidates, and so are the
+free-text preferences closest in meaning to the instruction (all-MiniLM-L6-v2; their
+vectors were computed when they were written); both are searched in memory, per person
+(profiles/index.py). Candidates are scored by the terms they meet, their kind and
+confidence, and free text also by that closeness.
 """
 
 from __future__ import annotations
@@ -26,19 +28,23 @@ from bus.preference_values import (
     Placement,
     PreferenceValue,
 )
-from bus.profile_messages import Preference, Retrieved, SceneItem
+from bus.profile_messages import Retrieved, SceneItem
 from language.encoder import TextModel
+from profiles.index import KIND_CODE, KINDS, UserIndex
 from profiles.store import ProfileStore
 
 ALWAYS_KINDS = ("handedness", "style", "name", "confirmation", "constraint")
 TERM_WEIGHT = {"object": 1.0, "color": 0.8, "shape": 0.6, "category": 0.7, "region": 0.5,
                "receptacle": 0.5, "word": 0.3}  # fmt: skip
+OTHER_TERM_WEIGHT = 0.3  # a term of a field not in TERM_WEIGHT
 KIND_PRIOR = {"constraint": 0.6, "placement": 0.4, "favourite": 0.3, "confirmation": 0.35,
               "handedness": 0.25, "style": 0.2, "name": 0.1, "free_text": 0.1}  # fmt: skip
 SCENE_FACTOR = 0.5  # a term met only through the scene counts this much of a mentioned one
+PRIOR_BY_CODE = np.array([KIND_PRIOR.get(kind, 0.0) for kind in KINDS])  # by index.KIND_CODE
 CONFIDENCE_WEIGHT = 0.2
 SEMANTIC_WEIGHT = 0.5
-SEMANTIC_TOP = 8  # free-text candidates re-ranked by the text model (one batched encode)
+SEMANTIC_TOP = 8  # free-text preferences closest in meaning that join the candidates
+SEMANTIC_FLOOR = 0.3  # ... when at least this close (cosine); nearer noise than meaning below
 FAVOURITE_BONUS = 1.0  # the instruction says "favourite"
 
 
@@ -73,6 +79,11 @@ def preference_terms(value: PreferenceValue) -> list[str]:
         case FreeText(text=text):
             terms.extend(f"word:{w}" for w in vocab.content_words(text))
     return terms
+
+
+def term_weight(term: str) -> float:
+    """How much meeting ``term`` ("color:red") counts, by its field."""
+    return TERM_WEIGHT.get(term.partition(":")[0], OTHER_TERM_WEIGHT)
 
 
 def query_terms(instruction: str, scene: Iterable[SceneItem]) -> dict[str, float]:
@@ -114,44 +125,74 @@ def query_terms(instruction: str, scene: Iterable[SceneItem]) -> dict[str, float
     return terms
 
 
+def full_scan(
+    store: ProfileStore, user: str, instruction: str, scene: list[SceneItem]
+) -> list[tuple[float, int]]:
+    """(score, id) of every active preference, best first: each read from the store, decoded
+    and scored by its terms as ``retrieve`` scores it without the encoder. The reference the
+    index is tested against, and the bench's baseline."""
+    terms = query_terms(instruction, scene)
+    favourite = "favourite" in instruction.lower() or "favorite" in instruction.lower()
+    scored = []
+    for pref in store.preferences(user):
+        score = KIND_PRIOR.get(pref.kind, 0.0) + CONFIDENCE_WEIGHT * pref.confidence
+        score += sum(
+            term_weight(t) * terms[t] for t in set(preference_terms(pref.value)) if t in terms
+        )
+        if favourite and pref.kind == "favourite":
+            score += FAVOURITE_BONUS
+        scored.append((score, pref.valid_from, pref.id))
+    scored.sort(reverse=True)
+    return [(score, pid) for score, _, pid in scored]
+
+
 def retrieve(
     store: ProfileStore,
+    index: UserIndex,
     user: str,
     instruction: str,
     scene: list[SceneItem],
     limit: int = 10,
     model: TextModel | None = None,
 ) -> list[Retrieved]:
+    """The ``limit`` best of the person's active preferences (``index``, theirs) for
+    ``instruction`` in ``scene``; by meaning too when given the encoder. Every candidate is
+    scored exactly, in numpy; only the ``limit`` kept are read from the store."""
     terms = query_terms(instruction, scene)
+    weights = {t: term_weight(t) * w for t, w in terms.items()}
     favourite = "favourite" in instruction.lower() or "favorite" in instruction.lower()
     kinds = (*ALWAYS_KINDS, "favourite") if favourite else ALWAYS_KINDS
-    scored: list[tuple[float, Preference, list[str]]] = []
-    for pref, matched in store.candidates(user, terms, kinds):
-        score = KIND_PRIOR.get(pref.kind, 0.0) + CONFIDENCE_WEIGHT * pref.confidence
-        reasons = []
-        for term in matched:
+    by_terms = index.term_scores(weights)
+    candidate = (by_terms > 0) | index.kind_rows(kinds)
+    sims = None
+    if model is not None and index.has_vectors():
+        query = model.encode([instruction], cache=False)[0]  # the person's words: not kept
+        sims = index.similarities(query)
+        candidate[index.closest_rows(sims, SEMANTIC_TOP, SEMANTIC_FLOOR)] = True
+    rows = np.flatnonzero(candidate & index.alive)
+    codes, confidence, valid_from = index.columns(rows)
+    scores = by_terms[rows] + PRIOR_BY_CODE[codes] + CONFIDENCE_WEIGHT * confidence
+    if favourite:
+        scores += FAVOURITE_BONUS * (codes == KIND_CODE["favourite"])
+    meaning = index.meaning(rows, sims) if sims is not None else np.full(len(rows), np.nan)
+    scores += SEMANTIC_WEIGHT * np.nan_to_num(np.clip(meaning, 0.0, 1.0))
+    order = np.lexsort((-valid_from, -scores))[:limit]  # best first; the newer of a tie
+    kept = [int(pid) for pid in index.ids(rows[order])]
+    prefs = {p.id: p for p in store.preferences_by_id(user, kept)}
+    matched = store.matched_terms(user, kept, terms)
+    out = []
+    for i, pid in zip(order, kept, strict=True):
+        kind, reasons = KINDS[codes[i]], []
+        for term in matched[pid]:
             field, _, value = term.partition(":")
-            score += TERM_WEIGHT.get(field, 0.3) * terms[term]
             where = "instruction" if terms[term] >= 1.0 else "scene"
             reasons.append(f"{field} {value} in the {where}")
-        if pref.kind == "favourite" and favourite:
-            score += FAVOURITE_BONUS
+        if kind == "favourite" and favourite:
             reasons.append("the instruction names a favourite")
-        if not matched and pref.kind in ALWAYS_KINDS:
-            reasons.append(f"a {pref.kind} preference applies to every request")
-        scored.append((score, pref, reasons))
-    scored.sort(key=lambda s: (-s[0], -s[1].valid_from))
-    free = [i for i, (_, pref, _) in enumerate(scored) if pref.kind == "free_text"]
-    if model is not None and free:
-        # structured preferences are matched by their terms; free text by its meaning
-        chosen = free[:SEMANTIC_TOP]
-        sims = model.similarity([instruction], [scored[i][1].words for i in chosen])[0]
-        for i, sim in zip(chosen, sims, strict=True):
-            score, pref, reasons = scored[i]
-            bonus = SEMANTIC_WEIGHT * float(np.clip(sim, 0.0, 1.0))
-            scored[i] = (score + bonus, pref, [*reasons, f"close in meaning ({sim:.2f})"])
-        scored.sort(key=lambda s: (-s[0], -s[1].valid_from))
-    return [
-        Retrieved(preference=pref, score=round(score, 4), reasons=reasons)
-        for score, pref, reasons in scored[:limit]
-    ]
+        if not matched[pid] and kind in ALWAYS_KINDS:
+            reasons.append(f"a {kind} preference applies to every request")
+        if not np.isnan(meaning[i]):
+            reasons.append(f"close in meaning ({meaning[i]:.2f})")
+        out.append(Retrieved(preference=prefs[pid], score=round(float(scores[i]), 4),
+                             reasons=reasons))  # fmt: skip
+    return out

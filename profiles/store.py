@@ -8,7 +8,9 @@ every change lands in ``history``. A partial unique index keeps at most one acti
 per (user, key) even with several writer processes; writes are ``BEGIN IMMEDIATE``
 transactions, so a writer killed mid-way leaves the database as it was before that write.
 A value is stored as the JSON of its typed class (:mod:`bus.preference_values`); schema 3
-typed the values that schema 2 stored as plain dicts.
+typed the values that schema 2 stored as plain dicts; schema 4 keeps each free-text
+preference's embedding beside it, computed once when it is written (profiles/vectors.py
+searches them).
 """
 
 from __future__ import annotations
@@ -24,6 +26,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import msgspec
+import numpy as np
 import platformdirs
 
 from bus.preference_values import PreferenceValue, from_legacy
@@ -35,6 +38,7 @@ from bus.profile_messages import (
     Preference,
     ProfileExport,
 )
+from language.encoder import DIM
 
 APP_NAME = "tabletalk"
 DB_FILE = "profiles.db"
@@ -120,8 +124,22 @@ MIGRATIONS: tuple[Migration, ...] = (
     """,
     # 3: typed preference values ({"kind": ..., ...}); their terms are unchanged
     _type_values,
+    # 4: the embedding of each free-text preference's words (float32, unit length)
+    """
+    CREATE TABLE preference_vectors (
+        preference_id INTEGER PRIMARY KEY REFERENCES preferences(id) ON DELETE CASCADE,
+        user_id INTEGER NOT NULL REFERENCES users(id) ON DELETE CASCADE,
+        vector BLOB NOT NULL
+    );
+    CREATE INDEX preference_vectors_user ON preference_vectors(user_id);
+    """,
 )
-USER_TABLES = ("preferences", "preference_terms", "examples", "history", "messages")
+USER_TABLES = (
+    "preferences", "preference_terms", "preference_vectors", "examples", "history", "messages",
+)  # fmt: skip
+EMBEDDED_KIND = "free_text"  # the preferences searched by meaning; the rest by their terms
+Embed = Callable[[list[str]], np.ndarray]  # texts -> (n, DIM) float32 unit rows
+MAX_SQL_TERMS = 400  # values bound in one statement (SQLite allows 32,766; kept far under)
 SCRUB_TRIES = 20  # checkpoints tried after an erase while a reader holds the log
 SCRUB_WAIT_S = 0.05
 log = logging.getLogger(__name__)
@@ -157,11 +175,15 @@ class ProfileStore:
     """One connection to the database; use one per thread or process (SQLite's rule)."""
 
     def __init__(
-        self, path: str | Path, terms: Callable[[PreferenceValue], Iterable[str]] | None = None
+        self,
+        path: str | Path,
+        terms: Callable[[PreferenceValue], Iterable[str]] | None = None,
+        embed: Embed | None = None,
     ) -> None:
         self.path = Path(path)
         self.path.parent.mkdir(parents=True, exist_ok=True)
         self._terms = terms  # value -> retrieval terms; None: no terms
+        self._embed = embed  # None: vectors are left to whoever searches (VectorIndex.of)
         self.db = sqlite3.connect(
             self.path, timeout=BUSY_TIMEOUT_MS / 1000, isolation_level=None,
             check_same_thread=False,
@@ -255,6 +277,8 @@ class ProfileStore:
         remove: closes the active preference of that key (when ``value`` is given, only if
         the active one says the same).
         """
+        operations = list(operations)
+        vectors = self._vectors_for(operations)  # before the transaction: it holds the lock
         now = time.time()
         said = said_at or now
         applied: list[Operation] = []
@@ -268,7 +292,7 @@ class ProfileStore:
                     (uid, message_id, text[:MAX_WORDS_LEN], said),
                 )
             for op in operations:
-                result = self._apply_one(db, uid, op, now, said, message_id)
+                result = self._apply_one(db, uid, op, now, said, message_id, vectors)
                 if result is not None:
                     applied.append(result[0])
                     changed_ids.extend(result[1])
@@ -281,12 +305,25 @@ class ProfileStore:
                 )  # fmt: skip
                 self._history(db, uid, now, "example", None, f"{example.object} -> {example.place}")
                 n_examples += 1
-        changed = self._preferences_by_id(user, changed_ids)
+        changed = self.preferences_by_id(user, changed_ids)
         return Applied(applied, changed, n_examples)
 
+    def _vectors_for(self, operations: list[Operation]) -> dict[str, np.ndarray]:
+        """The embedding of each free-text operation's words, in one batch."""
+        if self._embed is None:
+            return {}
+        texts = list(
+            dict.fromkeys(
+                op.words[:MAX_WORDS_LEN] for op in operations
+                if op.kind == EMBEDDED_KIND and op.op != "remove"
+            )
+        )  # fmt: skip
+        return dict(zip(texts, self._embed(texts), strict=True)) if texts else {}
+
     def _apply_one(
-        self, db: sqlite3.Connection, uid: int, op: Operation, now: float, said: float, mid: str
-    ) -> tuple[Operation, list[int]] | None:
+        self, db: sqlite3.Connection, uid: int, op: Operation, now: float, said: float, mid: str,
+        vectors: dict[str, np.ndarray],
+    ) -> tuple[Operation, list[int]] | None:  # fmt: skip
         active = db.execute(
             "SELECT id, value FROM preferences WHERE user_id = ? AND key = ? AND valid_to IS NULL",
             (uid, op.key),
@@ -317,6 +354,12 @@ class ProfileStore:
                 "INSERT OR IGNORE INTO preference_terms(preference_id, user_id, term) "
                 "VALUES (?,?,?)",
                 [(new_id, uid, term) for term in set(self._terms(op.value))],
+            )
+        vector = vectors.get(op.words[:MAX_WORDS_LEN]) if op.kind == EMBEDDED_KIND else None
+        if vector is not None:
+            db.execute(
+                "INSERT INTO preference_vectors(preference_id, user_id, vector) VALUES (?,?,?)",
+                (new_id, uid, _vector_blob(vector)),
             )
         if active is None:
             self._history(db, uid, now, "add", new_id, op.words)
@@ -450,58 +493,121 @@ class ProfileStore:
         )
         return [_preference(row) for row in rows]
 
-    def candidates(
-        self, user: str, terms: Iterable[str], always_kinds: Iterable[str]
-    ) -> list[tuple[Preference, list[str]]]:
-        """Active preferences whose terms meet ``terms``, plus every active one of
-        ``always_kinds``; each with the terms it matched (the index does the work)."""
+    def index_rows(self, user: str) -> list[tuple[int, str, float, float]]:
+        """(id, kind, confidence, valid_from) of the person's active preferences, by id: what
+        profiles/index.py holds of each, without decoding a value."""
         uid = self._user_id(user, create=False)
         if uid is None:
             return []
-        terms, kinds = sorted(set(terms)), sorted(set(always_kinds))
-        matched: dict[int, list[str]] = {}
-        for start in range(0, len(terms), 500):
-            chunk = terms[start : start + 500]
-            marks = ",".join("?" * len(chunk))
-            for pid, term in self.db.execute(
-                f"SELECT preference_id, term FROM preference_terms "
-                f"WHERE user_id = ? AND term IN ({marks})",
-                (uid, *chunk),
-            ):
-                matched.setdefault(int(pid), []).append(term)
-        ids = list(matched)
-        if kinds:
-            marks = ",".join("?" * len(kinds))
-            ids += [
-                int(row[0])
-                for row in self.db.execute(
-                    f"SELECT id FROM preferences WHERE user_id = ? AND valid_to IS NULL "
-                    f"AND kind IN ({marks})",
-                    (uid, *kinds),
-                )
-            ]
-        prefs = self._preferences_by_id(user, ids, active_only=True)
-        return [(p, matched.get(p.id, [])) for p in prefs]
+        return self.db.execute(
+            "SELECT id, kind, confidence, valid_from FROM preferences "
+            "WHERE user_id = ? AND valid_to IS NULL ORDER BY id",
+            (uid,),
+        ).fetchall()
 
-    def _preferences_by_id(
-        self, user: str, ids: Iterable[int], active_only: bool = False
-    ) -> list[Preference]:
+    def active_terms(self, user: str) -> list[tuple[str, int]]:
+        """(term, preference id) of the person's active preferences, by id within a term."""
+        uid = self._user_id(user, create=False)
+        if uid is None:
+            return []
+        return self.db.execute(
+            "SELECT t.term, t.preference_id FROM preference_terms t "
+            "JOIN preferences p ON p.id = t.preference_id "
+            "WHERE t.user_id = ? AND p.valid_to IS NULL ORDER BY t.term, t.preference_id",
+            (uid,),
+        ).fetchall()
+
+    def matched_terms(
+        self, user: str, ids: Iterable[int], terms: Iterable[str]
+    ) -> dict[int, list[str]]:
+        """Which of ``terms`` each of ``ids`` is indexed under (the reasons it was found)."""
+        uid = self._user_id(user, create=False)
+        ids, terms = sorted(set(ids)), sorted(set(terms))
+        out: dict[int, list[str]] = {pid: [] for pid in ids}
+        if uid is None or not ids or not terms:
+            return out
+        for start in range(0, len(terms), MAX_SQL_TERMS):
+            chunk = terms[start : start + MAX_SQL_TERMS]
+            for pid, term in self.db.execute(
+                "SELECT preference_id, term FROM preference_terms WHERE user_id = ? "
+                f"AND preference_id IN ({','.join('?' * len(ids))}) "
+                f"AND term IN ({','.join('?' * len(chunk))}) ORDER BY preference_id, term",
+                (uid, *ids, *chunk),
+            ):
+                out[pid].append(term)
+        return out
+
+    def preferences_by_id(self, user: str, ids: Iterable[int]) -> list[Preference]:
+        """The person's preferences of ``ids`` (another person's ids give nothing), by id."""
         uid = self._user_id(user, create=False)
         ids = sorted(set(ids))
         if uid is None or not ids:
             return []
         out: list[Preference] = []
-        extra = " AND valid_to IS NULL" if active_only else ""
-        for start in range(0, len(ids), 500):
-            chunk = ids[start : start + 500]
+        for start in range(0, len(ids), MAX_SQL_TERMS):
+            chunk = ids[start : start + MAX_SQL_TERMS]
             marks = ",".join("?" * len(chunk))
             rows = self.db.execute(
-                f"SELECT * FROM preferences WHERE user_id = ? AND id IN ({marks}){extra} "
-                "ORDER BY id",
+                # "+user_id": look the rows up by id, not by scanning the person's index
+                f"SELECT * FROM preferences WHERE +user_id = ? AND id IN ({marks}) ORDER BY id",
                 (uid, *chunk),
             )
             out += [_preference(row) for row in rows]
         return out
+
+    def vectors(self, user: str, ids: list[int] | None = None) -> tuple[np.ndarray, np.ndarray]:
+        """(ids ascending, (n, DIM) matrix) of the person's active free-text preferences that
+        have a vector (only ``ids``, when given)."""
+        uid = self._user_id(user, create=False)
+        rows: list[tuple[int, bytes]] = []
+        if uid is not None:
+            select = (
+                "SELECT v.preference_id, v.vector FROM preference_vectors v "
+                "JOIN preferences p ON p.id = v.preference_id AND p.valid_to IS NULL "
+            )
+            if ids is None:
+                rows = self.db.execute(
+                    select + "WHERE v.user_id = ? ORDER BY v.preference_id", (uid,)
+                ).fetchall()
+            wanted = sorted(ids or ())
+            for start in range(0, len(wanted), MAX_SQL_TERMS):
+                chunk = wanted[start : start + MAX_SQL_TERMS]
+                rows += self.db.execute(
+                    select + f"WHERE v.preference_id IN ({','.join('?' * len(chunk))}) "
+                    "AND +v.user_id = ? ORDER BY v.preference_id",  # "+": by id, not by person
+                    (*chunk, uid),
+                ).fetchall()
+        if not rows:
+            return np.zeros(0, np.int64), np.zeros((0, DIM), np.float32)
+        matrix = np.frombuffer(b"".join(row[1] for row in rows), np.float32)
+        return np.array([row[0] for row in rows], np.int64), matrix.reshape(len(rows), DIM)
+
+    def unembedded(self, user: str) -> list[tuple[int, str]]:
+        """(id, words) of the person's active free-text preferences that have no vector yet."""
+        uid = self._user_id(user, create=False)
+        if uid is None:
+            return []
+        rows = self.db.execute(
+            "SELECT p.id, p.words FROM preferences p LEFT JOIN preference_vectors v "
+            "ON v.preference_id = p.id WHERE p.user_id = ? AND p.kind = ? "
+            "AND p.valid_to IS NULL AND v.preference_id IS NULL ORDER BY p.id",
+            (uid, EMBEDDED_KIND),
+        )
+        return [(int(row[0]), row[1]) for row in rows]
+
+    def put_vectors(self, user: str, ids: list[int], vectors: np.ndarray) -> None:
+        """Store the vectors of preferences written without one (see ``unembedded``)."""
+        if len(ids) != len(vectors):
+            raise StoreError(f"put_vectors: {len(ids)} ids but {len(vectors)} vectors")
+        with self._write() as db:
+            uid = self._user_id(user, create=False)
+            if uid is None:
+                return
+            db.executemany(
+                "INSERT OR REPLACE INTO preference_vectors(preference_id, user_id, vector) "
+                "SELECT id, user_id, ? FROM preferences WHERE id = ? AND user_id = ?",
+                [(_vector_blob(v), pid, uid) for pid, v in zip(ids, vectors, strict=True)],
+            )
 
     def examples(self, user: str) -> list[Example]:
         uid = self._user_id(user, create=False)
@@ -568,6 +674,12 @@ class ProfileStore:
 
 def _fields(op: Operation) -> dict:
     return {f: getattr(op, f) for f in op.__struct_fields__}
+
+
+def _vector_blob(vector: np.ndarray) -> bytes:
+    if vector.shape != (DIM,):
+        raise StoreError(f"bad vector shape {vector.shape}: expected ({DIM},)")
+    return np.asarray(vector, np.float32).tobytes()
 
 
 def _value_json(value: PreferenceValue) -> str:

@@ -156,7 +156,7 @@ class Understanding:
 
     def preference_scores(self, text: str) -> tuple[float, float]:
         """(nearest preference prototype, nearest non-preference prototype) similarity."""
-        sims = self._protos @ self.model.encode([text])[0]
+        sims = self._protos @ self.model.encode([text], cache=False)[0]
         pref = max(s for s, label in zip(sims, self._labels, strict=True) if label != "none")
         none = max(s for s, label in zip(sims, self._labels, strict=True) if label == "none")
         return float(pref), float(none)
@@ -168,7 +168,7 @@ class Understanding:
     def nearest_category(self, phrase: str) -> str | None:
         if not phrase.strip():
             return None
-        sims = self._category_vecs @ self.model.encode([phrase])[0]
+        sims = self._category_vecs @ self.model.encode([phrase], cache=False)[0]
         best = int(np.argmax(sims))
         if sims[best] < CATEGORY_MIN_SIM:
             return None

@@ -1,5 +1,6 @@
-"""Erasure you can verify: after forget, no byte of the person's words is in the database
-file, its write-ahead log or the service's embedding cache; other people are untouched."""
+"""Erasure you can verify: after forget, no byte of the person's words, nor their
+embedding, is in the database file or its write-ahead log, and nothing of them is in the
+service's memory (its vector index, the encoder's cache); other people are untouched."""
 
 from __future__ import annotations
 
@@ -14,13 +15,18 @@ def test_forget_leaves_nothing_of_the_person_on_disk_or_in_the_process(tmp_path,
     try:
         engine.apply("ann", ApplyRequest(text=f"I like my desk to look like {MARKER}"))
         engine.apply("bob", ApplyRequest(text="call me Bob"))
-        engine.retrieve("ann", RetrieveRequest(instruction="tidy my desk"))  # embeds her words
-        assert engine.get("ann").preferences
-        assert any(MARKER in text for text in model.cached_texts())  # it was embedded
+        found = engine.retrieve("ann", RetrieveRequest(instruction="tidy my desk"))
+        (pref,) = [p for p in engine.get("ann").preferences if MARKER in p.words]
+        assert pref.id in [item.preference.id for item in found.items]
+        vector = model.encode([pref.words], cache=False)[0].tobytes()
+        ids, _ = engine.store.vectors("ann")
+        assert list(ids) == [pref.id] and "ann" in engine.index.users()  # it was embedded
+        assert not any(MARKER in text for text in model.cached_texts())  # ... and not cached
         engine.forget("ann")
-        assert not any(MARKER in text for text in model.cached_texts())
+        assert "ann" not in engine.index.users()
         for path in sorted(tmp_path.iterdir()):  # the file, its -wal and -shm
-            assert MARKER.encode() not in path.read_bytes(), path.name
+            data = path.read_bytes()
+            assert MARKER.encode() not in data and vector not in data, path.name
         assert not engine.get("ann").preferences
         assert [p.words for p in engine.get("bob").preferences] == ["call me Bob"]
     finally:

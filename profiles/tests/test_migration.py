@@ -105,8 +105,10 @@ def test_every_row_of_an_old_database_reads_back_typed(old_db):
         assert {h.action for h in store.history("sam")} == {"add", "supersede", "remove",
                                                             "example"}  # fmt: skip
         # the terms of schema 2 still find the rows; the stored JSON carries the kind
-        found = store.candidates("sam", ["color:red", "receptacle:bowl"], [])
-        assert {p.key for p, _ in found} >= {"placement:color=red", "placement:category=fruit"}
+        found = [pid for term, pid in store.active_terms("sam")
+                 if term in ("color:red", "receptacle:bowl")]  # fmt: skip
+        keys = {p.key for p in store.preferences_by_id("sam", found)}
+        assert keys >= {"placement:color=red", "placement:category=fruit"}
         raw = store.db.execute("SELECT kind, value FROM preferences").fetchall()
         assert all(json.loads(value)["kind"] == kind for kind, value in raw)
         # a migrated value and a new one of the same words are the same: said again is no row

@@ -82,7 +82,8 @@ def test_store_as_a_read_as_b_gives_nothing(store):
     )  # fmt: skip
     assert store.preferences("bob") == [] and store.examples("bob") == []
     assert store.history("bob") == [] and store.messages("bob") == []
-    assert store.candidates("bob", ["color:red"], ["placement"]) == []
+    assert store.index_rows("bob") == [] and store.active_terms("bob") == []
+    assert store.vectors("bob")[0].size == 0 and store.unembedded("bob") == []
     assert store.export("bob").preferences == []
     with pytest.raises(StoreError, match="bad user 'a/b'"):
         store.preferences("a/b")

@@ -5,7 +5,12 @@ from __future__ import annotations
 
 import pytest
 
-from bench.profile_scoring import labelled_messages, score_extraction
+from bench.profile_scoring import (
+    HELDOUT_WRITERS,
+    heldout_messages,
+    labelled_messages,
+    score_extraction,
+)
 from bus.preference_values import (
     Careful,
     Confirmation,
@@ -23,7 +28,7 @@ from bus.preference_values import (
     Subject,
     Target,
 )
-from profiles.understanding import Understanding
+from profiles.understanding import PROTOTYPES, Understanding
 
 MIN_PRECISION = 0.9  # on the shipped labelled set; the bench prints the exact figures
 MIN_RECALL = 0.85
@@ -109,3 +114,15 @@ def test_precision_and_recall_on_the_labelled_set(understanding):
     assert len(data) >= 200
     score = score_extraction(understanding, data)
     assert score.precision >= MIN_PRECISION and score.recall >= MIN_RECALL, score.errors
+
+
+def test_the_held_out_set_is_split_by_writer_and_kept_from_the_prototypes():
+    """Eight writers of different habits, dev and test disjoint by writer, every label a
+    valid operation, and no sentence the model's prototypes were built from in test."""
+    dev, test = heldout_messages("dev"), heldout_messages("test")
+    assert len(dev) >= 150 and len(test) >= 150
+    assert not {m.writer for m in dev} & {m.writer for m in test}
+    assert {m.writer for m in dev} == set(HELDOUT_WRITERS["dev"])
+    prototypes = {t.lower().strip() for texts in PROTOTYPES.values() for t in texts}
+    assert [m.text for m in test if m.text.lower().strip() in prototypes] == []
+    assert sum(not m.ops for m in test) >= 30  # messages that state no preference
