@@ -9,7 +9,7 @@ per (user, key) even with several writer processes; writes are ``BEGIN IMMEDIATE
 transactions, so a writer killed mid-way leaves the database as it was before that write.
 A value is stored as the JSON of its typed class (:mod:`bus.preference_values`); schema 3
 typed the values that schema 2 stored as plain dicts; schema 4 keeps each free-text
-preference's embedding beside it, computed once when it is written (profiles/vectors.py
+preference's embedding beside it, computed once when it is written (profiles/index.py
 searches them).
 """
 
@@ -183,7 +183,7 @@ class ProfileStore:
         self.path = Path(path)
         self.path.parent.mkdir(parents=True, exist_ok=True)
         self._terms = terms  # value -> retrieval terms; None: no terms
-        self._embed = embed  # None: vectors are left to whoever searches (VectorIndex.of)
+        self._embed = embed  # None: vectors are left to whoever searches (ProfileIndex.of)
         self.db = sqlite3.connect(
             self.path, timeout=BUSY_TIMEOUT_MS / 1000, isolation_level=None,
             check_same_thread=False,
