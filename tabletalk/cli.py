@@ -50,12 +50,22 @@ def cmd_up(args: argparse.Namespace) -> int:
     except ValueError as error:  # a bad person name, an unreadable credentials file
         print(f"tabletalk up: {error}", file=sys.stderr)
         return 2
+    try:
+        specs = services.graph(*_extra(args), robots=args.robots)
+    except ValueError as error:
+        print(f"tabletalk up: {error}", file=sys.stderr)
+        return 2
+    robot = args.robot or services.robot_names(args.robots)[0]
+    if robot not in services.robot_names(args.robots):
+        print(f"tabletalk up: bad robot {robot!r}: this graph has "
+              f"{', '.join(services.robot_names(args.robots))}", file=sys.stderr)  # fmt: skip
+        return 2
     config = _bus_config(args)  # now with the deployment's credentials
     if args.headless:
-        return supervisor.main(config, services.graph(*_extra(args)), auth)
+        return supervisor.main(config, specs, auth)
     from tabletalk import up_with_tui
 
-    return up_with_tui.main(config, services.graph(*_extra(args)), args.user, args.robot, auth)
+    return up_with_tui.main(config, specs, args.user, robot, auth)
 
 
 def cmd_certs(args: argparse.Namespace) -> int:
@@ -414,7 +424,11 @@ def build_parser() -> argparse.ArgumentParser:
         help="also run the recorder, streaming to a rerun viewer it starts (with --rerun: both)",
     )  # fmt: skip
     p.add_argument("--user", default="guest", help="who the app talks as (default: guest)")
-    p.add_argument("--robot", default="sim", help="which robot the app shows (default: sim)")
+    p.add_argument("--robot", help="which robot the app shows (default: sim, or r1 of a fleet)")
+    p.add_argument(
+        "--robots", type=int, default=1, metavar="N",
+        help="a fleet: N sims r1 .. rN, one model host serving them all (default: 1, \"sim\")",
+    )  # fmt: skip
     p.add_argument(
         "--plain-tcp", action="store_true",
         help="keep a tcp/ router endpoint that other hosts may reach as plain TCP (default: "

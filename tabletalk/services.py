@@ -19,10 +19,19 @@ class ServiceSpec:
     def argv(self) -> list[str]:
         return [sys.executable, "-m", "tabletalk", *self.args]
 
+    @property
+    def name(self) -> str:
+        """The role, and the robot of a sim of a fleet ("sim r3"): what the logs call it."""
+        if "--robot" in self.args and self.role == "sim":
+            return f"{self.role} {self.args[self.args.index('--robot') + 1]}"
+        return self.role
+
 
 ROUTER = ServiceSpec("router", ("router",))
 # the first scene (seed 1) has one red and one blue block, for the README's first instruction
-SIM = ServiceSpec("sim", ("sim", "--robot", "sim", "--seed", "1"))
+SIM_SEED = "1"
+SIM = ServiceSpec("sim", ("sim", "--robot", "sim", "--seed", SIM_SEED))
+MAX_ROBOTS = 16
 MODEL = ServiceSpec("model", ("model",))
 PROFILES = ServiceSpec("profiles", ("profiles",))  # database: platformdirs user data folder
 ASSISTANT = ServiceSpec("assistant", ("assistant",))
@@ -40,9 +49,28 @@ def recorder(path: str | Path | None = None, spawn: bool = False) -> tuple[Servi
     return (ServiceSpec("recorder", tuple(args)),)
 
 
-def graph(*extra: ServiceSpec) -> tuple[ServiceSpec, ...]:
+def fleet(robots: int) -> tuple[ServiceSpec, ...]:
+    """The sims: the one robot "sim", or a fleet r1 .. rN (`up --robots N`), each starting
+    from the same first scene, served by the one model host."""
+    if not 1 <= robots <= MAX_ROBOTS:
+        raise ValueError(f"bad robots {robots!r}: 1 to {MAX_ROBOTS}")
+    if robots == 1:
+        return (SIM,)
+    return tuple(
+        ServiceSpec("sim", ("sim", "--robot", name, "--seed", SIM_SEED))
+        for name in robot_names(robots)
+    )
+
+
+def robot_names(robots: int) -> list[str]:
+    """What `up --robots N` names its robots ("sim" alone)."""
+    return ["sim"] if robots == 1 else [f"r{k}" for k in range(1, robots + 1)]
+
+
+def graph(*extra: ServiceSpec, robots: int = 1) -> tuple[ServiceSpec, ...]:
     """Router first: every other service connects to it; ``extra`` (the recorder) last."""
-    return (ROUTER, *SERVICES, *extra)
+    rest = tuple(spec for spec in SERVICES if spec is not SIM)
+    return (ROUTER, *fleet(robots), *rest, *extra)
 
 
 def expected_roles() -> list[str]:

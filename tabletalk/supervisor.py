@@ -70,7 +70,7 @@ class Child:
 
     @property
     def name(self) -> str:
-        return self.spec.role
+        return self.spec.name
 
 
 class Supervisor:

@@ -20,6 +20,8 @@ from tests.conftest import wait_until
 UP_READY_S = 30.0
 BACK_WITHIN_S = 10.0
 STOP_WITHIN_S = 5.0
+FLEET_READY_S = 120.0  # four sims, the model host, profiles and the assistant on 2 cores
+MOVED_M = 0.005  # an object of another robot has not moved: within this, in x, y and z
 
 
 def _doctor(procs, wait: float = 0.0) -> tuple[int, dict]:
@@ -135,3 +137,51 @@ def test_a_child_that_keeps_crashing_is_said_loudly_and_retried_slowly(endpoint)
     log = out.getvalue()
     assert "retrying every 2 s" in log and "GIVING UP" not in log
     assert "bad Zenoh endpoint 'not-an-endpoint'" in log
+
+
+def test_a_fleet_of_four_and_a_turn_on_r3_moves_only_r3s_blocks(procs, tmp_path, endpoint):
+    """`up --headless --robots 4`: doctor lists the four sims, one model host serves them,
+    and `ask --robot r3` stacks r3's red block on its blue one while r1, r2 and r4 stay as
+    they were, judged on each sim's own state."""
+    folder = tmp_path / "auth"
+    credentials.ensure(folder, endpoint)
+    credentials.add_person(folder, "sam")
+    procs.env[credentials.AUTH_ENV] = str(folder)
+    up = procs.tabletalk("up", "--headless", "--robots", "4")
+    try:
+        code, report = _doctor(procs, wait=FLEET_READY_S)
+        assert code == 0, report
+        robots = sorted(s["id"] for s in report["services"] if s["role"] == "sim")
+        assert robots == ["r1", "r2", "r3", "r4"]
+        assert [s["role"] for s in report["services"]].count("model") == 1
+
+        def state(robot: str) -> dict:
+            shown = procs.run("sim", "--robot", robot, "state", "--json")
+            assert shown.returncode == 0, shown.stderr
+            return json.loads(shown.stdout)
+
+        before = {robot: state(robot) for robot in robots}
+        said = procs.run("ask", "--user", "sam", "--robot", "r3", "--json",
+                         "put the red block on the blue one", timeout=240)  # fmt: skip
+        assert said.returncode == 0, said.stderr[-2000:]
+        r3 = state("r3")
+        ids = {o["color"]: o["id"] for o in r3["objects"]}
+        red = next(o for o in r3["objects"] if o["color"] == "red")
+        assert red["resting_on"] == ids["blue"], r3
+        for robot in ("r1", "r2", "r4"):
+            now = {o["id"]: o["position"] for o in state(robot)["objects"]}
+            for o in before[robot]["objects"]:
+                assert (
+                    max(abs(a - b) for a, b in zip(now[o["id"]], o["position"], strict=True))
+                    < MOVED_M
+                ), robot
+    finally:
+        up.send_signal(signal.SIGINT)
+        up.wait(timeout=STOP_WITHIN_S + 10)
+
+
+def test_up_refuses_a_fleet_it_cannot_name_or_a_robot_it_does_not_have(procs):
+    for args, said in ((("--robots", "0"), "bad robots 0"),
+                       (("--robots", "2", "--robot", "sim"), "bad robot 'sim'")):  # fmt: skip
+        result = procs.run("up", "--headless", *args)
+        assert result.returncode == 2 and said in result.stderr, result.stderr
