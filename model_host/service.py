@@ -288,6 +288,8 @@ class ModelServer:
         self.largest_batch = 0
         self.last_batch = 0
         self.served = 0
+        self.rounds = 0  # decode rounds, and the requests they held: the mean batch
+        self.batched = 0
 
     def receiver(self, kind: str):
         """The Zenoh callback for one queryable: enqueue and return, never block."""
@@ -351,6 +353,8 @@ class ModelServer:
                 continue
             self.last_batch = len(active)
             self.largest_batch = max(self.largest_batch, len(active))
+            self.rounds += 1
+            self.batched += len(active)
             try:
                 completions = complete_batch(self.loaded, [job.prompt() for job in active])
             except Exception as failure:
@@ -372,6 +376,8 @@ class ModelServer:
             active = still
             self.details["largest_batch"] = str(self.largest_batch)
             self.details["served"] = str(self.served)
+            self.details["rounds"] = str(self.rounds)
+            self.details["batched"] = str(self.batched)
         for job in active:
             self._finish(job.query, service, RuntimeError("the model service is stopping"))
 

@@ -263,6 +263,16 @@ def cmd_bench_chaos(args: argparse.Namespace) -> int:
     return harness.main(chaos.run, chaos.rows, config, args.json, ("chaos", "calm"))
 
 
+def cmd_bench_fleet(args: argparse.Namespace) -> int:
+    from bench import fleet, harness
+
+    config = _bench_config(
+        fleet.FleetBenchConfig, robots=args.robots, seconds=args.seconds, threads=args.threads,
+        replicas=not args.no_replicas,
+    )  # fmt: skip
+    return harness.main(fleet.run, fleet.rows, config, args.json)
+
+
 def cmd_bench_reliability(args: argparse.Namespace) -> int:
     from bench import harness, reliability
 
@@ -642,6 +652,23 @@ def build_parser() -> argparse.ArgumentParser:
                    help="the baseline: seconds of chat, nothing killed (default 45)")  # fmt: skip
     p.add_argument("--seed", type=int, default=0, help="which services are killed, in turn")
     p.set_defaults(func=cmd_bench_chaos)
+    p = bench_sub.add_parser(
+        "fleet", help="N robots on one model host, and two model hosts with one killed"
+    )
+    p.add_argument("--json", action="store_true", help="machine-readable output (see README)")
+    p.add_argument(
+        "--robots", type=_client_counts, default=(1, 4, 8), metavar="N,N,…",
+        help="fleet sizes (default 1,4,8; one robot is always run, as the baseline)",
+    )  # fmt: skip
+    p.add_argument(
+        "--seconds", type=_positive_float, default=60.0, metavar="S",
+        help="each size runs episodes on every robot for S seconds (default 60)",
+    )  # fmt: skip
+    p.add_argument("--threads", type=int, default=0, metavar="N",
+                   help="the model hosts' torch threads (default 0: torch's default)")  # fmt: skip
+    p.add_argument("--no-replicas", action="store_true",
+                   help="leave out the two-model-host run")  # fmt: skip
+    p.set_defaults(func=cmd_bench_fleet)
     p = bench_sub.add_parser(
         "reliability", help="random feasible pick / place / stack / push, checked physically"
     )

@@ -105,3 +105,18 @@ def test_bench_reliability_json():
     skills = report["skills"]
     assert "pick" in skills and "collateral" in skills
     assert report["all_skills"]["n"] == sum(s["n"] for k, s in skills.items() if k != "collateral")
+
+
+def test_bench_fleet_json():
+    """Two robots on one model host and the replicas run, briefly: the real model stacks on
+    every robot, the figures sit beside one robot's, and killing one of two model hosts
+    fails no episode."""
+    report = _bench("fleet", "--robots", "2", "--seconds", "8", "--threads", "1")
+    assert_documented_keys("fleet", report, keyed_by_run=("robots",))
+    assert set(report["robots"]) == {"2"}
+    two = report["robots"]["2"]
+    assert two["episodes"] > 0 and two["succeeded"] > 0 and two["step_p50_ms"] > 0
+    assert two["model_batch_mean"] >= 1 and two["episodes_per_min_vs_one"] > 0
+    replicas = report["replicas_2"]
+    assert replicas["episodes"] > 0 and replicas["killed_one_failed_episodes"] == 0
+    assert len(replicas["served"]) == 2
