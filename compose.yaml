@@ -34,6 +34,26 @@ services:
     command: ["tabletalk", "sim", "--robot", "sim", "--seed", "1"]
     environment: {<<: *env, TABLETALK_IDENTITY: sim}
 
+  # a fleet: `docker compose --profile fleet up` adds robots r2..r4 beside "sim", all served
+  # by the one model host (`tabletalk ask --robot r3 ...`); copy a block for each robot more
+  sim-r2:
+    <<: *client
+    command: ["tabletalk", "sim", "--robot", "r2", "--seed", "1"]
+    environment: {<<: *env, TABLETALK_IDENTITY: sim}
+    profiles: [fleet]
+
+  sim-r3:
+    <<: *client
+    command: ["tabletalk", "sim", "--robot", "r3", "--seed", "1"]
+    environment: {<<: *env, TABLETALK_IDENTITY: sim}
+    profiles: [fleet]
+
+  sim-r4:
+    <<: *client
+    command: ["tabletalk", "sim", "--robot", "r4", "--seed", "1"]
+    environment: {<<: *env, TABLETALK_IDENTITY: sim}
+    profiles: [fleet]
+
   model:
     <<: *client
     command: ["tabletalk", "model"]

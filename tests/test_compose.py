@@ -54,12 +54,22 @@ def _local_arg(arg: str, local: str, tmp_path) -> str:
     return arg
 
 
+def _fleet(compose: dict) -> dict[str, dict]:
+    """The robots `docker compose --profile fleet up` adds beside the always-on sim."""
+    return {name: spec for name, spec in compose["services"].items()
+            if "fleet" in spec.get("profiles", [])}  # fmt: skip
+
+
 def test_compose_commands_bring_the_graph_up_as_local_processes(procs, tmp_path):
     """With its credentials too: the router makes them in the shared volume, every service
-    joins as its role, and doctor (as the operator) sees them all."""
+    joins as its role, and doctor (as the operator) sees them all, the fleet profile's
+    robots among them."""
     local = f"tcp/127.0.0.1:{free_port()}"
     env: dict[str, str] = {}
-    for spec in _always_on(_compose()).values():
+    compose = _compose()
+    fleet = _fleet(compose)
+    assert len(fleet) >= 3 and all(spec["command"][1] == "sim" for spec in fleet.values())
+    for spec in [*_always_on(compose).values(), *fleet.values()]:
         argv = [_local_arg(arg, local, tmp_path) for arg in spec["command"][1:]]
         env = {k: _local_arg(str(v), local, tmp_path) for k, v in spec["environment"].items()}
         procs.start([sys.executable, "-m", "tabletalk", *argv], env={**os.environ, **env})
@@ -70,7 +80,10 @@ def test_compose_commands_bring_the_graph_up_as_local_processes(procs, tmp_path)
     )  # fmt: skip
     report = json.loads(result.stdout)
     assert result.returncode == 0, report
-    assert sorted(s["role"] for s in report["services"]) == sorted(services.expected_roles())
+    roles = sorted(s["role"] for s in report["services"])
+    assert roles == sorted(services.expected_roles() + ["sim"] * len(fleet))
+    robots = {s["id"] for s in report["services"] if s["role"] == "sim"}
+    assert robots == {"sim", *(spec["command"][3] for spec in fleet.values())}
     assert (tmp_path / "auth" / "credentials.json").stat().st_mode & 0o077 == 0  # owner only
     anonymous = {**operator, "TABLETALK_AUTH": "off"}
     refused = subprocess.run(
