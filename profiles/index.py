@@ -206,7 +206,10 @@ class ProfileIndex:
             index = UserIndex()
             index.add(self.store.index_rows(user), self.store.active_terms(user),
                       self.store.vectors(user))  # fmt: skip
-            self._users[user] = index
+            if len(index):  # nobody's name, however many are asked for, is held for nothing
+                self._users[user] = index
+            else:
+                self._users.pop(user, None)
         return index
 
     def changed(self, user: str, prefs: list[Preference]) -> None:
