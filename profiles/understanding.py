@@ -343,22 +343,30 @@ def _name(clause: Clause) -> Found | None:
     return "name", Name(name=name[:1].upper() + name[1:])
 
 
+_HANDS = (
+    ("left", re.compile(r"\b(lefty|leftie|left[- ]hander|southpaw|left[- ]handed)\b")),
+    ("right", re.compile(r"\b(righty|rightie|right[- ]hander|right[- ]handed)\b")),
+    ("", re.compile(
+        r"\b(?:i (?:use|write with|eat with|prefer|favour|throw with)|my (?:dominant|main|"
+        r"strong|good)(?: hand)? is)\s+(?:my\s+|the\s+)?(left|right)\b(?:\s+hand)?")),
+)  # fmt: skip
+_NEGATION_BEFORE = re.compile(r"\b(not|n't|no longer|never)\b(?:\s+\S+){0,2}\s*$")
+
+
 def _handedness(t: str) -> Found | None:
-    if re.search(r"\b(lefty|leftie|left[- ]hander|southpaw|left[- ]handed)\b", t):
-        hand = "left"
-    elif re.search(r"\b(righty|rightie|right[- ]hander|right[- ]handed)\b", t):
-        hand = "right"
-    else:
-        match = re.search(
-            r"\b(?:i (?:use|write with|eat with|prefer|favour|throw with)|my (?:dominant|main|"
-            r"strong|good)(?: hand)? is)\s+(?:my\s+|the\s+)?(left|right)\b(?:\s+hand)?", t
-        )  # fmt: skip
-        if match is None:
-            return None
-        hand = match.group(1)
-    if re.search(r"\b(not|n't)\b", t):
-        hand = "right" if hand == "left" else "left"
-    return "handedness", Handedness(hand=hand)
+    """The hand said; a negated mention ("not right-handed") means the other hand, unless
+    the other is said too ("I'm not right-handed, I'm a leftie": left)."""
+    said: list[tuple[str, bool]] = []  # (hand, negated), in the order said
+    for hand, pattern in _HANDS:
+        for match in pattern.finditer(t):
+            named = hand or match.group(1)
+            said.append((named, bool(_NEGATION_BEFORE.search(t[: match.start()]))))
+    if not said:
+        return None
+    plain = [hand for hand, negated in said if not negated]
+    if plain:
+        return "handedness", Handedness(hand=plain[-1])
+    return "handedness", Handedness(hand="right" if said[-1][0] == "left" else "left")
 
 
 def _confirmation(t: str) -> Found | None:
@@ -426,7 +434,7 @@ def _constraint(t: str) -> Found | None:
         word = limit.group(1) or limit.group(2)
         levels = NUMBER_WORDS.get(word) or int(word)
         return "constraint:max_height", Constraint(rule=MaxHeight(levels=levels))
-    region = vocab.find_region(t)
+    region = vocab.find_region(_ON_TOP_OF.sub("on", t))  # "on top of X" is X, not the top
     if region and re.search(
         r"\b(keep|leave) (the )?[a-z ]*(clear|empty|free)\b|\bnothing (goes |should go )?(in|on|"
         r"at) the\b|\bdon't (put|leave|place) anything (in|on|at)\b|\bnever (put|leave|place) "
@@ -448,17 +456,25 @@ def _constraint(t: str) -> Found | None:
     return None
 
 
+_ON_TOP_OF = re.compile(r"\bon top of\b")
 _TOUCH_VERBS = (
     r"\b(touch|touching|move|moving|handle|pick up|grab|bump|disturb|alone|hands off|"
     r"stay away|keep away)\b"
 )
 
 
+def _receptacle_name(said: str) -> str:
+    """A receptacle as the world names it: the noun, with a colour when one is said ("red
+    basket"); any other word before it ("teh bowl", "my fruit bowl") is not part of it."""
+    *before, noun = said.split()
+    return f"{before[0]} {noun}" if before and vocab.find_colors(before[0]) else noun
+
+
 def _target(t: str) -> tuple[Target | None, int]:
     """Where things go, and where in the text the target phrase starts."""
     receptacle = _TARGET_RECEPTACLE.search(t)
     if receptacle:
-        return Target(receptacle=receptacle.group("name")), receptacle.start()
+        return Target(receptacle=_receptacle_name(receptacle.group("name"))), receptacle.start()
     for pattern, name in vocab.REGION_RE:
         match = pattern.search(t)
         if match:

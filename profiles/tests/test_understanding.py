@@ -126,3 +126,26 @@ def test_the_held_out_set_is_split_by_writer_and_kept_from_the_prototypes():
     prototypes = {t.lower().strip() for texts in PROTOTYPES.values() for t in texts}
     assert [m.text for m in test if m.text.lower().strip() in prototypes] == []
     assert sum(not m.ops for m in test) >= 30  # messages that state no preference
+
+
+@pytest.mark.parametrize(
+    ("text", "key", "value"),
+    [
+        ("I'm not right-handed, I'm a lefty", "handedness", Handedness(hand="left")),
+        ("i am not a lefty", "handedness", Handedness(hand="right")),
+        ("never put anything on top of the plate", "constraint:no_stack_on:plate",
+         Constraint(rule=NoStackOn(object="plate"))),
+        ("don't put anything on top of the red cube", "constraint:no_stack_on:red cube",
+         Constraint(rule=NoStackOn(object="red cube"))),
+        ("keep the top clear", "constraint:keep_clear:top",
+         Constraint(rule=KeepClear(region="top"))),
+        ("fruit in teh bowl please, always", "placement:category=fruit",
+         Placement(subject=Subject(category="fruit"), target=Target(receptacle="bowl"))),
+        ("red things go in the blue bin", "placement:color=red",
+         Placement(subject=Subject(color="red"), target=Target(receptacle="blue bin"))),
+    ],
+)  # fmt: skip
+def test_negated_hands_on_top_of_and_receptacle_names(understanding, text, key, value):
+    """A negated hand beside the other one means the other; "on top of X" is X, not the
+    table's top; a receptacle keeps its colour and no other word said before it."""
+    assert [(o.key, o.value) for o in understanding.extract(text)] == [(key, value)]
