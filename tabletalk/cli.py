@@ -55,10 +55,11 @@ def cmd_up(args: argparse.Namespace) -> int:
     except ValueError as error:
         print(f"tabletalk up: {error}", file=sys.stderr)
         return 2
-    robot = args.robot or services.robot_names(args.robots)[0]
-    if robot not in services.robot_names(args.robots):
-        print(f"tabletalk up: bad robot {robot!r}: this graph has "
-              f"{', '.join(services.robot_names(args.robots))}", file=sys.stderr)  # fmt: skip
+    robots = services.robot_names(args.robots)
+    robot = args.robot or robots[0]
+    if robot not in robots:
+        print(f"tabletalk up: bad robot {robot!r}: this graph has {', '.join(robots)}",
+              file=sys.stderr)  # fmt: skip
         return 2
     config = _bus_config(args)  # now with the deployment's credentials
     if args.headless:

@@ -15,16 +15,14 @@ class ServiceSpec:
 
     role: str
     args: tuple[str, ...]
+    label: str = ""  # what the logs call it, where the role alone does not tell ("sim r3")
 
     def argv(self) -> list[str]:
         return [sys.executable, "-m", "tabletalk", *self.args]
 
     @property
     def name(self) -> str:
-        """The role, and the robot of a sim of a fleet ("sim r3"): what the logs call it."""
-        if "--robot" in self.args and self.role == "sim":
-            return f"{self.role} {self.args[self.args.index('--robot') + 1]}"
-        return self.role
+        return self.label or self.role
 
 
 ROUTER = ServiceSpec("router", ("router",))
@@ -57,7 +55,7 @@ def fleet(robots: int) -> tuple[ServiceSpec, ...]:
     if robots == 1:
         return (SIM,)
     return tuple(
-        ServiceSpec("sim", ("sim", "--robot", name, "--seed", SIM_SEED))
+        ServiceSpec("sim", ("sim", "--robot", name, "--seed", SIM_SEED), label=f"sim {name}")
         for name in robot_names(robots)
     )
 
