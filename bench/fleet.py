@@ -33,6 +33,7 @@ from bus.rpc import request
 from bus.sim_client import SimClient
 from bus.sim_messages import Observation, ResetRequest
 from tabletalk.local_graph import LocalGraph
+from tabletalk.services import robot_names
 from tasks import thresholds as T
 from tasks import world_view as W
 from tasks.goals import StackGoal
@@ -125,14 +126,22 @@ def _robot_loop(graph: LocalGraph, robot: str, until: float, times: list[float],
         blocks = W.blocks(obs)
         if len(blocks) < 2:
             continue
-        a, b = blocks[0].id, blocks[1].id
-        text = f"Stack <obj_{a}> on <obj_{b}>."
-        task = SubTask(text, StackGoal(a, b), text, T.STACK_STEP_BUDGET)
-        record = Executor(sim, model, lambda *a, **k: None, threading.Event(), wait_for).run([task])
+        top, bottom = blocks[0].id, blocks[1].id
+        text = f"Stack <obj_{top}> on <obj_{bottom}>."
+        task = SubTask(text, StackGoal(top, bottom), text, T.STACK_STEP_BUDGET)
+        record = Executor(sim, model, _no_events, threading.Event(), wait_for).run([task])
         with lock:
             run.episodes += 1
             run.succeeded += record.success
             run.stopped += bool(record.stopped)
+
+
+def _no_events(*_kind: str, **_fields: object) -> None:
+    """The executor's events have no chat to go to here."""
+
+
+def _per_min(episodes: int, seconds: float) -> float:
+    return 60 * episodes / seconds
 
 
 def _model_counters(graph: LocalGraph, only: str | None = None) -> list[dict[str, str]]:
@@ -182,7 +191,7 @@ def _episodes(graph: LocalGraph, robots: list[str], seconds: float
 
 
 def _fleet(n: int, config: FleetBenchConfig, progress: Progress) -> tuple[_Run, list[float], float]:
-    robots = [f"r{k}" for k in range(1, n + 1)]
+    robots = robot_names(n)
     progress(f"{n} robot(s) on one model host for {config.seconds:g} s ...")
     with _graph(robots, ["fleet"], config.threads) as graph:
         run, times, threads = _episodes(graph, robots, config.seconds)
@@ -192,7 +201,7 @@ def _fleet(n: int, config: FleetBenchConfig, progress: Progress) -> tuple[_Run, 
 
 
 def _replicas(config: FleetBenchConfig, progress: Progress) -> Replicas:
-    robots = [f"r{k}" for k in range(1, REPLICA_ROBOTS + 1)]
+    robots = robot_names(REPLICA_ROBOTS)
     progress(f"{REPLICA_ROBOTS} robots on two model hosts for {config.seconds:g} s, "
              f"one killed at {KILL_AT * config.seconds:.0f} s ...")  # fmt: skip
     with _graph(robots, ["a", "b"], config.threads) as graph:
@@ -205,7 +214,7 @@ def _replicas(config: FleetBenchConfig, progress: Progress) -> Replicas:
             t.join()
         served = [served_a, int(_model_counters(graph, "b")[0].get("served", 0))]
     p99 = percentiles(times, 0.99)[0] if times else 0.0
-    return Replicas(REPLICA_ROBOTS, run.episodes, 60 * run.episodes / config.seconds, p99,
+    return Replicas(REPLICA_ROBOTS, run.episodes, _per_min(run.episodes, config.seconds), p99,
                     run.stopped, served)  # fmt: skip
 
 
@@ -214,13 +223,13 @@ def run(config: FleetBenchConfig, progress: Progress) -> FleetBench:
     for n in sorted({1, *config.robots}):
         measured[n] = _fleet(n, config, progress)
     one_run, one_times, _ = measured[1]
-    one_rate = 60 * one_run.episodes / config.seconds
+    one_rate = _per_min(one_run.episodes, config.seconds)
     one_p99 = percentiles(one_times, 0.99)[0] if one_times else 0.0
     fleets = {}
     for n in config.robots:
         r, times, batch = measured[n]
         p50, p99 = percentiles(times, 0.5, 0.99) if times else (0.0, 0.0)
-        rate = 60 * r.episodes / config.seconds
+        rate = _per_min(r.episodes, config.seconds)
         fleets[str(n)] = Fleet(r.episodes, r.succeeded, rate, p50, p99, batch,
                                ratio(rate, one_rate), ratio(p99, one_p99))  # fmt: skip
     replicas = _replicas(config, progress) if config.replicas else None

@@ -39,7 +39,7 @@ class ProfileEngine:
     def __init__(self, db: str | Path, model: TextModel) -> None:
         self.model = model
         self.store = ProfileStore(db, terms=preference_terms, embed=self._embed)
-        self.index = ProfileIndex(self.store, preference_terms, self._embed)
+        self.index = ProfileIndex(self.store)
         self.understanding = Understanding(model)
         self.inference = TidyInference(model)
         self._lock = threading.Lock()

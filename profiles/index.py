@@ -13,19 +13,18 @@ forgotten: nothing of one person is in another's search, or in memory after a fo
 
 from __future__ import annotations
 
-from collections.abc import Callable, Iterable
+from collections.abc import Iterable
 
 import numpy as np
 
-from bus.preference_values import KIND_OF, PreferenceValue
+from bus.preference_values import KIND_OF
 from bus.profile_messages import Preference
 from language.encoder import DIM
-from profiles.store import EMBEDDED_KIND, Embed, ProfileStore
+from profiles.store import EMBEDDED_KIND, ProfileStore
 
 KINDS: tuple[str, ...] = tuple(KIND_OF.values())
 KIND_CODE: dict[str, int] = {kind: i for i, kind in enumerate(KINDS)}
 RELOAD_DEAD_SHARE = 0.5  # closed rows beyond this share of the index: load it afresh
-Terms = Callable[[PreferenceValue], Iterable[str]]
 
 
 class _Column:
@@ -187,10 +186,8 @@ class ProfileIndex:
     """Every person's UserIndex, loaded on demand from the store. Not thread-safe: the
     engine calls it under its lock."""
 
-    def __init__(self, store: ProfileStore, terms: Terms, embed: Embed) -> None:
-        self.store = store
-        self._terms = terms
-        self._embed = embed
+    def __init__(self, store: ProfileStore) -> None:
+        self.store = store  # its terms and its encoder are the index's too
         self._users: dict[str, UserIndex] = {}
 
     def of(self, user: str) -> UserIndex:
@@ -199,10 +196,7 @@ class ProfileIndex:
         stored first."""
         index = self._users.get(user)
         if index is None or index.needs_reload():
-            missing = self.store.unembedded(user)
-            if missing:
-                vectors = self._embed([words for _, words in missing])
-                self.store.put_vectors(user, [pid for pid, _ in missing], vectors)
+            self.store.embed_missing(user)
             index = UserIndex()
             index.add(self.store.index_rows(user), self.store.active_terms(user),
                       self.store.vectors(user))  # fmt: skip
@@ -224,7 +218,7 @@ class ProfileIndex:
             return
         index.add(
             [(p.id, p.kind, p.confidence, p.valid_from) for p in made],
-            [(term, p.id) for p in made for term in set(self._terms(p.value))],
+            [(term, p.id) for p in made for term in self.store.terms_of(p.value)],
             self.store.vectors(user, [p.id for p in made if p.kind == EMBEDDED_KIND]),
         )
 

@@ -86,6 +86,13 @@ def term_weight(term: str) -> float:
     return TERM_WEIGHT.get(term.partition(":")[0], OTHER_TERM_WEIGHT)
 
 
+def names_favourite(instruction: str) -> bool:
+    """The instruction asks for a favourite ("my favourite mug"): favourites join the
+    candidates and earn FAVOURITE_BONUS."""
+    low = instruction.lower()
+    return "favourite" in low or "favorite" in low
+
+
 def query_terms(instruction: str, scene: Iterable[SceneItem]) -> dict[str, float]:
     """Terms of the instruction (weight 1) and of the scene (weight SCENE_FACTOR)."""
     terms: dict[str, float] = {}
@@ -132,7 +139,7 @@ def full_scan(
     and scored by its terms as ``retrieve`` scores it without the encoder. The reference the
     index is tested against, and the bench's baseline."""
     terms = query_terms(instruction, scene)
-    favourite = "favourite" in instruction.lower() or "favorite" in instruction.lower()
+    favourite = names_favourite(instruction)
     scored = []
     for pref in store.preferences(user):
         score = KIND_PRIOR.get(pref.kind, 0.0) + CONFIDENCE_WEIGHT * pref.confidence
@@ -160,7 +167,7 @@ def retrieve(
     scored exactly, in numpy; only the ``limit`` kept are read from the store."""
     terms = query_terms(instruction, scene)
     weights = {t: term_weight(t) * w for t, w in terms.items()}
-    favourite = "favourite" in instruction.lower() or "favorite" in instruction.lower()
+    favourite = names_favourite(instruction)
     kinds = (*ALWAYS_KINDS, "favourite") if favourite else ALWAYS_KINDS
     by_terms = index.term_scores(weights)
     candidate = (by_terms > 0) | index.kind_rows(kinds)

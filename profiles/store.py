@@ -308,6 +308,10 @@ class ProfileStore:
         changed = self.preferences_by_id(user, changed_ids)
         return Applied(applied, changed, n_examples)
 
+    def terms_of(self, value: PreferenceValue) -> set[str]:
+        """What ``value`` is indexed under (none when the store was opened without terms)."""
+        return set(self._terms(value)) if self._terms is not None else set()
+
     def _vectors_for(self, operations: list[Operation]) -> dict[str, np.ndarray]:
         """The embedding of each free-text operation's words, in one batch."""
         if self._embed is None:
@@ -349,12 +353,10 @@ class ProfileStore:
             (uid, op.kind, op.key, value, op.words[:MAX_WORDS_LEN], op.source,
              min(1.0, max(0.0, op.confidence)), now, mid, said),
         ).lastrowid  # fmt: skip
-        if self._terms is not None:
-            db.executemany(
-                "INSERT OR IGNORE INTO preference_terms(preference_id, user_id, term) "
-                "VALUES (?,?,?)",
-                [(new_id, uid, term) for term in set(self._terms(op.value))],
-            )
+        db.executemany(
+            "INSERT OR IGNORE INTO preference_terms(preference_id, user_id, term) VALUES (?,?,?)",
+            [(new_id, uid, term) for term in self.terms_of(op.value)],
+        )
         vector = vectors.get(op.words[:MAX_WORDS_LEN]) if op.kind == EMBEDDED_KIND else None
         if vector is not None:
             db.execute(
@@ -455,11 +457,10 @@ class ProfileStore:
                      pref.words, pref.source, pref.confidence, pref.valid_from, pref.valid_to,
                      pref.message_id, pref.said_at),
                 ).lastrowid  # fmt: skip
-                if self._terms is not None:
-                    db.executemany(
-                        "INSERT OR IGNORE INTO preference_terms VALUES (?,?,?)",
-                        [(new_ids[pref.id], uid, t) for t in set(self._terms(pref.value))],
-                    )
+                db.executemany(
+                    "INSERT OR IGNORE INTO preference_terms VALUES (?,?,?)",
+                    [(new_ids[pref.id], uid, t) for t in self.terms_of(pref.value)],
+                )
                 self._history(db, uid, time.time(), "import", new_ids[pref.id], pref.words)
                 written += 1
             for pref in profile.preferences:
@@ -595,19 +596,25 @@ class ProfileStore:
         )
         return [(int(row[0]), row[1]) for row in rows]
 
-    def put_vectors(self, user: str, ids: list[int], vectors: np.ndarray) -> None:
-        """Store the vectors of preferences written without one (see ``unembedded``)."""
-        if len(ids) != len(vectors):
-            raise StoreError(f"put_vectors: {len(ids)} ids but {len(vectors)} vectors")
+    def embed_missing(self, user: str) -> int:
+        """Embed and store the person's free-text preferences written without a vector (an
+        import, a store opened with no encoder, a database from before schema 4); returns
+        how many. Nothing, when this store has no encoder."""
+        embed = self._embed
+        missing = self.unembedded(user) if embed is not None else []
+        if embed is None or not missing:
+            return 0
+        vectors = embed([words for _, words in missing])  # before the write: it holds the lock
         with self._write() as db:
             uid = self._user_id(user, create=False)
-            if uid is None:
-                return
+            if uid is None:  # forgotten meanwhile
+                return 0
             db.executemany(
                 "INSERT OR REPLACE INTO preference_vectors(preference_id, user_id, vector) "
                 "SELECT id, user_id, ? FROM preferences WHERE id = ? AND user_id = ?",
-                [(_vector_blob(v), pid, uid) for pid, v in zip(ids, vectors, strict=True)],
+                [(_vector_blob(v), pid, uid) for (pid, _), v in zip(missing, vectors, strict=True)],
             )
+        return len(missing)
 
     def examples(self, user: str) -> list[Example]:
         uid = self._user_id(user, create=False)

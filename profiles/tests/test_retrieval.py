@@ -26,7 +26,7 @@ def test_ranked_with_reasons_and_provenance(tmp_path, model):
         ], text="…", message_id="m-1")  # fmt: skip
         reds = Placement(subject=Subject(color="red"), target=Target(region="left"))
         store.apply("kim", [_op("placement", "placement:color=red", reds, "kim's reds")])
-        index = ProfileIndex(store, preference_terms, model.encode).of("sam")
+        index = ProfileIndex(store).of("sam")
         items = retrieve(store, index, "sam", "tidy up",
                          [SceneItem(name="apple", category="fruit")], model=model)  # fmt: skip
         assert items[0].preference.key == "placement:category=fruit"
