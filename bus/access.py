@@ -8,6 +8,12 @@ what its allowed declarations and queries asked for. So nobody but the model hos
 answer on ``model/**``, nobody but the assistant can publish ``assistant/*/events``, and a
 person can say things as themself, read their own events and profile, and look at (never
 reset, disturb or drive) the robots' scenes.
+
+Between sites (two routers meshed, bus.session's ``connect``/``peers``) only the robots
+cross: a site may use another site's sims and model hosts (ask them, watch their scenes
+and who is alive) and offers its own; people's messages, events and profiles, and the
+assistant, stay at the site they are on. Each router applies these rules to what it
+receives from the other site's router, known by its certificate's name.
 """
 
 from __future__ import annotations
@@ -78,11 +84,33 @@ def person_grants(name: str) -> list[tuple[list[str], list[str]]]:
     ]
 
 
-def access_control(deployment: Deployment) -> dict[str, Any]:
-    """The router's ``access_control`` section for ``deployment``."""
+SITE = "@sites"  # other sites' routers in the rules (no person or role has an @ in it)
+ROBOT_SIDE = ("sim", "model", ROUTER)  # the services whose keys cross between sites
+
+
+def site_grants() -> list[tuple[list[str], list[str]]]:
+    """What another site's router may pass on: its robots' side (sims and model hosts
+    serving, publishing scenes, alive, answering pings) and its people's use of this site's
+    robots (asking them, watching scenes, who is alive, pinging)."""
+    robots = [_k("sim", "**"), _k("model", "**")]
+    return [
+        (SERVE, [*robots, *(_k("info", role, "**") for role in ROBOT_SIDE)]),
+        (PUBLISH, [_k("sim", "**")]),
+        (["liveliness_token"], [_k("alive", role, "**") for role in ROBOT_SIDE]),
+        (ASK, [*robots, _k("info", "**")]),
+        (SUBSCRIBE, [_k("sim", "**")]),
+        (WATCH, [_k("alive", "**")]),
+    ]
+
+
+def access_control(deployment: Deployment, peers: tuple[str, ...] = ()) -> dict[str, Any]:
+    """The router's ``access_control`` section for ``deployment``, with ``peers`` (other
+    sites' routers, by their certificates' names) under the site rules."""
     rules, subjects, policies = [], [], []
     grants = {role: role_grants(role) for role in deployment.roles}
     grants |= {person: person_grants(person) for person in deployment.people}
+    if peers:
+        grants[SITE] = site_grants()
     for identity, allowed in grants.items():
         if not allowed:
             continue
@@ -92,7 +120,8 @@ def access_control(deployment: Deployment) -> dict[str, Any]:
             rules.append({"id": rule_id, "permission": "allow", "flows": ["ingress"],
                           "messages": messages, "key_exprs": key_exprs})  # fmt: skip
             ids.append(rule_id)
-        subjects.append({"id": identity, "usernames": [identity]})
+        who = {"cert_common_names": list(peers)} if identity == SITE else {"usernames": [identity]}
+        subjects.append({"id": identity, **who})
         policies.append({"id": identity, "rules": ids, "subjects": [identity]})
     rules.append({"id": "deliver", "permission": "allow", "flows": ["egress"],
                   "messages": EVERYTHING, "key_exprs": [_k("**")]})  # fmt: skip

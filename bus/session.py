@@ -36,14 +36,23 @@ class BusConfig:
     user: str = ""
     password: str = field(default="", repr=False)
     auth: str = ""  # a router's credentials folder ("" : it admits anyone)
+    connect: tuple[str, ...] = ()  # a router's links to other sites' routers
+    peers: tuple[str, ...] = ()  # other sites' routers, by their certificates' names
 
     def __post_init__(self) -> None:
         if self.mode not in MODES:
             raise ValueError(f"bad bus mode {self.mode!r}: expected one of {', '.join(MODES)}")
-        for endpoint in (self.router, *self.listen):
+        for endpoint in (self.router, *self.listen, *self.connect):
             _check_endpoint(endpoint)
         if bool(self.user) != bool(self.password):
             raise ValueError(f"bad credentials for {self.user!r}: a user needs a password")
+        if (self.connect or self.peers) and self.mode != "router":
+            raise ValueError("only a router connects to other sites' routers (--connect, --peer)")
+        if self.peers and not any(e.startswith("tls/") for e in (*self.listen, *self.connect)):
+            raise ValueError(
+                f"other sites' routers ({', '.join(self.peers)}) are known by their TLS "
+                "certificates: listen and connect on tls/ endpoints"
+            )
 
     @classmethod
     def from_env(
@@ -67,29 +76,45 @@ class BusConfig:
             password=deployment.password(identity), auth=str(folder),
         )  # fmt: skip
 
-    def for_router(self, listen: str | None = None) -> BusConfig:
-        """The configuration of the router process itself: listen where clients connect."""
+    def for_router(
+        self, listen: str | None = None, connect: tuple[str, ...] = (),
+        peers: tuple[str, ...] = (),
+    ) -> BusConfig:  # fmt: skip
+        """The configuration of the router process itself: listen where clients connect, and
+        link to the routers of other sites (``connect``), whose certificates' names are
+        ``peers``: what crosses between sites is bus.access's site rules. A router that
+        connects to another joins it as the deployment's router identity."""
+        if peers and not self.auth:
+            raise ValueError(
+                "the rules for what crosses between sites need the deployment's credentials "
+                f"(set {credentials.AUTH_ENV} to its folder)"
+            )
+        user = password = ""
+        if connect and self.auth:
+            user = credentials.ROUTER
+            password = _deployment(Path(self.auth)).password(user)
         return BusConfig(
-            router=self.router, mode="router", listen=(listen or self.router,), auth=self.auth
-        )
+            router=self.router, mode="router", listen=(listen or self.router,), auth=self.auth,
+            connect=connect, peers=peers, user=user, password=password,
+        )  # fmt: skip
 
     def to_zenoh(self) -> zenoh.Config:
         config = zenoh.Config()
         config.insert_json5("mode", json.dumps(self.mode))
         config.insert_json5("scouting/multicast/enabled", "false")
-        if any(e.startswith("tls/") for e in (self.router, *self.listen)):
+        if any(e.startswith("tls/") for e in (self.router, *self.listen, *self.connect)):
             self._mutual_tls(config)
+        usrpwd = {"user": self.user, "password": self.password} if self.user else {}
         if self.mode == "router":
             config.insert_json5("listen/endpoints", json.dumps(list(self.listen)))
-            config.insert_json5("connect/endpoints", "[]")
+            config.insert_json5("connect/endpoints", json.dumps(list(self.connect)))
             if self.auth:
-                self._admit_only_the_deployment(config)
-            return config
-        config.insert_json5("connect/endpoints", json.dumps([self.router]))
+                usrpwd |= self._admit_only_the_deployment(config)
+        else:
+            config.insert_json5("connect/endpoints", json.dumps([self.router]))
         if self.mode == "peer":
             config.insert_json5("listen/endpoints", json.dumps(list(self.listen)))
-        if self.user:
-            usrpwd = {"user": self.user, "password": self.password}
+        if usrpwd:
             config.insert_json5("transport/auth/usrpwd", json.dumps(usrpwd))
         return config
 
@@ -100,18 +125,24 @@ class BusConfig:
         tls = {"root_ca_certificate": str(host.ca), "enable_mtls": True}
         if self.mode in ("router", "peer"):
             tls |= {"listen_private_key": str(host.key), "listen_certificate": str(host.cert)}
-        if self.mode in ("client", "peer"):
+        if self.mode in ("client", "peer") or self.connect:
             tls |= {"connect_private_key": str(host.key), "connect_certificate": str(host.cert)}
         config.insert_json5("transport/link/tls", json.dumps(tls))
 
-    def _admit_only_the_deployment(self, config: zenoh.Config) -> None:
+    def _admit_only_the_deployment(self, config: zenoh.Config) -> dict[str, str]:
+        """The access rules into ``config``; returns the usrpwd part that admits only the
+        deployment's identities."""
         folder = Path(self.auth)
-        deployment = credentials.load(folder)
-        if deployment is None:
-            raise credentials.CredentialsError(f"no credentials in {folder}")
-        dictionary = {"dictionary_file": str(folder / credentials.DICTIONARY_FILE)}
-        config.insert_json5("transport/auth/usrpwd", json.dumps(dictionary))
-        config.insert_json5("access_control", json.dumps(access_control(deployment)))
+        rules = access_control(_deployment(folder), self.peers)
+        config.insert_json5("access_control", json.dumps(rules))
+        return {"dictionary_file": str(folder / credentials.DICTIONARY_FILE)}
+
+
+def _deployment(folder: Path) -> credentials.Deployment:
+    deployment = credentials.load(folder)
+    if deployment is None:
+        raise credentials.CredentialsError(f"no credentials in {folder}")
+    return deployment
 
 
 def router_endpoint(flag: str | None = None) -> str:

@@ -28,7 +28,11 @@ def cmd_router(args: argparse.Namespace) -> int:
     folder = credentials.folder_from_env()
     if folder is not None:  # compose: the router makes the deployment's credentials
         credentials.ensure(folder, router_endpoint(args.router))
-    router.main(_bus_config(args), listen=args.listen)
+    try:
+        config = _bus_config(args).for_router(args.listen, tuple(args.connect), tuple(args.peer))
+    except ValueError as error:  # CredentialsError too
+        raise SystemExit(f"tabletalk router: {error}") from None
+    router.main(config)
     return 0
 
 
@@ -422,6 +426,15 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("router", help="run a Zenoh router in this process")
     p.add_argument("--listen", help="endpoint to listen on (default: the router endpoint)")
+    p.add_argument(
+        "--connect", action="append", default=[], metavar="ENDPOINT",
+        help="another site's router to link to (repeatable; tls/HOST:PORT): see --peer",
+    )  # fmt: skip
+    p.add_argument(
+        "--peer", action="append", default=[], metavar="NAME",
+        help="another site's router, by the name its certificate was issued for (`tabletalk "
+        "certs issue NAME`); only sims and model hosts cross between sites (repeatable)",
+    )  # fmt: skip
     p.set_defaults(func=cmd_router)
 
     p = sub.add_parser("up", help="start and supervise the whole graph")
