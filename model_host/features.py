@@ -31,7 +31,12 @@ def _one_hot(value: str, vocabulary: tuple[str, ...]) -> list[float]:
     return out
 
 
-def object_vector(obj: ObjectState, holding: int | None) -> list[float]:
+def object_vector(obj: ObjectState, holding: int | None, covered: bool = False) -> list[float]:
+    """One object's row. ``covered``: another object rests on this one. The last column, so
+    a checkpoint trained before it reads the first ``state_dim`` columns as it always did
+    (EmbodiedLMConfig.state_dim); without it a stack's lower block (a cover on it, to be
+    cleared in p2) and its upper block (resting on another, to be built on in p3) differ
+    only in other rows, and the model cleared both."""
     x, y, z = obj.position
     hx, hy, hz = obj.half_extents
     return [
@@ -42,6 +47,7 @@ def object_vector(obj: ObjectState, holding: int | None) -> list[float]:
         float(holding is not None and holding != obj.id),  # the hand is busy with another
         *_one_hot(obj.color, COLORS), *_one_hot(obj.shape, SHAPES), *_one_hot(obj.kind, KINDS),
         *_one_hot(obj.category, CATEGORIES), *_one_hot(obj.size, SIZES),
+        float(covered),
     ]  # fmt: skip
 
 
@@ -75,7 +81,8 @@ def state_matrix(obs: Observation) -> np.ndarray:
     non-finite value, so the model host can refuse the request clearly."""
     ids = object_ids(obs)
     holding = next((o.id for o in obs.objects if o.in_gripper), None)
-    rows = {o.id: object_vector(o, holding) for o in obs.objects}
+    supports = {o.resting_on for o in obs.objects if o.resting_on is not None}
+    rows = {o.id: object_vector(o, holding, o.id in supports) for o in obs.objects}
     matrix = np.array([rows[i] for i in ids], dtype=np.float32)
     if not np.isfinite(matrix).all():
         bad = ids[int(np.argwhere(~np.isfinite(matrix))[0][0])]

@@ -182,11 +182,13 @@ class StateEncoder(nn.Module):
 
     def __init__(self, state_dim: int, n_embd: int) -> None:
         super().__init__()
+        self.state_dim = state_dim
         self.net = nn.Sequential(nn.Linear(state_dim, n_embd), nn.GELU(), nn.Linear(n_embd, n_embd))
 
     def forward(self, states: Tensor) -> Tensor:
-        """(B, N, state_dim) -> (B, N, n_embd)."""
-        return self.net(states)
+        """(B, N, >= state_dim) -> (B, N, n_embd). Columns past ``state_dim`` are features
+        added after this model was trained (model_host.features appends them), not read."""
+        return self.net(states[..., : self.state_dim])
 
 
 class TokenLearner(nn.Module):

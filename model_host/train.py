@@ -122,6 +122,14 @@ CONFIGS["default-wide"] = replace(CONFIGS["default-text-wide"], name="default-wi
 # object. Each object's referral now also carries its name ("small red cube") as the text
 # encoder reads it, through the same projection as the instruction's words; no new weights,
 # fine-tuned from the shipped default-text-wide checkpoint with --init
+# issue 13's towers (issue 14 item 3's diagnosis): p3 fine-tuned in undid p2's cover
+# clearing because a stack's two blocks looked alike from their own rows; each object now
+# also says whether something rests on it (features.object_vector's ``covered``, read with
+# zero weights at first). p3 drawn, p2 kept at 3x, from the shipped default-text-wide model
+CONFIGS["default-text-towers"] = replace(
+    CONFIGS["default-text-wide"], name="default-text-towers", steps=2000, lr=1e-4, warmup=50,
+    task_weights=(("p2", 3.0), ("p1", 2.0), ("l1", 2.0), ("l2", 1.5), ("p3", 2.0)),
+)  # fmt: skip
 CONFIGS["default-text-names"] = replace(CONFIGS["default-text-wide"], name="default-text-names",
                                         object_names=True, steps=2000)  # fmt: skip
 
@@ -343,15 +351,17 @@ def main(
 def _grown(saved: torch.Tensor, fresh: torch.Tensor) -> torch.Tensor | None:
     """``saved`` where it fits ``fresh``'s shape; a token table the tokenizer has grown since
     (new specials appended, e.g. <point>) keeps its rows and the fresh init for the new ones;
+    a layer reading state features appended since (model_host.features: ``covered``) keeps
+    its columns and reads the new ones with zero weights, so it starts as it was trained;
     None where nothing fits."""
     if saved.shape == fresh.shape:
         return saved
-    if (
-        saved.dim() == fresh.dim()
-        and saved.shape[1:] == fresh.shape[1:]
-        and len(saved) < len(fresh)
-    ):
+    if saved.dim() != fresh.dim():
+        return None
+    if saved.shape[1:] == fresh.shape[1:] and len(saved) < len(fresh):
         return torch.cat([saved, fresh[len(saved) :]])
+    if saved.dim() == 2 and len(saved) == len(fresh) and saved.shape[1] < fresh.shape[1]:
+        return torch.cat([saved, torch.zeros(len(saved), fresh.shape[1] - saved.shape[1])], 1)
     return None
 
 

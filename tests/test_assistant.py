@@ -642,16 +642,6 @@ def test_it_across_turns_is_the_object_the_last_job_moved(session):
     assert StackGoal(red, blue).holds(SimClient(session, "sim").state()), on.reply
 
 
-ON_A_STACK = (
-    "the shipped model, asked to stack onto a block that stands on another, first moves that "
-    "block to the table: p2 trains with a third block covering the top or bottom one, to be "
-    "cleared first, but never with the bottom one standing on another, so it clears it like a "
-    "cover; the goal sees it and the reply says so. p3 trains exactly this, but fine-tuned in "
-    "it undid p2's cover clearing (docs/MODEL.md): model work, issue 14"
-)
-
-
-@pytest.mark.xfail(strict=True, reason=ON_A_STACK)
 def test_the_same_again_with_another_block_goes_on_top(session):
     obs = reset(session, ONE_RED)
     red, blue, green = (by_color(obs, c) for c in ("red", "blue", "green"))
@@ -665,7 +655,6 @@ def test_the_same_again_with_another_block_goes_on_top(session):
     assert TowerGoal((blue, red, green)).holds(final), again.reply
 
 
-@pytest.mark.xfail(strict=True, reason=ON_A_STACK)
 def test_stack_everything_into_one_tower(session):
     obs = reset(session, ONE_RED)
     ids = {o.id for o in obs.objects}

@@ -23,6 +23,14 @@ def test_state_matrix_rows_follow_ids_and_encode_the_hand():
     assert m[1, 11] == 1.0  # <obj_2> sees the hand busy
 
 
+def test_a_block_with_another_on_it_says_so_and_the_top_one_does_not():
+    # p2's cover sits on the target; in p3 the target sits on another: only this column
+    # tells the two apart from the target's own row (resting_on is set for the top block)
+    obs = observation(obj(1, "red"), obj(2, "blue", z=0.06, on=1), obj(3, "green", x=0.2))
+    covered = state_matrix(obs)[:, -1]
+    assert covered.tolist() == [1.0, 0.0, 0.0]
+
+
 def test_state_matrix_refuses_bad_scenes():
     with pytest.raises(ValueError, match="1 to 16 objects, got 0"):
         state_matrix(observation())

@@ -11,6 +11,7 @@ from model_host.model import (
     TEXT_SLOT,
     EmbodiedLM,
     EmbodiedLMConfig,
+    StateEncoder,
 )
 
 VOCAB = 24
@@ -127,6 +128,16 @@ def test_state_encoder_is_object_order_invariant() -> None:
     logits, _ = model(batch["idx"], batch["obs_slots"], batch["states"], batch["state_mask"])
     logits_perm, _ = model(batch["idx"], slots, states, batch["state_mask"])
     torch.testing.assert_close(logits, logits_perm, rtol=0, atol=1e-6)
+
+
+def test_a_state_encoder_reads_only_the_features_it_was_trained_on() -> None:
+    # a checkpoint from before a feature was appended (model_host.features) reads as before
+    encoder = StateEncoder(STATE_DIM, 16)
+    states = torch.randn(2, N_OBJ, STATE_DIM + 1)
+    widened = states.clone()
+    widened[..., STATE_DIM] = 7.0
+    assert torch.equal(encoder(states), encoder(widened))
+    assert torch.equal(encoder(states), encoder(states[..., :STATE_DIM]))
 
 
 def test_masked_object_reference_is_rejected() -> None:

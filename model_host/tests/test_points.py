@@ -66,3 +66,10 @@ def test_a_grown_token_table_keeps_its_rows():
     assert grown is not None and grown.shape == (6, 3)
     assert grown[:5].eq(1).all() and grown[5].eq(0).all()
     assert _grown(torch.ones(5, 4), fresh) is None
+
+
+def test_a_layer_reading_appended_features_keeps_its_columns_and_reads_them_as_zero():
+    saved, fresh = torch.ones(4, 3), torch.randn(4, 5)
+    grown = _grown(saved, fresh)
+    assert grown is not None and grown.shape == (4, 5)
+    assert grown[:, :3].eq(1).all() and grown[:, 3:].eq(0).all()
