@@ -173,7 +173,7 @@ def cmd_doctor(args: argparse.Namespace) -> int:
     from tabletalk import doctor, services
 
     expected = args.expect.split(",") if args.expect else services.expected_roles()
-    return doctor.main(_bus_config(args), expected, wait_s=args.wait, as_json=args.json)
+    return doctor.main(lambda: _bus_config(args), expected, wait_s=args.wait, as_json=args.json)
 
 
 def cmd_bench_bus(args: argparse.Namespace) -> int:

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import sys
 import time
+from collections.abc import Callable
 
 import msgspec
 import zenoh
@@ -66,21 +67,30 @@ def check(session: zenoh.Session, config: BusConfig, expected: list[str]) -> Doc
     return DoctorReport(config.router, not missing, services, missing)
 
 
-def _open_until(config: BusConfig, deadline: float) -> zenoh.Session:
-    """Open a session, retrying until ``deadline`` (so `--wait` also covers a starting router)."""
+def _open_until(
+    make_config: Callable[[], BusConfig], deadline: float
+) -> tuple[zenoh.Session, BusConfig]:
+    """Open a session, retrying until ``deadline`` (so `--wait` also covers a starting
+    router). The configuration is made again for each try: `tabletalk up` writes the
+    deployment's credentials as it starts, so a doctor started beside it finds them."""
     while True:
+        config = make_config()
         try:
-            return open_session(config)
+            return open_session(config), config
         except RouterUnreachable:
             if time.monotonic() >= deadline:
                 raise
             time.sleep(RETRY_S)
 
 
-def main(config: BusConfig, expected: list[str], wait_s: float = 0.0, as_json: bool = False) -> int:
+def main(
+    make_config: Callable[[], BusConfig], expected: list[str], wait_s: float = 0.0,
+    as_json: bool = False,
+) -> int:  # fmt: skip
     deadline = time.monotonic() + wait_s
+    config = make_config()
     try:
-        session = _open_until(config, deadline)
+        session, config = _open_until(make_config, deadline)
     except RouterUnreachable as error:
         message = str(error)
         if as_json:

@@ -14,6 +14,7 @@ import os
 import subprocess
 import sys
 import threading
+import time
 from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
@@ -44,6 +45,7 @@ from bus.sim_messages import (
 from tabletalk.local_graph import free_endpoint
 from tests.conftest import Processes, wait_listening, wait_until
 
+DOCTOR_STARTED_S = 8.0  # a doctor process has imported and tried the router by then
 REFUSED_S = 1.5  # a query the router drops finds nobody: it ends after its timeout
 
 
@@ -217,3 +219,24 @@ def test_ups_certificate_names_the_routers_host_when_other_hosts_may_reach_it(tm
     text = subprocess.run(shown, capture_output=True, text=True, check=True).stdout
     assert "IP Address:10.1.2.3" in text and "IP Address:127.0.0.1" in text
     assert certs.ensure_local(tmp_path).cert != local.cert  # loopback only: its own folder
+
+
+def test_a_doctor_waiting_beside_a_starting_stack_joins_with_the_credentials_it_writes(tmp_path):
+    """`tabletalk up` then `tabletalk doctor --wait` at once: the doctor starts before up has
+    written the deployment's credentials, and must join with them once they are there."""
+    endpoint, data = free_endpoint(), tmp_path / "data"
+    env = {**os.environ, "XDG_DATA_HOME": str(data), "TABLETALK_ROUTER": endpoint}
+    env.pop(credentials.AUTH_ENV, None)  # the doctor finds up's folder itself
+    env.pop("TABLETALK_PARENT_PID", None)
+    procs = Processes(env)
+    try:
+        doctor = procs.tabletalk("doctor", "--json", "--wait", "40", "--expect", "router")
+        folder = data / "tabletalk" / "auth"  # credentials.default_folder() under XDG_DATA_HOME
+        time.sleep(DOCTOR_STARTED_S)  # it has started and tried, with no credentials there
+        assert doctor.poll() is None and not folder.exists()
+        credentials.ensure(folder, endpoint)
+        procs.start(procs_argv("router"), env={credentials.AUTH_ENV: str(folder)})
+        out, _ = doctor.communicate(timeout=60)
+    finally:
+        procs.close()
+    assert doctor.returncode == 0, out.decode()

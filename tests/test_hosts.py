@@ -33,6 +33,7 @@ from bus.schema import decode, encode
 from bus.sim_messages import Observation, Scene
 from tasks.goals import StackGoal
 from tests.conftest import Processes
+from tests.netns import Namespaces, made, run
 from tests.test_assistant import ONE_RED, by_color
 
 PORT = 7447
@@ -44,30 +45,8 @@ TURN_S = 240.0  # `ask --timeout`: the turn's own bound
 ASK_BOUND_S = TURN_S + 30.0  # the process must have ended by then: nothing hangs
 
 
-def _run(*argv: str, check: bool = True) -> subprocess.CompletedProcess[str]:
-    return subprocess.run(argv, capture_output=True, text=True, check=check, timeout=30)
-
-
-def _can_make_namespaces() -> str | None:
-    """Why this machine cannot run the test, or None."""
-    if os.geteuid() != 0:
-        return "needs root to make network namespaces"
-    probe = f"tt-probe-{os.getpid()}"
-    made = subprocess.run(["ip", "netns", "add", probe], capture_output=True, text=True)
-    if made.returncode != 0:
-        return f"`ip netns add` failed: {made.stderr.strip()}"
-    _run("ip", "netns", "del", probe, check=False)
-    return None
-
-
-@dataclass(frozen=True)
-class Hosts:
-    """The namespaces' names, and each host's address of the router."""
-
-    prefix: str
-
-    def ns(self, host: str) -> str:
-        return f"{self.prefix}-{host}"
+class Hosts(Namespaces):
+    """The namespaces, and each host's address of the router."""
 
     @staticmethod
     def router_address(host: str) -> str:
@@ -83,35 +62,21 @@ class Hosts:
     def endpoint(self, host: str) -> str:
         return f"tls/{self.router_address(host)}:{PORT}"
 
-    def exec(self, host: str, *argv: str) -> list[str]:
-        return ["ip", "netns", "exec", self.ns(host), *argv]
-
 
 @pytest.fixture(scope="module")
 def hosts() -> Iterator[Hosts]:
-    reason = _can_make_namespaces()
-    if reason is not None:
-        pytest.skip(reason)
-    h = Hosts(f"tt{os.getpid() % 100000}")
-    made: list[str] = []
-    try:
-        for host in ("r", *HOSTS):
-            _run("ip", "netns", "add", h.ns(host))
-            made.append(h.ns(host))
-            _run(*h.exec(host, "ip", "link", "set", "lo", "up"))
+    with made("tt", ("r", *HOSTS)) as names:
+        h = Hosts(names.prefix)
         for host in HOSTS:
             there = f"tt{HOSTS.index(host)}h"
-            _run("ip", "link", "add", h.router_side(host), "netns", h.ns("r"),
-                 "type", "veth", "peer", "name", there, "netns", h.ns(host))  # fmt: skip
+            run("ip", "link", "add", h.router_side(host), "netns", h.ns("r"),
+                "type", "veth", "peer", "name", there, "netns", h.ns(host))  # fmt: skip
             ends = (("r", h.router_side(host), h.router_address(host)),
                     (host, there, h.address(host)))  # fmt: skip
             for side, name, address in ends:
-                _run(*h.exec(side, "ip", "addr", "add", f"{address}/30", "dev", name))
-                _run(*h.exec(side, "ip", "link", "set", name, "up"))
+                run(*h.exec(side, "ip", "addr", "add", f"{address}/30", "dev", name))
+                run(*h.exec(side, "ip", "link", "set", name, "up"))
         yield h
-    finally:
-        for ns in made:  # a namespace's links go with it
-            _run("ip", "netns", "del", ns, check=False)
 
 
 @dataclass
@@ -201,11 +166,11 @@ def test_a_link_cut_mid_turn_ends_the_turn_clearly_and_the_next_one_works(graph,
     asked = _ask(graph, "put the red block on the blue one")
     time.sleep(2.0)  # the turn is under way: understood, planning or moving
     link = graph.hosts.router_side("m")
-    _run(*graph.hosts.exec("r", "ip", "link", "set", link, "down"))
+    run(*graph.hosts.exec("r", "ip", "link", "set", link, "down"))
     try:
         time.sleep(LINK_DOWN_S)
     finally:
-        _run(*graph.hosts.exec("r", "ip", "link", "set", link, "up"))
+        run(*graph.hosts.exec("r", "ip", "link", "set", link, "up"))
     out, err = asked.communicate(timeout=ASK_BOUND_S)  # raises if it hangs
     if asked.returncode == 0:
         summary = json.loads(out)

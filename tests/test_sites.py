@@ -35,8 +35,8 @@ from bus.schema import decode, encode
 from bus.sim_messages import Observation
 from tasks.goals import StackGoal
 from tests.conftest import Processes
+from tests.netns import Namespaces, made, run
 from tests.test_assistant import ONE_RED, by_color
-from tests.test_hosts import _can_make_namespaces, _run
 
 PORT = 7447
 ADDRESS = {"a": "10.78.0.1", "b": "10.78.0.2"}  # each site's end of the link between them
@@ -69,43 +69,20 @@ print(json.dumps(sorted(heard)), flush=True)
 """
 
 
-@dataclass(frozen=True)
-class Sites:
-    prefix: str
-
-    def ns(self, site: str) -> str:
-        return f"{self.prefix}-{site}"
-
-    def exec(self, site: str, *argv: str) -> list[str]:
-        return ["ip", "netns", "exec", self.ns(site), *argv]
-
-
 @pytest.fixture(scope="module")
-def sites() -> Iterator[Sites]:
-    reason = _can_make_namespaces()
-    if reason is not None:
-        pytest.skip(reason)
-    s = Sites(f"ts{os.getpid() % 100000}")
-    made: list[str] = []
-    try:
-        for site in ADDRESS:
-            _run("ip", "netns", "add", s.ns(site))
-            made.append(s.ns(site))
-            _run(*s.exec(site, "ip", "link", "set", "lo", "up"))
-        _run("ip", "link", "add", "tsa", "netns", s.ns("a"),
-             "type", "veth", "peer", "name", "tsb", "netns", s.ns("b"))  # fmt: skip
+def sites() -> Iterator[Namespaces]:
+    with made("ts", tuple(ADDRESS)) as s:
+        run("ip", "link", "add", "tsa", "netns", s.ns("a"),
+            "type", "veth", "peer", "name", "tsb", "netns", s.ns("b"))  # fmt: skip
         for site, address in ADDRESS.items():
-            _run(*s.exec(site, "ip", "addr", "add", f"{address}/30", "dev", f"ts{site}"))
-            _run(*s.exec(site, "ip", "link", "set", f"ts{site}", "up"))
+            run(*s.exec(site, "ip", "addr", "add", f"{address}/30", "dev", f"ts{site}"))
+            run(*s.exec(site, "ip", "link", "set", f"ts{site}", "up"))
         yield s
-    finally:
-        for ns in made:  # the link goes with its namespaces
-            _run("ip", "netns", "del", ns, check=False)
 
 
 @dataclass
 class Graph:
-    sites: Sites
+    sites: Namespaces
     procs: Processes
     env: dict[str, dict[str, str]]  # each site's environment: its certificates, credentials
 
@@ -128,7 +105,7 @@ class Graph:
 
 
 @pytest.fixture(scope="module")
-def graph(sites: Sites, tmp_path_factory) -> Iterator[Graph]:
+def graph(sites: Namespaces, tmp_path_factory) -> Iterator[Graph]:
     tmp = tmp_path_factory.mktemp("sites")
     ca = tmp / "ca"
     certs.init(ca)
