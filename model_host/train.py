@@ -130,6 +130,12 @@ CONFIGS["default-text-towers"] = replace(
     CONFIGS["default-text-wide"], name="default-text-towers", steps=2000, lr=1e-4, warmup=50,
     task_weights=(("p2", 3.0), ("p1", 2.0), ("l1", 2.0), ("l2", 1.5), ("p3", 2.0)),
 )  # fmt: skip
+# the same, continued from default-text-towers' checkpoint once p3 drew taller towers (two to
+# four blocks under the top one: tasks.planning.StackOntoStack), so "stack everything" in a
+# five-block scene is planned storey by storey
+CONFIGS["default-text-towers-tall"] = replace(
+    CONFIGS["default-text-towers"], name="default-text-towers-tall", steps=1000
+)  # fmt: skip
 CONFIGS["default-text-names"] = replace(CONFIGS["default-text-wide"], name="default-text-names",
                                         object_names=True, steps=2000)  # fmt: skip
 

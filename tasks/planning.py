@@ -4,6 +4,7 @@ centre clear) layered on top of them."""
 
 from __future__ import annotations
 
+import itertools
 import random
 
 from bus.sim_messages import Observation, Scene
@@ -81,33 +82,40 @@ class StackTask(Task):
 
 
 class StackOntoStack(StackTask):
-    """p2 onto a block that already stands on another (the tower grows: "do the same with
-    the green one", "stack everything"); the block under the bottom one stays where it is.
-    A third of the draws also cover the top block, to be cleared first."""
+    """p2 onto a block that already stands on others (the tower grows: "do the same with
+    the green one", "stack everything"); what stands under the bottom block stays where it
+    is. The tower under the top block is two to MAX_BELOW blocks high, so a tower of every
+    block is planned storey by storey. A third of the draws also cover the top block, to be
+    cleared first."""
 
     id, kind, title = "p3", "plan", "stack onto a stack"
+    MAX_BELOW = 4  # blocks already in the tower the top block goes on (5 objects: 5 high)
 
     def sample(self, rng: random.Random, n_objects: int, split: Split, seed: int) -> Episode:
         if n_objects < 3:
             raise ValueError(f"p3 needs at least 3 objects, not {n_objects}")
         objects = random_blocks(rng, n_objects)
-        top, bottom, under = rng.sample(range(n_objects), 3)
-        objects[bottom].on = under
-        others = [i for i in range(n_objects) if i not in (top, bottom, under)]
+        height = rng.randint(2, min(self.MAX_BELOW, n_objects - 1))  # the tower it goes on
+        top, *tower = rng.sample(range(n_objects), height + 1)  # tower: top storey first
+        for above, below in itertools.pairwise(tower):
+            objects[above].on = below
+        bottom = tower[0]
+        others = [i for i in range(n_objects) if i != top and i not in tower]
         if others and rng.random() < 1 / 3:
             objects[rng.choice(others)].on = top
         a = reference(objects[top].color, top + 1, split)
         b = reference(objects[bottom].color, bottom + 1, split)
         question = pick_template(self.id, split, rng).format(a=a, b=b)
-        goal = TowerGoal((under + 1, bottom + 1, top + 1))  # the block under stays put
+        goal = TowerGoal((*(i + 1 for i in reversed(tower)), top + 1))  # the tower stays put
         return Episode(
             self.id, seed, split, Scene(objects=objects), question, goal, T.STACK_STEP_BUDGET
         )
 
     def bind(self, episode: Episode, obs: Observation) -> None:
-        under, bottom, _ = episode.goal.ids
-        if W.by_id(obs, bottom).resting_on != under:
-            raise Rejected("the bottom block fell off the one under it")
+        *tower, _ = episode.goal.ids
+        for below, above in itertools.pairwise(tower):
+            if W.by_id(obs, above).resting_on != below:
+                raise Rejected("the tower under the bottom block did not stand")
         super().bind(episode, obs)
 
 
