@@ -102,6 +102,11 @@ class _TimedModel:
         return self.model.answer(question, obs)
 
 
+# why tasks.episode ends an episode early: the plan's own endings, not a service that stayed
+# down (which agents.waiting's Stopped names)
+PLAN_ENDINGS = frozenset({"", "budget", "cancelled"})
+
+
 @dataclass
 class _Run:
     episodes: int = 0
@@ -133,7 +138,7 @@ def _robot_loop(graph: LocalGraph, robot: str, until: float, times: list[float],
         with lock:
             run.episodes += 1
             run.succeeded += record.success
-            run.stopped += bool(record.stopped)
+            run.stopped += record.stopped not in PLAN_ENDINGS
 
 
 def _no_events(*_kind: str, **_fields: object) -> None:
