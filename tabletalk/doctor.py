@@ -88,7 +88,6 @@ def main(
     as_json: bool = False,
 ) -> int:  # fmt: skip
     deadline = time.monotonic() + wait_s
-    config = make_config()
     try:
         session, config = _open_until(make_config, deadline)
     except RouterUnreachable as error:
@@ -96,7 +95,7 @@ def main(
         if as_json:
             print(
                 msgspec.json.encode(
-                    DoctorReport(config.router, False, [], expected, message)
+                    DoctorReport(error.router, False, [], expected, message)
                 ).decode()
             )
         else:
