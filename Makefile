@@ -18,9 +18,11 @@ $(STAMP): pyproject.toml $(wildcard */__init__.py)
 run: $(STAMP)
 	$(VENV)/bin/tabletalk up
 
+# Two workers, one test file each at a time (a file's module fixtures stay in one process):
+# most tests wait on the processes they start, so two at once fill the two cores.
 test: $(STAMP)
 	$(VENV)/bin/ruff check .
-	$(VENV)/bin/pytest
+	$(VENV)/bin/pytest -n 2 --dist loadfile
 
 lint: $(STAMP)
 	$(VENV)/bin/ruff check . && $(VENV)/bin/ruff format --check .

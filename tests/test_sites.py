@@ -24,6 +24,7 @@ import os
 import shutil
 import subprocess
 import sys
+import time
 from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
@@ -44,15 +45,17 @@ LOCAL = f"tls/127.0.0.1:{PORT}"  # where a site's own services reach its router
 READY_S = 120
 TURN_S = 240.0
 ASK_BOUND_S = TURN_S + 30.0
-LISTEN_S = 25.0  # how long each site's listener hears the bus while a turn runs
+LISTEN_S = 60.0  # the most a site's listener hears the bus: it stops when the turn has ended
+TAIL_S = 1.0  # after the turn, how long the listeners go on hearing late samples
 PEOPLE_SIDE = ("assistant", "profiles")  # key roots that must stay at the people's site
 
-# A listener as the operator at its site: every key it hears under the namespace for
-# LISTEN_S seconds, as "root/next" (e.g. "sim/sim", "assistant/ada"), printed as JSON. It
-# also subscribes to the scenes by name: a subscription to everything is not passed on to
-# the other site (only one to the robots' keys is), so at a only that one hears the sim.
+# A listener as the operator at its site: every key it hears under the namespace until a
+# line comes on its stdin (or LISTEN_S seconds), as "root/next" (e.g. "sim/sim",
+# "assistant/ada"), printed as JSON. It also subscribes to the scenes by name: a
+# subscription to everything is not passed on to the other site (only one to the robots'
+# keys is), so at a only that one hears the sim.
 LISTENER = """
-import json, sys, time
+import json, select, sys
 from bus import keys
 from bus.session import BusConfig, open_session
 heard = set()
@@ -62,7 +65,7 @@ with open_session(BusConfig.from_env()) as session:
         heard.add("/".join(str(sample.key_expr)[len(ns) + 1 :].split("/")[:2]))
     subscribers = [session.declare_subscriber(f"{ns}/{k}", hear) for k in ("**", "sim/**")]
     print("listening", flush=True)
-    time.sleep(float(sys.argv[1]))
+    select.select([sys.stdin], [], [], float(sys.argv[1]))
     for subscriber in subscribers:
         subscriber.undeclare()
 print(json.dumps(sorted(heard)), flush=True)
@@ -94,8 +97,8 @@ class Graph:
 
     def listen(self, site: str) -> subprocess.Popen[str]:
         argv = self.sites.exec(site, sys.executable, "-c", LISTENER, str(LISTEN_S))
-        return subprocess.Popen(argv, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                                text=True, env=self.env[site])  # fmt: skip
+        return subprocess.Popen(argv, stdin=subprocess.PIPE, stdout=subprocess.PIPE,
+                                stderr=subprocess.PIPE, text=True, env=self.env[site])  # fmt: skip
 
     def state(self) -> Observation:
         """The sim's own state, read at the robot's site."""
@@ -169,9 +172,10 @@ def test_a_person_at_one_site_moves_the_robot_at_the_other(graph, tmp_path):
         assert listener.stdout.readline().strip() == "listening", listener.stderr.read()
     asked = graph.run_at("a", "ask", "--user", "ada", "--json", "--timeout", str(TURN_S),
                          "put the red block on the blue one", timeout=ASK_BOUND_S)  # fmt: skip
+    time.sleep(TAIL_S)
     heard = {}
     for site, listener in listeners.items():
-        out, err = listener.communicate(timeout=LISTEN_S + 30)
+        out, err = listener.communicate(input="stop\n", timeout=LISTEN_S + 30)
         assert listener.returncode == 0, err[-2000:]
         heard[site] = json.loads(out.strip().splitlines()[-1])
     summary = json.loads(asked.stdout)

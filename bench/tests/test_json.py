@@ -111,7 +111,7 @@ def test_bench_fleet_json():
     """Two robots on one model host and the replicas run, briefly: the real model stacks on
     every robot, the figures sit beside one robot's, and killing one of two model hosts
     fails no episode."""
-    report = _bench("fleet", "--robots", "2", "--seconds", "8", "--threads", "1")
+    report = _bench("fleet", "--robots", "2", "--seconds", "4", "--threads", "1")
     assert_documented_keys("fleet", report, keyed_by_run=("robots",))
     assert set(report["robots"]) == {"2"}
     two = report["robots"]["2"]

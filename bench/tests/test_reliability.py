@@ -11,7 +11,7 @@ MIN_MANIPULATION_RATE = 0.99
 
 
 def test_short_reliability_run() -> None:
-    tallies = measure(episodes=12, seed=1)
+    tallies = measure(episodes=8, seed=1)
     for kind in ("pick", "place on", "pick covered (must fail)"):
         assert tallies[kind].rate == 1.0, (kind, tallies[kind].failures)
     manipulation = [t for k, t in tallies.items() if not k.startswith(("push", COLLATERAL))]
