@@ -22,18 +22,18 @@ import msgspec
 
 from bench import tidy_scenarios as synthetic
 from bench.harness import Progress, Row, percentiles, ratio
-from bench.profile_scoring import (
-    HELDOUT_WRITERS,
-    heldout_messages,
-    labelled_messages,
-    score_extraction,
-    score_inference,
-)
+from bench.profile_scoring import score_inference
 from bus import vocab
 from bus.preference_values import FreeText, Placement, Subject, Target
 from bus.profile_messages import ApplyRequest, Operation, RetrieveRequest, SceneItem
 from language.encoder import TextModel
 from profiles.engine import ProfileEngine
+from profiles.extraction_sets import (
+    HELDOUT_WRITERS,
+    heldout_messages,
+    labelled_messages,
+    score_extraction,
+)
 from profiles.retrieval import full_scan, retrieve
 from profiles.understanding import Understanding
 
@@ -252,9 +252,9 @@ def _extraction(model: TextModel, progress: Progress) -> Extraction:
     progress("extraction on the labelled messages ...")
     data = labelled_messages()
     understanding = Understanding(model)
-    score = score_extraction(understanding, data)
-    baseline_rules = RulesOnly(model)
-    baseline = score_extraction(baseline_rules, data)
+    score = score_extraction(understanding.extract, data)
+    baseline_rules = RulesOnly(model, learned=None)
+    baseline = score_extraction(baseline_rules.extract, data)
     ours, bare = [], []
     for item in data:
         model.clear_cache()  # time real encodes, not cache hits
@@ -272,8 +272,8 @@ def _extraction(model: TextModel, progress: Progress) -> Extraction:
         progress(f"extraction on the held-out {split} writers ...")
         messages = heldout_messages(split)
         got, rules = (
-            score_extraction(understanding, messages),
-            score_extraction(baseline_rules, messages),
+            score_extraction(understanding.extract, messages),
+            score_extraction(baseline_rules.extract, messages),
         )
         held[split] = HeldOut(
             messages=got.messages, writers=list(HELDOUT_WRITERS[split]),

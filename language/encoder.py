@@ -90,6 +90,11 @@ class TextModel:
         self._cache: OrderedDict[str, np.ndarray] = OrderedDict()
         self._lock = threading.Lock()
 
+    def knows(self, word: str) -> bool:
+        """Whether the tokenizer holds ``word`` whole: a real word ("back"), not a typo of
+        one ("lft"), which it can only split into pieces."""
+        return self._tokenizer.token_to_id(word.lower()) is not None
+
     @property
     def depth(self) -> int:
         """The transformer's layers (6)."""

@@ -1,12 +1,16 @@
 """A person's message → preference operations (add, supersede, remove).
 
-Rules read the structure (who, what, where: "red stuff goes top left" → placement of
-colour=red at top_left); all-MiniLM-L6-v2 decides what the rules cannot: whether a sentence
-states a standing preference at all (nearest prototypes, written apart from the labelled test
-set), and which category an unfamiliar noun names ("crockery" → dishes). A message that
-states no preference ("put the red block in the corner", "what is on the table?") yields
-no operation. Corrections ("actually, from now on …") supersede; "forget that …" removes.
-Every rule builds its typed value (bus.preference_values); the value's class is the kind.
+Two readers. The learned one (profiles.extraction_model, the default): two small heads over
+all-MiniLM-L6-v2's word states say what the message does to the profile and mark the spans
+its value is read from, trained on generated statements (profiles.statements) and chosen on
+held-out writers. The rules (``extract_rules``, the bench's baseline): patterns read the
+structure (who, what, where: "red stuff goes top left" → placement of colour=red at
+top_left); the encoder decides what they cannot: whether a sentence states a standing
+preference at all (nearest prototypes, written apart from the labelled test set), and which
+category an unfamiliar noun names ("crockery" → dishes). A message that states no
+preference ("put the red block in the corner", "what is on the table?") yields no
+operation. Corrections ("actually, from now on …") supersede; "forget that …" removes.
+Every reading builds its typed value (bus.preference_values); the value's class is the kind.
 """
 
 from __future__ import annotations
@@ -14,6 +18,7 @@ from __future__ import annotations
 import re
 from dataclasses import dataclass
 
+import msgspec
 import numpy as np
 
 from bus import vocab
@@ -38,10 +43,14 @@ from bus.preference_values import (
 )
 from bus.profile_messages import Operation
 from language.encoder import TextModel
+from profiles.extraction_model import ExtractionModel, decode, free_key, placement_key
+from profiles.statements import words
 
 PREFERENCE_MIN_SIM = 0.45  # nearest preference prototype must be at least this similar …
 PREFERENCE_MARGIN = 0.02  # … and beat the nearest non-preference prototype by this much
 CATEGORY_MIN_SIM = 0.55  # an unknown subject noun maps to a category above this similarity
+LEARNED_MIN_P = 0.8  # the learned reading's class probability under which the rules decide
+RULES_SEVERAL = 2  # the rules reading this many operations in one message add theirs
 RULE_CONFIDENCE = 0.9
 MODEL_CONFIDENCE = 0.6
 
@@ -145,8 +154,11 @@ class Clause:
 class Understanding:
     """``extract(text)`` → operations; holds the model and the prototype embeddings."""
 
-    def __init__(self, model: TextModel) -> None:
+    def __init__(self, model: TextModel, learned: ExtractionModel | str | None = "shipped") -> None:
+        """``learned``: the learned extraction's heads (profiles.extraction_model); "shipped"
+        loads profiles/extraction_checkpoint, None reads with the rules alone."""
         self.model = model
+        self.learned = ExtractionModel.load() if learned == "shipped" else learned
         self._labels = [label for label, texts in PROTOTYPES.items() for _ in texts]
         self._protos = model.encode([t for texts in PROTOTYPES.values() for t in texts])
         self._categories = list(vocab.CATEGORIES) + list(vocab.CATEGORY_ALIASES)
@@ -177,7 +189,45 @@ class Understanding:
 
     # --- the whole message ----------------------------------------------------------------
 
+    def subject_of(self, phrase: str) -> Subject | None:
+        """A placement's subject from its words: the world's word lists, then the nearest
+        category by the encoder ("crockery" -> dishes)."""
+        subject = _subject(phrase)
+        if subject is None:
+            category = self.nearest_category(_subject_phrase(phrase))
+            subject = Subject(category=category) if category else None
+        return subject
+
     def extract(self, text: str) -> list[Operation]:
+        """The learned reading; the rules' where it finds an operation but is less sure of
+        it than LEARNED_MIN_P; and where the rules read several operations in the message
+        ("call me Sam and I'm a lefty": the learned reader gives one), theirs of other keys
+        too. This combination was chosen on the held-out dev writers (README, bench
+        profiles)."""
+        if self.learned is None:
+            return self.extract_rules(text)
+        rules = self.extract_rules(text)
+        ops = self.extract_learned(text)
+        if ops and min(op.confidence for op in ops) < LEARNED_MIN_P:
+            ops = rules
+        if len(rules) >= RULES_SEVERAL:
+            ops = [*ops, *(op for op in rules if all(o.key != op.key for o in ops))]
+        return ops
+
+    def extract_learned(self, text: str) -> list[Operation]:
+        """The learned reader's operation (at most one), its class probability as the
+        confidence."""
+        if self.learned is None:
+            raise ValueError("no learned extraction loaded: Understanding(model, learned=...)")
+        ws = words(text)
+        if not any(w.isalnum() for w in ws):
+            return []
+        reading = self.learned.read(self.model.token_states([ws], self.learned.config.layers)[0])
+        ops = decode(ws, reading.label, reading.tags, text.strip(), self.subject_of,
+                     self.model.knows)  # fmt: skip
+        return [msgspec.structs.replace(op, confidence=round(reading.probability, 4)) for op in ops]
+
+    def extract_rules(self, text: str) -> list[Operation]:
         ops: list[Operation] = []
         for clause in clauses(text):
             op = self._clause(clause)
@@ -209,7 +259,7 @@ class Understanding:
                 _FIRST_PERSON_PREFERENCE.match(t) or _says_where_not(t) or self.states_preference(t)
             ):
                 return None
-            key, value = _free_key(t), FreeText(text=clause.original)
+            key, value = free_key(t), FreeText(text=clause.original)
             confidence = MODEL_CONFIDENCE
         else:
             key, value = found
@@ -254,7 +304,7 @@ class Understanding:
             subject = _subject(t)
             if subject is None:
                 return None
-            found = ("placement", _placement_key(subject), None)
+            found = ("placement", placement_key(subject), None)
         kind, key, value = found
         return Operation(
             op="remove", kind=kind, key=key, value=value, words=clause.original,
@@ -277,7 +327,7 @@ class Understanding:
             subject = Subject(category=category)
         if not (_STANDING.search(t) or _GENERIC_SUBJECT.search(subject_text)):
             return None
-        return _placement_key(subject), Placement(subject=subject, target=target)
+        return placement_key(subject), Placement(subject=subject, target=target)
 
 
 def clauses(text: str) -> list[Clause]:
@@ -321,10 +371,6 @@ def _normalise(text: str) -> str:
 
 def _is_question(t: str) -> bool:
     return t.endswith("?") or bool(_QUESTION_START.match(t))
-
-
-def _free_key(t: str) -> str:
-    return "free_text:" + "-".join(vocab.content_words(t)[:8])[:120]
 
 
 def _name(clause: Clause) -> Found | None:
@@ -545,10 +591,6 @@ _SUBJECT_FILLER = frozenset(
         "each",
     ]
 )
-
-
-def _placement_key(subject: Subject) -> str:
-    return "placement:" + ",".join(f"{k}={v}" for k, v in sorted(subject.fields().items()))
 
 
 def _favourite(t: str) -> Found | None:

@@ -247,6 +247,22 @@ def cmd_train_understanding(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_train_extraction(args: argparse.Namespace) -> int:
+    from pathlib import Path
+
+    from profiles import extraction_train
+
+    given = {k: getattr(args, k) for k in ("train", "epochs", "batch", "threads", "seed", "lr")}
+    given = {k: v for k, v in given.items() if v is not None}
+    given |= {k: Path(getattr(args, k)) for k in ("out", "checkpoint") if getattr(args, k)}
+    try:
+        config = extraction_train.TrainConfig(**given)
+    except ValueError as error:
+        raise SystemExit(f"train-extraction: {error}") from None
+    extraction_train.main(config)
+    return 0
+
+
 def cmd_bench_understanding(args: argparse.Namespace) -> int:
     from bench import harness, understanding
 
@@ -614,6 +630,18 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", help="cache and log folder (default runs/understanding)")
     p.add_argument("--checkpoint", help="where the weights go (default: the shipped folder)")
     p.set_defaults(func=cmd_train_understanding)
+
+    p = sub.add_parser(
+        "train-extraction",
+        help="train the learned preference extraction on generated statements (profiles)",
+    )
+    for name in ("train", "epochs", "batch", "threads"):
+        p.add_argument(f"--{name}", type=_positive_int, help="(default: TrainConfig's)")
+    p.add_argument("--seed", type=int, help="torch and batch-order seed (default 0)")
+    p.add_argument("--lr", type=float, help="peak learning rate (default 2e-3)")
+    p.add_argument("--out", help="log folder (default runs/extraction)")
+    p.add_argument("--checkpoint", help="where the weights go (default: the shipped folder)")
+    p.set_defaults(func=cmd_train_extraction)
 
     p = sub.add_parser("model", help="run the model host: step, plan and answer over the bus")
     p.add_argument("--checkpoint", help="checkpoint folder (default: the shipped one)")

@@ -5,12 +5,6 @@ from __future__ import annotations
 
 import pytest
 
-from bench.profile_scoring import (
-    HELDOUT_WRITERS,
-    heldout_messages,
-    labelled_messages,
-    score_extraction,
-)
 from bus.preference_values import (
     Careful,
     Confirmation,
@@ -28,6 +22,12 @@ from bus.preference_values import (
     Subject,
     Target,
 )
+from profiles.extraction_sets import (
+    HELDOUT_WRITERS,
+    heldout_messages,
+    labelled_messages,
+    score_extraction,
+)
 from profiles.understanding import PROTOTYPES, Understanding
 
 MIN_PRECISION = 0.9  # on the shipped labelled set; the bench prints the exact figures
@@ -36,7 +36,7 @@ MIN_RECALL = 0.85
 
 @pytest.fixture(scope="module")
 def understanding(model) -> Understanding:
-    return Understanding(model)
+    return Understanding(model, learned=None)  # the rules: the learned one has its own tests
 
 
 def _goes(target: Target, **subject: str) -> Placement:
@@ -112,7 +112,7 @@ def test_where_things_must_not_go_is_never_stored_as_where_they_go(understanding
 def test_precision_and_recall_on_the_labelled_set(understanding):
     data = labelled_messages()
     assert len(data) >= 200
-    score = score_extraction(understanding, data)
+    score = score_extraction(understanding.extract, data)
     assert score.precision >= MIN_PRECISION and score.recall >= MIN_RECALL, score.errors
 
 

@@ -1,0 +1,50 @@
+"""Typos read as the words they are one letter from ("lft" -> left, "drawr" -> drawer), for
+the words the world is named by (bus.vocab): what the learned extraction reads a value span
+with, and what the statement generator's typos inside a value are checked against."""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+from bus import vocab
+
+SPELL_MIN_LEN = 4  # a word this long or longer may be read as the vocabulary word one edit away
+
+
+def one_edit(a: str, b: str) -> bool:
+    """Whether ``a`` is ``b`` with one letter dropped, added, swapped with the next or
+    changed (a typo: "lft", "bowel" no, "blok" yes)."""
+    if a == b or abs(len(a) - len(b)) > 1:
+        return a == b
+    if len(a) == len(b):
+        diff = [i for i in range(len(a)) if a[i] != b[i]]
+        return len(diff) == 1 or (
+            len(diff) == 2 and diff[1] == diff[0] + 1 and a[diff[0]] == b[diff[1]]
+            and a[diff[1]] == b[diff[0]]
+        )  # fmt: skip
+    short, long = (a, b) if len(a) < len(b) else (b, a)
+    return any(long[:i] + long[i + 1 :] == short for i in range(len(long)))
+
+
+_NAMED = (*vocab.COLORS, *vocab.SHAPES, *vocab.RECEPTACLES, *vocab.OBJECTS, *vocab.CATEGORIES,
+          *vocab.CATEGORY_ALIASES, "left", "right", "top", "bottom", "middle", "centre",
+          "center", "corner", "upper", "lower")  # fmt: skip
+_SPELL_WORDS = sorted({word for name in _NAMED for word in name.split()})
+
+
+def spelled(text: str, known: Callable[[str], bool] = lambda word: False) -> str:
+    """``text`` with each word that is one typo from a vocabulary word read as that word
+    ("teh reds top lft" -> "teh reds top left"). A word ``known`` as a word of its own (the
+    encoder's tokenizer holds it whole: "back") is never read as another ("black")."""
+    out = []
+    for word in text.lower().split():
+        if known(word):
+            pass
+        elif len(word) >= SPELL_MIN_LEN and word not in _SPELL_WORDS:
+            near = [w for w in _SPELL_WORDS if one_edit(word, w)]
+            word = near[0] if len(near) == 1 else word
+        elif len(word) == SPELL_MIN_LEN - 1 and word not in _SPELL_WORDS:
+            near = [w for w in _SPELL_WORDS if len(w) == SPELL_MIN_LEN and one_edit(word, w)]
+            word = near[0] if len(near) == 1 else word
+        out.append(word)
+    return " ".join(out)
