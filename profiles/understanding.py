@@ -201,16 +201,17 @@ class Understanding:
     def extract(self, text: str) -> list[Operation]:
         """The learned reading; the rules' where it finds an operation but is less sure of
         it than LEARNED_MIN_P; and where the rules read several operations in the message
-        ("call me Sam and I'm a lefty": the learned reader gives one), theirs of other keys
-        too. This combination was chosen on the held-out dev writers (README, bench
-        profiles)."""
+        ("call me Sam and I'm a lefty": the learned reader gives one) and one of them is the
+        learned reader's (or it read none), theirs of other keys too. This combination was
+        chosen on the held-out dev writers (README, bench profiles)."""
         if self.learned is None:
             return self.extract_rules(text)
         rules = self.extract_rules(text)
         ops = self.extract_learned(text)
         if ops and min(op.confidence for op in ops) < LEARNED_MIN_P:
             ops = rules
-        if len(rules) >= RULES_SEVERAL:
+        agree = not ops or any(r.key == o.key for r in rules for o in ops)
+        if len(rules) >= RULES_SEVERAL and agree:
             ops = [*ops, *(op for op in rules if all(o.key != op.key for o in ops))]
         return ops
 
