@@ -49,7 +49,7 @@ from bus.preference_values import (
 )
 from bus.profile_messages import Operation
 from profiles.spelling import spelled
-from profiles.statements import CLASSES, OUTSIDE, TAGS
+from profiles.statements import CLASSES, MATERIALS, OUTSIDE, TAGS
 
 _T = TypeVar("_T")
 CONFIG_FILE = "config.json"
@@ -57,6 +57,8 @@ WEIGHTS_FILE = "model.safetensors"
 CHECKPOINT = Path(__file__).resolve().parent / "extraction_checkpoint"
 SAVED_DTYPE = torch.float16  # halves the shipped file; the heads run in float32
 
+NOUN_ROLES = frozenset({"OBJ", "SUBJ"})  # spans that name a thing
+MODIFIERS = frozenset({*vocab.COLORS, *vocab.COLOR_ALIASES, *MATERIALS})
 _DETERMINERS = frozenset(
     ["the", "a", "an", "my", "our", "your", "that", "this", "those", "these", "his", "her", "their"]
 )
@@ -182,7 +184,9 @@ class ExtractionModel(nn.Module):
 
 
 def spans(words: list[str], tags: list[str]) -> dict[str, str]:
-    """Each role's first span, its words joined (an I- that opens a span starts one)."""
+    """Each role's first span, its words joined (an I- that opens a span starts one). A
+    span that ends on a modifier ("the porcelain | cup, it was …") takes the word after it:
+    a thing is named by its noun, never by its colour or material alone."""
     found: dict[str, str] = {}
     role, start = None, 0
     for i, tag in enumerate([*tags, OUTSIDE]):
@@ -190,7 +194,11 @@ def spans(words: list[str], tags: list[str]) -> dict[str, str]:
         if prefix == "I" and tag_role == role:
             continue
         if role is not None and role not in found:
-            found[role] = " ".join(words[start:i])
+            end = i
+            if role in NOUN_ROLES and words[end - 1].lower() in MODIFIERS and end < len(words):
+                word = words[end].lower()
+                end += tags[end] == OUTSIDE and word.isalpha() and word not in vocab.STOP
+            found[role] = " ".join(words[start:end])
         role, start = (tag_role, i) if prefix in ("B", "I") else (None, i)
     return found
 

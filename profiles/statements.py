@@ -100,7 +100,7 @@ _LOOKS = ("symmetrical", "neat", "uncluttered", "tidy", "minimal", "organised", 
           "a bit more like {nonce}")  # fmt: skip
 _RELATIVES = ("brother", "sister", "mum", "dad", "husband", "wife", "partner", "friend",
               "neighbour", "kid", "daughter", "son", "flatmate", "bro")  # fmt: skip
-_MATERIALS = ("glass", "porcelain", "china", "ceramic", "wooden", "crystal", "clay")
+MATERIALS = ("glass", "porcelain", "china", "ceramic", "wooden", "crystal", "clay")
 _FRAGILE_NOUNS = ("vase", "cup", "bowl", "plate", "mug", "jar", "glass", "figurine")
 _FIRST_NAMES = ("Sam", "Alex", "Jo", "Priya", "Kofi", "Mei", "Lena", "Tom", "Rosa", "Yusuf",
                 "Ana", "Ben", "Chidi", "Dana", "Eli", "Farah", "Gus", "Hana", "Ivan", "Jess",
@@ -178,7 +178,7 @@ def _thing(rng: random.Random) -> str:
         return f"{_one_of(rng, vocab.COLORS)} {_one_of(rng, vocab.SHAPES)}"
     if pick < 0.8:
         return f"{_one_of(rng, vocab.COLORS)} {_one_of(rng, ('cup', 'bowl', 'plate', 'phone'))}"
-    return f"{_one_of(rng, _MATERIALS)} {_one_of(rng, _FRAGILE_NOUNS)}"
+    return f"{_one_of(rng, MATERIALS)} {_one_of(rng, _FRAGILE_NOUNS)}"
 
 
 def _nonce(rng: random.Random) -> str:

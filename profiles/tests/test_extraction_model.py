@@ -93,6 +93,9 @@ def test_a_typo_is_read_as_the_word_one_letter_away_but_a_right_word_is_kept():
     assert _read(_target, "the back edge", known) == Target(region="top")  # not "black"
     assert _read(_target, "teh bowl", known) == Target(receptacle="bowl")
     assert spans(["a", "b", "c"], ["B-SUBJ", "I-SUBJ", "I-TGT"]) == {"SUBJ": "a b", "TGT": "c"}
+    said = ["the", "porcelain", "cup", ",", "it", "was"]
+    assert spans(said, ["O", "B-OBJ", "O", "O", "O", "O"]) == {"OBJ": "porcelain cup"}
+    assert spans(["the", "red", ",", "ok"], ["O", "B-OBJ", "O", "O"]) == {"OBJ": "red"}
 
 
 def test_the_shipped_checkpoint_loads_and_refuses_other_labels(tmp_path):
