@@ -7,7 +7,22 @@ from agents.compose import UNDO_MOVED_M, Composition, moved_by
 from agents.executor import EpisodeRecord
 from agents.grounding import listed
 from agents.preferences import cite, when_said
-from bus.preference_values import Placement, Subject
+from bus.preference_values import (
+    Careful,
+    Confirmation,
+    Constraint,
+    Favourite,
+    FreeText,
+    Handedness,
+    KeepClear,
+    MaxHeight,
+    Name,
+    NoStackOn,
+    NoTouch,
+    Placement,
+    Style,
+    Subject,
+)
 from bus.profile_messages import Operation, Preference
 from tasks import world_view as W
 
@@ -96,9 +111,35 @@ def why(c: Composition, record: EpisodeRecord) -> str:
 
 
 def _operation_text(op: Operation) -> str:
-    if isinstance(op.value, Placement):
-        where = op.value.target.place().replace("_", " ")
-        return f"{_subject_text(op.value.subject)} go in the {where}"
+    """What was understood, said from the typed value (so a misreading shows: "be careful
+    with the porcelain" is visibly not the cup); a removal or free text by its words."""
+    value = op.value
+    if op.op == "remove" or value is None or isinstance(value, FreeText):
+        return op.words or op.kind
+    if isinstance(value, Placement):
+        where = value.target.place().replace("_", " ")
+        return f"{_subject_text(value.subject)} go in the {where}"
+    if isinstance(value, Constraint):
+        rule = value.rule
+        if isinstance(rule, MaxHeight):
+            return f"never stack more than {rule.levels} high"
+        if isinstance(rule, KeepClear):
+            return f"keep the {rule.region.replace('_', ' ')} clear"
+        verb = {NoTouch: "never touch", Careful: "be careful with",
+                NoStackOn: "never put anything on"}[type(rule)]  # fmt: skip
+        return f"{verb} the {rule.object}"
+    if isinstance(value, Favourite):
+        if value.object is not None:
+            return f"your favourite is the {value.object}"
+        return f"your favourite {value.attribute} is {value.value}"
+    if isinstance(value, Name):
+        return f"I'll call you {value.name}"
+    if isinstance(value, Handedness):
+        return f"you're {value.hand}-handed"
+    if isinstance(value, Confirmation):
+        return "ask before I move things" if value.policy == "always" else "go ahead without asking"
+    if isinstance(value, Style):
+        return f"{value.verbosity} answers" if value.verbosity else f"a {value.tone} tone"
     return op.words or op.kind
 
 
@@ -119,7 +160,8 @@ def noted(ops: list[Operation]) -> str:
     said = "; ".join(
         ("I'll forget that " if op.op == "remove" else "") + _operation_text(op) for op in ops
     )
-    return f"Got it: {said}. I'll remember that."
+    kept = any(op.op != "remove" for op in ops)
+    return f"Got it: {said}." + (" I'll remember that." if kept else "")
 
 
 def profile_text(prefs: list[Preference]) -> str:
