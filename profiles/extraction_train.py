@@ -13,16 +13,16 @@ import hashlib
 import json
 import math
 import random
-import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 import torch
 
+from language.run_log import Log
 from profiles.extraction_model import CHECKPOINT, ExtractionConfig, ExtractionModel
 from profiles.extraction_sets import heldout_messages, score_extraction
-from profiles.statements import CLASS_INDEX, TAG_INDEX, generate, words
+from profiles.statements import CLASS_INDEX, TAG_INDEX, generate
 
 DATA_SEED = 1  # the generated statements' draw (the batch order has its own seed)
 LOG_FILE = "train.log"
@@ -52,25 +52,12 @@ class TrainConfig:
             raise ValueError(f"bad word_dropout {self.word_dropout!r}: within [0, 1)")
 
 
-class Log:
-    """Progress lines with the seconds since the start, to stdout and the run's log file."""
-
-    def __init__(self, path: Path) -> None:
-        path.parent.mkdir(parents=True, exist_ok=True)
-        self.path, self.start = path, time.monotonic()
-        path.write_text("")
-
-    def __call__(self, line: str) -> None:
-        line = f"[{time.monotonic() - self.start:7.1f}s] {line}"
-        print(line, flush=True)
-        with self.path.open("a") as f:
-            f.write(line + "\n")
-
-
 def _states(encoder, texts: list[list[str]], layers, cache: Path, log: Log) -> list[np.ndarray]:
     """Each statement's word states (float16), cached in ``cache`` under a hash of the
-    words and layers, so a rerun with other training flags skips the encoder."""
-    key = hashlib.sha256(json.dumps([list(layers), texts]).encode()).hexdigest()[:12]
+    encoder's version, the layers and the words, so a rerun with other training flags
+    skips the encoder."""
+    said = json.dumps([encoder.version, list(layers), texts])
+    key = hashlib.sha256(said.encode()).hexdigest()[:12]
     path = cache / f"states-{key}.npz"
     if path.exists():
         saved = np.load(path)
@@ -159,10 +146,8 @@ def main(config: TrainConfig, log: Log | None = None) -> dict:
     model.eval()
     log(f"chosen epoch {best[1]} (dev writers F1 {best[0]:.4f})")
     sample = generate(2_000, DATA_SEED + 1)  # generated, not trained on: the templates' ceiling
-    hits = 0
-    for s in sample:
-        reading = model.read(encoder.token_states([words(s.text)], config.model.layers)[0])
-        hits += reading.label == s.label
+    sample_states = encoder.token_states([s.words for s in sample], config.model.layers)
+    hits = sum(model.read(x).label == s.label for x, s in zip(sample_states, sample, strict=True))
     log(f"generated held-out draw: class accuracy {hits / len(sample):.4f}")
     model.save(config.checkpoint)
     (config.checkpoint / LOG_FILE).write_text(log.path.read_text())

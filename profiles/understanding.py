@@ -319,13 +319,9 @@ class Understanding:
         subject_text = t[:cut]
         if _NEGATED.search(subject_text):
             return None  # where they must not go: kept as words (see _says_where_not)
-        subject = _subject(subject_text)
+        subject = self.subject_of(subject_text)
         if subject is None:
-            phrase = _subject_phrase(subject_text)
-            category = self.nearest_category(phrase) if phrase else None
-            if category is None:
-                return None
-            subject = Subject(category=category)
+            return None
         if not (_STANDING.search(t) or _GENERIC_SUBJECT.search(subject_text)):
             return None
         return placement_key(subject), Placement(subject=subject, target=target)

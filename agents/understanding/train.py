@@ -13,7 +13,6 @@ from __future__ import annotations
 import argparse
 import hashlib
 import json
-import sys
 import time
 from collections.abc import Callable
 from dataclasses import asdict, dataclass, field
@@ -38,6 +37,7 @@ from agents.understanding.people import DEV_WRITERS
 from agents.understanding.tags import TAG_INDEX
 from agents.understanding.understander import CHECKPOINT, encoder_inputs
 from language.encoder import TextModel, WordPieces
+from language.run_log import Log
 
 RUNS = Path("runs/understanding")
 LOG_FILE = "train.log"
@@ -89,22 +89,6 @@ class Report(msgspec.Struct):
     people_dev: Scores  # the dev writers (people.DEV_WRITERS): may choose between runs
     rules_test: Scores
     rules_people: Scores
-
-
-class Log:
-    """Progress lines on stderr and in the run's log file."""
-
-    def __init__(self, path: Path) -> None:
-        path.parent.mkdir(parents=True, exist_ok=True)
-        self.path = path
-        self._file = path.open("w", encoding="utf-8")
-        self.start = time.perf_counter()
-
-    def __call__(self, line: str) -> None:
-        stamped = f"[{time.perf_counter() - self.start:7.1f}s] {line}"
-        print(stamped, file=sys.stderr, flush=True)
-        self._file.write(stamped + "\n")
-        self._file.flush()
 
 
 def _cache_path(encoder: TextModel, golds: list[Gold], out: Path, stem: str, what: str) -> Path:
