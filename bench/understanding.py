@@ -126,7 +126,9 @@ def run(config: UnderstandingBenchConfig, progress: Progress) -> UnderstandingBe
     progress(f"timing {len(texts)} messages one at a time")
     model_ms = _ms(understander.understand, texts)
     encoder_ms = _ms(
-        lambda ws: encoder_inputs(understander.encoder, understander.model.config, [ws]),
+        lambda ws: encoder_inputs(
+            understander.encoder, understander.model.config, [ws], understander.speller
+        ),
         [g.words for g in timed],
     )
     rules_ms = _ms(rules_request, texts)

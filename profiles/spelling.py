@@ -7,23 +7,9 @@ from __future__ import annotations
 from collections.abc import Callable
 
 from bus import vocab
+from language.spelling import one_edit
 
 SPELL_MIN_LEN = 4  # a word this long or longer may be read as the vocabulary word one edit away
-
-
-def one_edit(a: str, b: str) -> bool:
-    """Whether ``a`` is ``b`` with one letter dropped, added, swapped with the next or
-    changed (a typo: "lft", "bowel" no, "blok" yes)."""
-    if a == b or abs(len(a) - len(b)) > 1:
-        return a == b
-    if len(a) == len(b):
-        diff = [i for i in range(len(a)) if a[i] != b[i]]
-        return len(diff) == 1 or (
-            len(diff) == 2 and diff[1] == diff[0] + 1 and a[diff[0]] == b[diff[1]]
-            and a[diff[1]] == b[diff[0]]
-        )  # fmt: skip
-    short, long = (a, b) if len(a) < len(b) else (b, a)
-    return any(long[:i] + long[i + 1 :] == short for i in range(len(long)))
 
 
 _NAMED = (*vocab.COLORS, *vocab.SHAPES, *vocab.RECEPTACLES, *vocab.OBJECTS, *vocab.CATEGORIES,

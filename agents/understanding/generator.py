@@ -50,6 +50,7 @@ from bus.request_messages import (
     Request,
     Target,
 )
+from language.spelling import KEYBOARD_NEIGHBOURS
 
 TEMPLATES_PATH = Path(__file__).parent / "data" / "templates.json"
 Split = Literal["train", "dev", "test"]
@@ -76,12 +77,6 @@ MAX_ATTEMPTS_PER_EXAMPLE = 20  # distinct texts: tries before generate() gives u
 
 NO_SPACE_BEFORE = frozenset({",", ".", "?", "!", ":", "-", "_", ">"})  # as typed: "corner,"
 NO_SPACE_AFTER = frozenset({"-", "_", "<"})  # "top-left", "<obj_2>"
-KEYBOARD_NEIGHBOURS = {
-    "a": "qsz", "b": "vgn", "c": "xdv", "d": "sfe", "e": "wrd", "f": "dgr", "g": "fht",
-    "h": "gjy", "i": "uok", "j": "hku", "k": "jli", "l": "kop", "m": "nk", "n": "bmj",
-    "o": "ipl", "p": "ol", "q": "wa", "r": "etf", "s": "adw", "t": "ryg", "u": "yij",
-    "v": "cbf", "w": "qes", "x": "zcs", "y": "tuh", "z": "xa",
-}  # fmt: skip
 
 
 class Family(msgspec.Struct, forbid_unknown_fields=True):

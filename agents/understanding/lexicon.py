@@ -16,6 +16,7 @@ import msgspec
 from agents.understanding.tags import OBJECT_ROLES, is_punct, join_words
 from bus.request_messages import ObjectRef
 from bus.vocab import CATEGORIES, COLORS, OBJECTS, RECEPTACLES, REGIONS, SHAPES
+from language.spelling import deletions, one_edit
 
 LEXICON_PATH = Path(__file__).parent / "data" / "lexicon.json"
 MAX_PHRASE_WORDS = 5
@@ -173,32 +174,14 @@ def _vocabulary() -> frozenset[str]:
     return frozenset(found)
 
 
-def _deletions(word: str) -> set[str]:
-    return {word[:i] + word[i + 1 :] for i in range(len(word))}
-
-
 @cache
 def _deletion_index() -> dict[str, frozenset[str]]:
     index: dict[str, set[str]] = {}
     for word in _vocabulary():
         if len(word) >= MIN_FUZZY_LENGTH:
-            for key in _deletions(word) | {word}:
+            for key in deletions(word) | {word}:
                 index.setdefault(key, set()).add(word)
     return {key: frozenset(ws) for key, ws in index.items()}
-
-
-def _one_edit(a: str, b: str) -> bool:
-    """True when ``a`` and ``b`` differ by one insertion, deletion, substitution or swap."""
-    if a == b or abs(len(a) - len(b)) > 1:
-        return False
-    if len(a) == len(b):
-        diff = [i for i in range(len(a)) if a[i] != b[i]]
-        if len(diff) == 1:
-            return True
-        i, j = diff[0], diff[-1]
-        return len(diff) == 2 and j == i + 1 and a[i] == b[j] and a[j] == b[i]
-    short, long = (a, b) if len(a) < len(b) else (b, a)
-    return any(long[:i] + long[i + 1 :] == short for i in range(len(long)))
 
 
 @lru_cache(maxsize=65536)
@@ -209,9 +192,9 @@ def canonical(word: str) -> str:
         return word
     index = _deletion_index()
     candidates: set[str] = set()
-    for key in _deletions(word) | {word}:
+    for key in deletions(word) | {word}:
         candidates |= index.get(key, frozenset())
-    matches = [c for c in candidates if _one_edit(word, c)]
+    matches = [c for c in candidates if one_edit(word, c)]
     return matches[0] if len(matches) == 1 else word
 
 

@@ -22,6 +22,7 @@ import msgspec
 import numpy as np
 import torch
 
+from agents.understanding import vocabulary
 from agents.understanding.evaluate import (
     Gold,
     Scores,
@@ -38,6 +39,7 @@ from agents.understanding.tags import TAG_INDEX
 from agents.understanding.understander import CHECKPOINT, encoder_inputs
 from language.encoder import TextModel, WordPieces
 from language.run_log import Log
+from language.spelling import Speller
 
 RUNS = Path("runs/understanding")
 LOG_FILE = "train.log"
@@ -91,56 +93,58 @@ class Report(msgspec.Struct):
     rules_people: Scores
 
 
-def _cache_path(encoder: TextModel, golds: list[Gold], out: Path, stem: str, what: str) -> Path:
+def _cache_path(
+    encoder: TextModel, messages: list[list[str]], out: Path, stem: str, what: str
+) -> Path:  # fmt: skip
     """The cache file of these exact messages encoded by this encoder into ``what``."""
     key = hashlib.sha256(f"{encoder.version} {what}".encode())
-    for g in golds:
-        key.update("\x1f".join(g.words).encode() + b"\x1e")
+    for ws in messages:
+        key.update("\x1f".join(ws).encode() + b"\x1e")
     return out / f"{stem}-{key.hexdigest()[:12]}.npz"
 
 
 def encode_cached(
-    encoder: TextModel, golds: list[Gold], out: Path, name: str, log: Callable[[str], None],
-    layers: tuple[int, ...] = (-1,),
+    encoder: TextModel, messages: list[list[str]], out: Path, name: str,
+    log: Callable[[str], None], layers: tuple[int, ...] = (-1,),
 ) -> list[np.ndarray]:  # fmt: skip
     """Each message's word states, read from ``out`` when these exact messages were encoded
     before by this encoder, else encoded and written there (fp16)."""
-    path = _cache_path(encoder, golds, out, f"states-{name}", f"layers {layers}")
+    path = _cache_path(encoder, messages, out, f"states-{name}", f"layers {layers}")
     if path.exists():
         cached = np.load(path)
         flat, offsets = cached["states"], cached["offsets"]
-        log(f"{name}: {len(golds)} messages' states from {path}")
+        log(f"{name}: {len(messages)} messages' states from {path}")
     else:
         chunks: list[np.ndarray] = []
-        for start in range(0, len(golds), ENCODE_CHUNK):
-            chunk = golds[start : start + ENCODE_CHUNK]
-            part = encoder.token_states([g.words for g in chunk], layers)
+        for start in range(0, len(messages), ENCODE_CHUNK):
+            chunk = messages[start : start + ENCODE_CHUNK]
+            part = encoder.token_states(chunk, layers)
             chunks += [s.astype(np.float16) for s in part]
-            log(f"{name}: encoded {min(start + ENCODE_CHUNK, len(golds))}/{len(golds)}")
+            log(f"{name}: encoded {min(start + ENCODE_CHUNK, len(messages))}/{len(messages)}")
         offsets = np.cumsum([0, *(len(c) for c in chunks)])
         flat = np.concatenate(chunks)
         out.mkdir(parents=True, exist_ok=True)
         np.savez(path, states=flat, offsets=offsets)
         log(f"{name}: cached {flat.shape[0]} word states ({flat.nbytes / 1e6:.0f} MB) to {path}")
-    return [flat[offsets[i] : offsets[i + 1]] for i in range(len(golds))]
+    return [flat[offsets[i] : offsets[i + 1]] for i in range(len(messages))]
 
 
 def encode_pieces_cached(
-    encoder: TextModel, golds: list[Gold], out: Path, name: str, log: Callable[[str], None],
-    layer: int,
+    encoder: TextModel, messages: list[list[str]], out: Path, name: str,
+    log: Callable[[str], None], layer: int,
 ) -> list[WordPieces]:  # fmt: skip
     """Each message's wordpiece states after the encoder's first ``layer`` layers (what a
     tuned top reads), cached in ``out`` like ``encode_cached``."""
-    path = _cache_path(encoder, golds, out, f"pieces-{name}", f"pieces {layer}")
+    path = _cache_path(encoder, messages, out, f"pieces-{name}", f"pieces {layer}")
     if path.exists():
         cached = np.load(path)
-        log(f"{name}: {len(golds)} messages' wordpiece states from {path}")
+        log(f"{name}: {len(messages)} messages' wordpiece states from {path}")
     else:
         parts: list[WordPieces] = []
-        for start in range(0, len(golds), ENCODE_CHUNK):
-            chunk = golds[start : start + ENCODE_CHUNK]
-            parts += encoder.wordpiece_states([g.words for g in chunk], layer)
-            log(f"{name}: encoded {min(start + ENCODE_CHUNK, len(golds))}/{len(golds)}")
+        for start in range(0, len(messages), ENCODE_CHUNK):
+            chunk = messages[start : start + ENCODE_CHUNK]
+            parts += encoder.wordpiece_states(chunk, layer)
+            log(f"{name}: encoded {min(start + ENCODE_CHUNK, len(messages))}/{len(messages)}")
         cached = {
             "states": np.concatenate([p.states.astype(np.float16) for p in parts]),
             "offsets": np.cumsum([0, *(len(p.states) for p in parts)]),
@@ -156,20 +160,21 @@ def encode_pieces_cached(
         WordPieces(
             states[offsets[i] : offsets[i + 1]], first[word_offsets[i] : word_offsets[i + 1]]
         )
-        for i in range(len(golds))
+        for i in range(len(messages))
     ]
 
 
 def encoded(
     encoder: TextModel, golds: list[Gold], config: TrainConfig, name: str,
-    log: Callable[[str], None],
+    log: Callable[[str], None], speller: Speller,
 ) -> list:  # fmt: skip
-    """What the model reads of each message: word states (frozen heads) or wordpiece
-    states under a tuned top."""
+    """What the model reads of each message, its typos corrected by ``speller``: word
+    states (frozen heads) or wordpiece states under a tuned top."""
     model = config.model
+    messages = [speller(g.words) for g in golds]
     if model.tune_top:
-        return encode_pieces_cached(encoder, golds, config.out, name, log, model.frozen_layer)
-    return encode_cached(encoder, golds, config.out, name, log, model.layers)
+        return encode_pieces_cached(encoder, messages, config.out, name, log, model.frozen_layer)
+    return encode_cached(encoder, messages, config.out, name, log, model.layers)
 
 
 def targets(golds: list[Gold], config: ModelConfig) -> tuple[np.ndarray, np.ndarray, list]:
@@ -186,18 +191,21 @@ def targets(golds: list[Gold], config: ModelConfig) -> tuple[np.ndarray, np.ndar
 
 def evaluate(
     model: UnderstandingModel, golds: list[Gold], inputs: list, batch: int = 512,
-    encoder: TextModel | None = None,
+    encoder: TextModel | None = None, speller: Speller | None = None,
 ) -> Scores:  # fmt: skip
     """Scores of ``model`` on ``golds``, read from ``encoded``'s inputs; a message with a
-    context turn gets that turn's verb as the model reads it (``encoder`` encodes it)."""
+    context turn gets that turn's verb as the model reads it (``encoder`` encodes it,
+    through ``speller``)."""
     predictions = []
     for start in range(0, len(golds), batch):
         chunk = inputs[start : start + batch]
         predictions += model.predict_inputs(chunk)
     previous = None
     if encoder is not None:
+        spell = speller or Speller({})
         previous = previous_verbs(
-            golds, lambda said: model.predict_inputs(encoder_inputs(encoder, model.config, said))
+            golds,
+            lambda said: model.predict_inputs(encoder_inputs(encoder, model.config, said, spell)),
         )
     return score(golds, model_readings(golds, predictions, previous))
 
@@ -216,7 +224,10 @@ def main(config: TrainConfig, log: Log | None = None) -> Report:
     log(f"generated {', '.join(f'{k} {len(v)}' for k, v in sets.items())}")
     encoder = TextModel(threads=config.threads)
     torch.set_num_threads(config.threads)
-    states = {k: encoded(encoder, v, config, k, log) for k, v in sets.items()}
+    words = vocabulary.count_words(g.words for g in sets["train"])
+    speller = Speller(words, known=encoder.knows)
+    log(f"vocabulary: {len(words)} words (typos are read as these)")
+    states = {k: encoded(encoder, v, config, k, log, speller) for k, v in sets.items()}
 
     model = UnderstandingModel(config.model)
     for i, block in enumerate(model.top):  # a tuned top starts as the encoder's own layers
@@ -288,8 +299,10 @@ def main(config: TrainConfig, log: Log | None = None) -> Report:
     log(f"chosen epoch {best[1]} (dev request exact match {best[0]:.4f})")
 
     people_golds, people_dev = people(), people(DEV_WRITERS)
-    people_states = encoder_inputs(encoder, config.model, [g.words for g in people_golds])
-    people_dev_states = encoder_inputs(encoder, config.model, [g.words for g in people_dev])
+    people_states, people_dev_states = (
+        encoder_inputs(encoder, config.model, [g.words for g in golds], speller)
+        for golds in (people_golds, people_dev)
+    )
     report = Report(
         epoch=best[1],
         train_utterances=len(sets["train"]),
@@ -299,8 +312,8 @@ def main(config: TrainConfig, log: Log | None = None) -> Report:
         train=evaluate(model, sets["train"][: config.test], states["train"][: config.test]),
         dev=evaluate(model, sets["dev"], states["dev"]),
         test=evaluate(model, sets["test"], states["test"]),
-        people=evaluate(model, people_golds, people_states, encoder=encoder),
-        people_dev=evaluate(model, people_dev, people_dev_states, encoder=encoder),
+        people=evaluate(model, people_golds, people_states, encoder=encoder, speller=speller),
+        people_dev=evaluate(model, people_dev, people_dev_states, encoder=encoder, speller=speller),
         rules_test=score(sets["test"], rules_readings(sets["test"])),
         rules_people=score(people_golds, rules_readings(people_golds)),
     )
@@ -312,6 +325,7 @@ def main(config: TrainConfig, log: Log | None = None) -> Report:
             f"{s.request_exact_match:.4f} (with said {s.request_exact_match_said:.4f})"
         )
     model.save(config.checkpoint)
+    vocabulary.save(words, config.checkpoint)
     (config.out / REPORT_FILE).write_bytes(msgspec.json.format(msgspec.json.encode(report)))
     log(f"saved {config.checkpoint} and {config.out / REPORT_FILE}")
     (config.checkpoint / LOG_FILE).write_text(log.path.read_text(encoding="utf-8"))

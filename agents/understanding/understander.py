@@ -1,7 +1,9 @@
 """One message -> a bus.request_messages.Request, by the shipped understanding model.
 
 The words' states come from the process's one encoder (language.encoder.shared_model, the
-same all-MiniLM-L6-v2 the rest of the process uses), the heads from checkpoint/, and the
+same all-MiniLM-L6-v2 the rest of the process uses), read from the message's words with
+their typos corrected towards the checkpoint's vocabulary (agents.understanding.vocabulary),
+the heads from checkpoint/, and the
 Request from agents.understanding.decode, the one place tagged spans become a Request.
 A reading whose intent probability is below FALLBACK_BELOW is one the caller should check
 with the rules (and count that it did).
@@ -14,11 +16,13 @@ from pathlib import Path
 
 import msgspec
 
+from agents.understanding import vocabulary
 from agents.understanding.decode import decode
 from agents.understanding.model import ModelConfig, Prediction, UnderstandingModel
 from agents.understanding.tags import words
 from bus.request_messages import Request
 from language.encoder import TextModel, shared_model
+from language.spelling import Speller
 
 CHECKPOINT = Path(__file__).resolve().parent / "checkpoint"
 FALLBACK_BELOW = 0.5  # an intent probability under this is not trusted alone
@@ -36,11 +40,12 @@ class Understander:
         self.checkpoint = checkpoint
         self.encoder = encoder if encoder is not None else shared_model()
         self.model = model if model is not None else UnderstandingModel.load(checkpoint)
+        self.speller = vocabulary.speller(checkpoint, self.encoder.knows)
         self._lock = threading.Lock()
 
     def read(self, messages: list[list[str]]) -> list[Prediction]:
         """The heads' reading of each message, given as its words (a batch encodes once)."""
-        inputs = encoder_inputs(self.encoder, self.model.config, messages)
+        inputs = encoder_inputs(self.encoder, self.model.config, messages, self.speller)
         with self._lock:
             return self.model.predict_inputs(inputs)
 
@@ -57,10 +62,13 @@ class Understander:
         return request.confidence >= FALLBACK_BELOW
 
 
-def encoder_inputs(encoder: TextModel, config: ModelConfig, messages: list[list[str]]) -> list:
-    """What a model of ``config`` reads from the encoder, each message given as its words:
-    the word states of its layers, or under a tuned top the frozen layer's wordpieces (the
-    encoder runs only the layers these need)."""
+def encoder_inputs(
+    encoder: TextModel, config: ModelConfig, messages: list[list[str]], speller: Speller
+) -> list:
+    """What a model of ``config`` reads from the encoder, each message given as its words
+    with their typos corrected by ``speller``: the word states of its layers, or under a
+    tuned top the frozen layer's wordpieces (the encoder runs only the layers these need)."""
+    messages = [speller(ws) for ws in messages]
     if config.tune_top:
         return encoder.wordpiece_states(messages, config.frozen_layer)
     return encoder.token_states(messages, config.layers)

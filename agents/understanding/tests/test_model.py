@@ -220,3 +220,28 @@ def test_a_message_reads_the_same_alone_and_in_a_padded_batch():
             n = len(states)
             assert torch.allclose(alone[0][0], batched[0][row], atol=1e-5)
             assert torch.allclose(alone[2][0, :n], batched[2][row, :n], atol=1e-5)
+
+
+@pytest.mark.parametrize(
+    ("text", "intent"),
+    [("eerase my profile", "forget"), ("sstop.", "cancel"), ("put it bback.", "undo")],
+)
+def test_typos_are_read_as_the_words_they_stand_for(understander, text, intent):
+    request = understander.understand(text)
+    assert request.intent == intent, msgspec.json.encode(request).decode()
+    assert request.text == text  # the message itself is kept as typed
+
+
+def test_the_shipped_vocabulary_is_what_its_command_writes(tmp_path):
+    from agents.understanding import vocabulary
+    from agents.understanding.generator import generate
+
+    counts = vocabulary.count_words(
+        e.words for e in generate(vocabulary.VOCABULARY_UTTERANCES, 0, "train")
+    )
+    assert vocabulary.load(CHECKPOINT) == counts
+    vocabulary.save(counts, tmp_path)
+    assert vocabulary.load(tmp_path) == counts
+    (tmp_path / vocabulary.VOCABULARY_FILE).write_text('{"red": 0}')
+    with pytest.raises(ValueError, match="positive integers"):
+        vocabulary.load(tmp_path)
