@@ -45,7 +45,7 @@ from tasks.goals import (
 from tasks.langtable import best_assignment
 from tasks.planning import PLACES
 from tasks.prompts import CONSTRAINT_CLAUSES, TEMPLATES, point_text
-from tasks.relations import target_point
+from tasks.relations import partway_point, target_point, touching
 from tasks.tidy import PLURAL
 
 REGION_WORDS = {
@@ -375,6 +375,8 @@ def _target(
         target = Target(region=PERSON_REGION)
     if target is not None and target.relation is not None:
         return _beside(index, action, target.relation, objs, obs, profile, context, job)
+    if action.a_little:
+        return _partway(index, action, objs, obs, profile, context, job)
     if target is None:
         return _unsaid_target(action, objs, obs, profile, context, job)
     if target.region is not None:
@@ -426,6 +428,48 @@ def _beside(
     summary = f"put {describe(subject)} {RELATION_WORDS[rel.kind]} {named}"
     job.tasks.append(_at_point(subject, point, goal, summary))
     job.involved |= {subject.id} | {a.id for a in anchors}
+    job.last = subject.id
+    job.placed = None
+    return None
+
+
+def _partway(
+    index: int, action: Action, objs: list[ObjectState], obs: Observation, profile: Profile,
+    context: Context, job: _Job,
+) -> Clarify | Cannot | None:  # fmt: skip
+    """ "Nudge it a bit towards the middle": the object moves tasks.relations.partway_point
+    towards the region's point or the object said, not all the way, planned by the model as
+    l2's `place … at [x, y]` and judged at that point."""
+    target = action.target
+    if len(objs) > 1:
+        return Cannot(f"I move one thing a little at a time; {len(objs)} fit, say which one.")
+    (subject,) = objs
+    if target is not None and target.person:
+        target = Target(region=PERSON_REGION)  # "an inch towards me": the person's edge
+    if target is None or (target.region is None and target.object is None):
+        return Cannot(f"Which way should I move {describe(subject)} a little? Say a direction, "
+                      'e.g. "a bit to the left".')  # fmt: skip
+    if target.region is not None:
+        toward, keep_off = obs.regions[target.region], 0.0
+        where = f"the {REGION_WORDS.get(target.region, target.region.replace('_', ' '))}"
+    else:
+        found = _one(target.object, obs, profile, f"{index}.target", job.last, context.chosen)  # type: ignore[arg-type]
+        if not isinstance(found, tuple):
+            return found
+        anchor, fav = found
+        if anchor.id == subject.id:
+            return Cannot(f"I can't move {describe(subject)} towards itself.")
+        job.used += [fav] if fav else []
+        toward, keep_off = anchor.position, touching(anchor, subject)
+        where = describe(anchor)
+        job.involved.add(anchor.id)
+    point = partway_point(subject, toward, obs, keep_off)
+    if point is None:
+        return Cannot(f"I can't move {describe(subject)} any closer to {where}: it is already "
+                      "there, or something is in the way.")  # fmt: skip
+    summary = f"move {describe(subject)} a little towards {where}"
+    job.tasks.append(_at_point(subject, point, PointGoal(subject.id, tuple(point)), summary))
+    job.involved.add(subject.id)
     job.last = subject.id
     job.placed = None
     return None

@@ -17,7 +17,7 @@ from typing import Literal
 
 from bus.schema import Message
 
-REQUEST_VERSION = 1
+REQUEST_VERSION = 2  # 2: Action.a_little
 Intent = Literal[
     "instruction",  # do something now
     "preference",  # how things should be from now on ("I like red things top left")
@@ -123,6 +123,7 @@ class Action(Message):
     subject: ObjectRef | None = None
     target: Target | None = None
     said: str = ""
+    a_little: bool = False  # push or place "a bit", "slightly": part of the way, not all of it
 
 
 class Clause(Message):

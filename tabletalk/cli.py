@@ -627,6 +627,10 @@ def build_parser() -> argparse.ArgumentParser:
         help="train a copy of the encoder's top N layers too (--layers must then be 6-N,6)",
     )  # fmt: skip
     p.add_argument("--top-lr", type=float, help="a tuned top's peak learning rate (default 1e-4)")
+    p.add_argument(
+        "--spell-training", type=int, choices=(0, 1),
+        help="1: correct the training messages' typos too; 0 (default): train on them as typed",
+    )  # fmt: skip
     p.add_argument("--out", help="cache and log folder (default runs/understanding)")
     p.add_argument("--checkpoint", help="where the weights go (default: the shipped folder)")
     p.set_defaults(func=cmd_train_understanding)

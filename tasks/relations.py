@@ -88,6 +88,32 @@ def _free(point: Sequence[float], subject: ObjectState, obs: Observation) -> boo
     )
 
 
+def partway_point(
+    subject: ObjectState, toward: Sequence[float], obs: Observation, keep_off: float = 0.0
+) -> list[float] | None:
+    """Where ``subject`` stands after moving "a bit" towards the table point ``toward``:
+    LITTLE_MOVE along the line, or the whole way when that is nearer (less ``keep_off``, the
+    room an object it moves towards keeps), shortened where another object stands in the
+    way; None when no such point is free or it is already there."""
+    x, y = subject.position[0], subject.position[1]
+    dx, dy = toward[0] - x, toward[1] - y
+    dist = math.hypot(dx, dy)
+    room = dist - keep_off
+    if room < T.POINT_TOLERANCE:
+        return None
+    for share in T.PARTWAY_SHRINK:
+        step = min(T.LITTLE_MOVE, room) * share
+        point = [x + dx / dist * step, y + dy / dist * step]
+        if step >= T.POINT_TOLERANCE and _free(point, subject, obs):
+            return point
+    return None
+
+
+def touching(anchor: ObjectState, subject: ObjectState) -> float:
+    """Centre to centre, the two bounding circles RELATIVE_GAP apart."""
+    return _radius(anchor) + _radius(subject) + T.RELATIVE_GAP
+
+
 def target_point(
     kind: str,
     subject: ObjectState,
@@ -113,15 +139,10 @@ def target_point(
     return next((p for p in candidates if _free(p, subject, obs)), None)
 
 
-def _touching(anchor: ObjectState, subject: ObjectState) -> float:
-    """Centre to centre, the two bounding circles RELATIVE_GAP apart."""
-    return _radius(anchor) + _radius(subject) + T.RELATIVE_GAP
-
-
 def _beyond(kind: str, anchor: ObjectState, subject: ObjectState) -> list[list[float]]:
     """Points on ``kind``'s side of the anchor, nearest first: straight out, then a little
     to either side, then further out (the relation holds at every one)."""
-    (dx, dy), step = DIRECTIONS[kind], _touching(anchor, subject)
+    (dx, dy), step = DIRECTIONS[kind], touching(anchor, subject)
     ax, ay = anchor.position[0], anchor.position[1]
     return [
         [ax + dx * out * step - dy * side * step, ay + dy * out * step + dx * side * step]
@@ -132,7 +153,7 @@ def _beyond(kind: str, anchor: ObjectState, subject: ObjectState) -> list[list[f
 
 def _around(anchor: ObjectState, subject: ObjectState) -> list[list[float]]:
     """Points touching the anchor: its four sides in NEXT_TO_ORDER, then the diagonals."""
-    step = _touching(anchor, subject)
+    step = touching(anchor, subject)
     ax, ay = anchor.position[0], anchor.position[1]
     sides = [DIRECTIONS[k] for k in NEXT_TO_ORDER]
     diagonals = [(sx * DIAGONAL, sy * DIAGONAL) for sx in (1, -1) for sy in (-1, 1)]

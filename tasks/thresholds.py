@@ -24,6 +24,8 @@ RELATION_MARGIN_XY = 0.02  # "left of" etc.: at least this much further along th
 NEXT_TO_GAP = 0.05  # "next to": bounding circles at most this far apart
 BETWEEN_SLACK = 0.06  # "between": at most this far off the line joining the two anchors
 RELATIVE_GAP = 0.02  # a relative target point keeps this much room around the object
+LITTLE_MOVE = 0.08  # "nudge it a bit": this far (twice POINT_TOLERANCE, so it shows), or less
+PARTWAY_SHRINK = (1.0, 0.75, 0.5)  # ... or these shares of it, where something stands in the way
 # question answering: keep sampled scenes clear of ambiguous geometry
 SIDE_MARGIN = 0.02  # q2: object centre at least this far from the left/centre/right band edges
 CENTER_BAND = 0.08  # q2: |x| below this is "center"

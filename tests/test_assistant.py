@@ -28,6 +28,7 @@ from bus.session import ROUTER_ENV, BusConfig, open_session
 from bus.sim_client import SimClient
 from bus.sim_messages import Disturbance, Observation, ResetRequest, Scene, SceneObject
 from tabletalk.local_graph import free_endpoint
+from tasks import thresholds as T
 from tasks import world_view as W
 from tasks.goals import PlaceGoal, PointGoal, RelativeGoal, SortGoal, StackGoal, TowerGoal
 from tests.conftest import Processes, wait_listening, wait_until
@@ -712,6 +713,22 @@ def test_a_place_relative_to_another_object_ends_there_in_the_physics(session):
     assert RelativeGoal(red, "left_of", blue).holds(final), summary.reply
     before, after = W.by_id(obs, blue).position, W.by_id(final, blue).position
     assert W.distance_xy(before, after) < 0.01 and summary.success is True, summary.reply
+
+
+def test_a_nudge_a_little_moves_part_of_the_way_in_the_physics(session):
+    """ "a little to the left": the block ends about LITTLE_MOVE nearer the left edge's point
+    (planned as l2's `place … at [x, y]`), not at it."""
+    obs = reset(session, Scene(objects=[block("red", 0.15, -0.05), block("blue", -0.15, 0.1)]))
+    red = by_color(obs, "red")
+    with ChatClient(session, "gus") as chat:
+        summary = chat.ask("nudge the red block a little to the left", TURN_S)
+    final = SimClient(session, "sim").state()
+    start, end = W.by_id(obs, red).position, W.by_id(final, red).position
+    left = obs.regions["left"]
+    nearer = W.distance_xy(start, left) - W.distance_xy(end, left)
+    assert summary.success is True, summary.reply
+    assert abs(nearer - T.LITTLE_MOVE) <= T.POINT_TOLERANCE, (nearer, summary.reply)
+    assert not PlaceGoal(red, "left").holds(final), summary.reply
 
 
 def test_scene_questions_are_answered_from_the_observation(session):

@@ -24,8 +24,11 @@ from bus.preference_values import (
     Target,
 )
 from bus.profile_messages import Preference
+from bus.request_messages import Action, ObjectRef, Request
+from bus.request_messages import Target as RequestTarget
 from bus.sim_messages import ResetRequest, Scene, SceneObject
 from sim_host.env import TabletopEnv
+from tasks import thresholds as T
 from tasks import world_view as W
 from tasks.goals import GraspGoal, PlaceGoal, PointGoal, RelativeGoal, StackGoal, TowerGoal
 from tasks.prompts import point_text
@@ -358,3 +361,48 @@ def test_stacking_a_block_on_the_one_standing_on_it_is_a_plain_stack(env, reader
     result = compose(reader.read("put the red cube on the blue cube"), obs, Profile(), no_inference)
     assert isinstance(result, Composition), result
     assert [t.goal for t in result.subtasks] == [StackGoal(1, 2)]
+
+
+def test_a_little_moves_part_of_the_way_towards_a_region_or_an_object(env, reader):
+    """ "nudge it a bit towards the middle": a point LITTLE_MOVE along the way, planned as
+    l2's `place … at [x, y]` and judged at that point, not the whole way."""
+    obs = observe(env, block("red", 0.2, 0.1), block("blue", -0.15, -0.1),
+                  block("green", 0.25, -0.12))  # fmt: skip
+    result = compose(reader.read("nudge the red cube a bit towards the middle"), obs, Profile(),
+                     no_inference)  # fmt: skip
+    assert isinstance(result, Composition), result
+    (task,) = result.subtasks
+    red = W.by_id(obs, 1)
+    assert isinstance(task.goal, PointGoal) and task.goal.target == 1
+    moved = W.distance_xy(red.position, task.goal.point)
+    assert moved == pytest.approx(T.LITTLE_MOVE)
+    before, after = (
+        W.distance_xy(p, obs.regions["center"]) for p in (red.position, task.goal.point)
+    )
+    assert after == pytest.approx(before - T.LITTLE_MOVE)
+    assert task.instruction == f"Put <obj_1> at {point_text(task.goal.point)}."
+    toward = compose(reader.read("move the red cube slightly closer to the blue one"), obs,
+                     Profile(), no_inference)  # fmt: skip
+    assert isinstance(toward, Composition), toward
+    (task,) = toward.subtasks
+    closer = W.distance_xy(task.goal.point, W.by_id(obs, 2).position)
+    assert closer < W.distance_xy(red.position, W.by_id(obs, 2).position) - T.POINT_TOLERANCE
+
+
+def test_a_little_with_no_way_said_or_no_way_left_is_said_not_guessed(env):
+    obs = observe(env, block("red", 0.0, 0.0), block("blue", 0.2, 0.0))
+    red = ObjectRef(color="red", said="the red cube")
+
+    def nudge(target: RequestTarget | None) -> Cannot:
+        action = Action(verb="push", subject=red, target=target, a_little=True)
+        request = Request(text="…", intent="instruction", actions=[action])
+        result = compose(request, obs, Profile(), no_inference)
+        assert isinstance(result, Cannot), result
+        return result
+
+    assert "Which way" in nudge(None).reason
+    assert "already there" in nudge(RequestTarget(region="center")).reason
+    many = Request(text="…", intent="instruction", actions=[Action(
+        verb="push", subject=ObjectRef(every=True, said="everything"),
+        target=RequestTarget(region="left"), a_little=True)])  # fmt: skip
+    assert "one thing" in compose(many, obs, Profile(), no_inference).reason

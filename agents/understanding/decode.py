@@ -53,6 +53,25 @@ NO_TARGET_VERBS = frozenset({"pick", "sort", "tidy", "tower"})  # a relation the
 IMPLICIT_VERB = "place"
 IMPLICIT_ONTO_OBJECT_VERB = "stack"
 GIVE = "give"
+PARTWAY_VERBS = frozenset({"push", "place"})  # "a bit" moves these part of the way; "tidy
+# it up a bit" is still a whole tidy
+
+
+def asks_farthest(ws: list[str], question_kind: str | None, object_words: set[int]) -> bool:
+    """A "nearest" question asked the other way ("what is farthest from me"): a far word
+    outside the span of what it is measured from."""
+    return question_kind == NEAREST_QUESTION and any(
+        canonical(w) in far_words() for j, w in enumerate(ws) if j not in object_words
+    )
+
+
+def partway(verb: str, target: Target | None, said: bool) -> bool:
+    """Whether an action said with a degree ("a bit") moves its object only part of the way:
+    a push or place, to a region or an object or in no said direction; next to an object it
+    goes to the relation's point whatever the degree ("a bit left of the bowl")."""
+    return said and verb in PARTWAY_VERBS and (target is None or target.relation is None)
+
+
 QUESTION_END = "?"
 NEAREST_QUESTION = "nearest"
 FRONTED_PRONOUNS = frozenset({"it", "that", "this"})
@@ -114,6 +133,7 @@ class _ActionDraft:
     subject: ObjectRef | None = None
     targets: list[Target] = field(default_factory=list)
     relations: list[_RelationSpan] = field(default_factory=list)
+    a_little: bool = False  # a DEG span: "nudge it a bit"
 
     def is_fronted_object(self) -> bool:
         """An object said on its own before the action that handles it."""
@@ -141,6 +161,7 @@ class _ActionDraft:
             subject=self.subject,
             target=target,
             said=said_through_particles(ws, self.start, self.end),
+            a_little=partway(verb, target, self.a_little),
         )
 
 
@@ -226,6 +247,8 @@ def decode(
             action_for(span).targets.append(Target(region=named))  # type: ignore[arg-type]
         elif role == "PERSON":
             action_for(span).targets.append(Target(person=True))
+        elif role == "DEG":
+            action_for(span).a_little = True
         elif role.startswith("REL."):
             anchor = second = None
             end = span.end
@@ -272,12 +295,7 @@ def decode(
             kind=question_kind or UNKNOWN_QUESTION,  # type: ignore[arg-type]
             object=question_object,
             said=question_said(ws),
-            farthest=question_kind == NEAREST_QUESTION
-            and any(
-                canonical(w) in far_words()
-                for j, w in enumerate(ws)
-                if j not in question_object_words
-            ),
+            farthest=asks_farthest(ws, question_kind, question_object_words),
         )
     return Request(
         text=text,

@@ -8,7 +8,7 @@ measures wordings the model never trained or was tuned on. A template is a strin
 - plain words (tag O) and ``(a|b|)`` choices of plain words;
 - ``{ROLE}`` slots filled from the lexicon's synonym sets, ``{ROLE=a|b}`` slots with the
   template's own words; roles are ``V.<verb>``, ``REGION``, ``PERSON``, ``CLAUSE[:kind]``,
-  ``THEN``, ``POLITE``, ``HEDGE``, ``GREET``;
+  ``DEG`` (a degree: "a bit"), ``THEN``, ``POLITE``, ``HEDGE``, ``GREET``;
 - object slots ``{SUBJ:kind[/det]}``, ``{DEST:...}``, ``{QOBJ:...}`` (kinds in
   ``_OBJECT_KINDS``, det "the", "a" or "none"; ``relref`` adds "left of the cube" to it),
   ``{REF[:kind]}`` a relation describing the object before it, ``{TREL[:kind]}`` a relation
@@ -38,7 +38,7 @@ from typing import Literal
 
 import msgspec
 
-from agents.understanding.decode import PARTICLES
+from agents.understanding.decode import PARTICLES, asks_farthest, partway
 from agents.understanding.lexicon import AMBIGUOUS_COLOR_NAME, lexicon, normalise, verb_forms
 from agents.understanding.tags import join_words, words
 from bus.request_messages import (
@@ -187,6 +187,7 @@ class _ActionGold:
     subject: ObjectRef | None = None
     target: Target | None = None
     implied: bool = False  # no verb said: the family's (decode reads it off the target)
+    a_little: bool = False  # a {DEG} was said with it
 
 
 @dataclass
@@ -198,6 +199,7 @@ class _Builder:
     actions: list[_ActionGold] = field(default_factory=list)
     clauses: list[Clause] = field(default_factory=list)
     question_object: ObjectRef | None = None
+    question_span: tuple[int, int] = (0, 0)  # where its words are
     last_object: ObjectRef | None = None  # what a {REF} relation describes
     last_start: int = 0  # where its words begin
     fronted: ObjectRef | None = None  # {FRONT}: the subject the next pronoun stands for
@@ -665,7 +667,7 @@ def _slot(b: _Builder, slot: str) -> None:
         if role == "SUBJ" and b.fronted is not None:
             ref, b.fronted = b.fronted, None  # "the cube by the bowl, stick it on the tray"
         if role == "QOBJ":
-            b.question_object = ref
+            b.question_object, b.question_span = ref, (start, end)
         elif role == "DEST":
             b.attach_target(Target(object=ref), start, end)
         else:
@@ -681,6 +683,12 @@ def _slot(b: _Builder, slot: str) -> None:
         )
         start, end = b.tagged("REGION", b.typoed_span("REGION", phrase))
         b.attach_target(Target(region=region), start, end)
+    elif role == "DEG":
+        phrase = words(_choose(rng, own_words.split("|") if has_words else lex.degrees))
+        start, end = b.tagged("DEG", phrase)
+        action = b.current(start)
+        action.a_little = True
+        action.end = max(action.end, end)
     elif role == "PERSON":
         phrase = words(_choose(rng, own_words.split("|") if has_words else lex.person))
         start, end = b.tagged("PERSON", phrase)
@@ -785,7 +793,13 @@ def _action(b: _Builder, gold: _ActionGold) -> Action:
     while end < len(b.ws) and b.ws[end] in PARTICLES:  # "pick the cube up"
         end += 1
     said = join_words(b.ws[gold.start : end])
-    return Action(verb=gold.verb, subject=gold.subject, target=target, said=said)  # type: ignore[arg-type]
+    return Action(
+        verb=gold.verb,  # type: ignore[arg-type]
+        subject=gold.subject,
+        target=target,
+        said=said,
+        a_little=partway(gold.verb, target, gold.a_little),
+    )
 
 
 def _question(b: _Builder) -> Question:
@@ -794,7 +808,8 @@ def _question(b: _Builder) -> Question:
     if "?" in asked:
         asked = asked[: asked.index("?")]
     kind = b.family.question or "other"
-    return Question(kind=kind, object=b.question_object, said=join_words(asked))  # type: ignore[arg-type]
+    farthest = asks_farthest(b.ws, kind, set(range(*b.question_span)))
+    return Question(kind=kind, object=b.question_object, said=join_words(asked), farthest=farthest)  # type: ignore[arg-type]
 
 
 def _example(rng: random.Random, fam: Family, index: int) -> Example:

@@ -61,6 +61,7 @@ class Lexicon(msgspec.Struct, forbid_unknown_fields=True):
     region_words: dict[str, list[str]]
     relations: dict[str, list[str]]
     person: list[str]
+    degrees: list[str]  # "a bit", "slightly": a push or place only part of the way
     politeness: Politeness
     greetings: list[str]
     question_openers: list[str]  # "quick question," before a question: not part of it

@@ -3,7 +3,8 @@
 A word's tag names its role in the request: ``V.<verb>`` the verb words of an action,
 ``SUBJ`` what it moves, ``DEST`` the object it goes on or into, ``REGION`` a table region,
 ``REL.<kind>`` the relation words with ``ANCHOR``/``ANCHOR2`` their objects, ``PERSON`` "to
-me", ``AVOID`` and ``CL.<kind>`` a constraint clause, ``QOBJ`` what a question is about.
+me", ``AVOID`` and ``CL.<kind>`` a constraint clause, ``QOBJ`` what a question is about,
+``DEG`` a degree that moves something only part of the way ("a bit", "slightly").
 ``TAGS`` is fixed and ordered so a model's output layer keeps a stable index; add a role at
 the end, never in the middle.
 """
@@ -29,6 +30,7 @@ ROLES: tuple[str, ...] = (
     "AVOID",
     *(f"CL.{kind}" for kind in CLAUSE_KINDS),
     "QOBJ",
+    "DEG",
 )
 OUTSIDE = "O"
 TAGS: tuple[str, ...] = (OUTSIDE, *(f"{p}-{role}" for role in ROLES for p in ("B", "I")))

@@ -60,6 +60,9 @@ class TrainConfig:
     word_dropout: float = 0.1  # share of training words whose state is zeroed (read context)
     top_lr: float = 1e-4  # a tuned top's peak learning rate (pretrained: moved gently)
     threads: int = 2  # torch threads for encoding and training
+    spell_training: bool = False  # correct the training messages' typos too (1), or only the
+    # messages it is measured and served on (0: it trains on typos as typed, and chose so on
+    # dev: families 0.9810 vs 0.9740, the same seed)
     seed: int = 0
     out: Path = RUNS
     checkpoint: Path = CHECKPOINT
@@ -224,10 +227,15 @@ def main(config: TrainConfig, log: Log | None = None) -> Report:
     log(f"generated {', '.join(f'{k} {len(v)}' for k, v in sets.items())}")
     encoder = TextModel(threads=config.threads)
     torch.set_num_threads(config.threads)
-    words = vocabulary.count_words(g.words for g in sets["train"])
+    words = vocabulary.build()
     speller = Speller(words, known=encoder.knows)
     log(f"vocabulary: {len(words)} words (typos are read as these)")
-    states = {k: encoded(encoder, v, config, k, log, speller) for k, v in sets.items()}
+    unspelled = Speller({})
+    states = {
+        k: encoded(encoder, v, config, k, log,
+                   speller if k != "train" or config.spell_training else unspelled)
+        for k, v in sets.items()
+    }  # fmt: skip
 
     model = UnderstandingModel(config.model)
     for i, block in enumerate(model.top):  # a tuned top starts as the encoder's own layers
@@ -333,7 +341,8 @@ def main(config: TrainConfig, log: Log | None = None) -> Report:
 
 
 FLAGS = ("train", "dev", "test", "epochs", "batch", "threads", "seed", "lr", "word_dropout",
-         "top_lr", "out", "checkpoint", "dropout", "layers", "tune_top")  # fmt: skip
+         "top_lr", "out", "checkpoint", "dropout", "layers", "tune_top",
+         "spell_training")  # fmt: skip
 FLOAT_FLAGS = frozenset({"lr", "word_dropout", "dropout", "top_lr"})
 PATH_FLAGS = frozenset({"out", "checkpoint"})
 
@@ -344,6 +353,8 @@ def config_from(args: argparse.Namespace) -> TrainConfig:
     given = {k: getattr(args, k) for k in FLAGS if getattr(args, k, None) is not None}
     for k in PATH_FLAGS & set(given):
         given[k] = Path(given[k])
+    if "spell_training" in given:
+        given["spell_training"] = bool(given["spell_training"])
     model = {k: given.pop(k) for k in ("dropout", "layers", "tune_top") if k in given}
     if "layers" in model:
         model["layers"] = tuple(int(k) for k in str(model["layers"]).split(","))

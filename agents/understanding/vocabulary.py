@@ -39,6 +39,14 @@ def count_words(messages: Iterable[list[str]]) -> dict[str, int]:
     return {w: c for w, c in sorted(counts.items()) if c >= least and w.isalpha()}
 
 
+def build(utterances: int = VOCABULARY_UTTERANCES, seed: int = 0) -> dict[str, int]:
+    """The vocabulary of ``utterances`` generated train-family messages: what training saves
+    with a checkpoint and the command writes."""
+    from agents.understanding.generator import generate
+
+    return count_words(e.words for e in generate(utterances, seed, "train"))
+
+
 def save(counts: dict[str, int], folder: Path) -> None:
     folder.mkdir(parents=True, exist_ok=True)
     (folder / VOCABULARY_FILE).write_text(json.dumps(counts, indent=0, sort_keys=True) + "\n")
@@ -65,7 +73,6 @@ def speller(folder: Path, known: Callable[[str], bool]) -> Speller:
 
 
 def main() -> None:
-    from agents.understanding.generator import generate
     from agents.understanding.understander import CHECKPOINT
 
     parser = argparse.ArgumentParser(
@@ -79,7 +86,7 @@ def main() -> None:
     args = parser.parse_args()
     if args.utterances < 1:
         parser.error(f"bad --utterances {args.utterances}: at least 1")
-    counts = count_words(e.words for e in generate(args.utterances, args.seed, "train"))
+    counts = build(args.utterances, args.seed)
     save(counts, args.checkpoint)
     print(f"{len(counts)} words written to {args.checkpoint / VOCABULARY_FILE}")
 

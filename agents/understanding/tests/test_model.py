@@ -234,11 +234,8 @@ def test_typos_are_read_as_the_words_they_stand_for(understander, text, intent):
 
 def test_the_shipped_vocabulary_is_what_its_command_writes(tmp_path):
     from agents.understanding import vocabulary
-    from agents.understanding.generator import generate
 
-    counts = vocabulary.count_words(
-        e.words for e in generate(vocabulary.VOCABULARY_UTTERANCES, 0, "train")
-    )
+    counts = vocabulary.build()
     assert vocabulary.load(CHECKPOINT) == counts
     vocabulary.save(counts, tmp_path)
     assert vocabulary.load(tmp_path) == counts
