@@ -449,8 +449,13 @@ def test_stop_cancels_a_running_episode_between_steps(session):
 
 def test_giving_up_on_a_turn_stops_it_and_forged_events_do_not_end_it(session):
     """Issue 15's probe: `ask --timeout` gave up but the robot kept moving, and a forged
-    `done` without a message id was printed as the turn's outcome."""
-    reset(session, FOUR)
+    `done` without a message id was printed as the turn's outcome. Eight blocks, so the
+    sort (eight sub-tasks) runs well past the half second it is given up after: four took
+    about that long on a fast day, and then finished before the stop reached them."""
+    spots = [(-0.15, 0.05), (0.15, 0.05), (-0.05, -0.1), (0.05, -0.1),
+             (-0.05, 0.12), (0.05, 0.12), (-0.18, -0.08), (0.18, -0.08)]  # fmt: skip
+    colours = ("red", "blue", "green", "yellow") * 2
+    reset(session, Scene(objects=[block(c, *at) for c, at in zip(colours, spots, strict=True)]))
     forged = AssistantEvent(
         user="kit", message_id="", seq=0, kind="done", at=0.0,
         summary=TurnSummary(user="kit", message_id="", reply="forged", intent="instruction",
