@@ -31,6 +31,7 @@ from language.layer import Block
 
 CONFIG_FILE = "config.json"
 WEIGHTS_FILE = "model.safetensors"
+MEMBER_GLOB = "member-*.safetensors"  # an ensemble's other sets of heads (Ensemble)
 OUTSIDE = "O"
 BEGIN, INSIDE = "B-", "I-"
 SAVED_DTYPE = torch.float16  # halves the shipped file; the heads run in float32
@@ -92,6 +93,16 @@ class Prediction:
     intent_probability: float
     question_kind: str
     tags: list[str]
+
+
+@dataclass(frozen=True)
+class Probabilities:
+    """One message as one set of heads scores it, before the choice: what an ensemble
+    averages."""
+
+    intent: np.ndarray  # (n_intents,)
+    question_kind: np.ndarray  # (n_kinds,)
+    tags: np.ndarray  # (n_words, n_tags) log-probabilities
 
 
 class UnderstandingModel(nn.Module):
@@ -191,35 +202,33 @@ class UnderstandingModel(nn.Module):
         return out
 
     @torch.inference_mode()
-    def predict(self, states: list[np.ndarray]) -> list[Prediction]:
-        """Each message's word states (n_words, dim) -> its Prediction; a message with no
-        words is intent "unknown" with probability 1 (nothing was said to read)."""
+    def probabilities(self, states: list[np.ndarray]) -> list[Probabilities | None]:
+        """Each message's word states (n_words, dim) -> its intent and question-kind
+        probabilities and its words' tag log-probabilities; None for a message with no
+        words."""
         was_training = self.training
         if was_training:  # dropout off while reading (training evaluates on dev each epoch)
             self.eval()
-        out: list[Prediction | None] = [None] * len(states)
+        out: list[Probabilities | None] = [None] * len(states)
         spoken = [i for i, s in enumerate(states) if len(s)]
-        for i in set(range(len(states))) - set(spoken):
-            out[i] = Prediction("unknown", 1.0, "other", [])
         if spoken:
             batch, lengths = pad([states[i] for i in spoken])
             intent_logits, kind_logits, tag_logits = self(batch, lengths)
             intent_p = intent_logits.softmax(-1).numpy()
-            kinds = kind_logits.argmax(-1).numpy()
+            kind_p = kind_logits.softmax(-1).numpy()
             tag_scores = tag_logits.log_softmax(-1).numpy()
-            allowed = self.transitions()
             for row, i in enumerate(spoken):
-                best = int(intent_p[row].argmax())
-                path = viterbi(tag_scores[row, : int(lengths[row])], *allowed)
-                out[i] = Prediction(
-                    intent=self.config.intents[best],
-                    intent_probability=float(intent_p[row, best]),
-                    question_kind=self.config.question_kinds[int(kinds[row])],
-                    tags=[self.config.tags[t] for t in path],
+                out[i] = Probabilities(
+                    intent_p[row], kind_p[row], tag_scores[row, : int(lengths[row])]
                 )
         if was_training:
             self.train()
-        return [p for p in out if p is not None]
+        return out
+
+    def predict(self, states: list[np.ndarray]) -> list[Prediction]:
+        """Each message's word states (n_words, dim) -> its Prediction; a message with no
+        words is intent "unknown" with probability 1 (nothing was said to read)."""
+        return predictions(self.config, [self.probabilities(states)], self.transitions())
 
     def transitions(self) -> tuple[np.ndarray, np.ndarray]:
         if not hasattr(self, "_transitions"):
@@ -233,8 +242,9 @@ class UnderstandingModel(nn.Module):
         save_file(weights, str(folder / WEIGHTS_FILE))
 
     @classmethod
-    def load(cls, folder: Path) -> UnderstandingModel:
-        """The checkpoint in ``folder``; refuses one trained on other labels than today's."""
+    def load(cls, folder: Path, weights_file: str = WEIGHTS_FILE) -> UnderstandingModel:
+        """The checkpoint in ``folder`` (its ``weights_file``: a member of an ensemble has its
+        own); refuses one trained on other labels than today's."""
         config = ModelConfig.from_json((folder / CONFIG_FILE).read_text())
         for name, now in (("tags", TAGS), ("intents", INTENTS), ("question_kinds", QUESTION_KINDS)):
             saved = getattr(config, name)
@@ -244,9 +254,60 @@ class UnderstandingModel(nn.Module):
                     f"checkpoint {folder} was trained on other {name}: differs in {changed[:8]}"
                 )
         model = cls(config)
-        weights = load_file(str(folder / WEIGHTS_FILE))
+        weights = load_file(str(folder / weights_file))
         model.load_state_dict({k: v.float() for k, v in weights.items()})
         return model.eval()
+
+
+def predictions(
+    config: ModelConfig, scored: list[list[Probabilities | None]],
+    transitions: tuple[np.ndarray, np.ndarray],
+) -> list[Prediction]:  # fmt: skip
+    """Each message's Prediction from one or more heads' Probabilities of it (``scored``:
+    one list per set of heads): intent and question-kind probabilities averaged, the tags'
+    log-probabilities averaged and decoded with Viterbi under the BIO constraint."""
+    out = []
+    for each in zip(*scored, strict=True):
+        if each[0] is None:
+            out.append(Prediction("unknown", 1.0, "other", []))
+            continue
+        intent = np.mean([p.intent for p in each], axis=0)
+        kind = np.mean([p.question_kind for p in each], axis=0)
+        tags = np.mean([p.tags for p in each], axis=0)
+        best = int(intent.argmax())
+        out.append(Prediction(
+            intent=config.intents[best],
+            intent_probability=float(intent[best]),
+            question_kind=config.question_kinds[int(kind.argmax())],
+            tags=[config.tags[t] for t in viterbi(tags, *transitions)],
+        ))  # fmt: skip
+    return out
+
+
+class Ensemble:
+    """Sets of heads trained apart (other seeds) on the same encoder layers, read together.
+    Runs of one recipe differ by about a point on the held-out writers; averaging their
+    probabilities keeps what they agree on. The checkpoint folder holds the first set
+    (WEIGHTS_FILE) and any others as MEMBER_GLOB files, all of one config."""
+
+    def __init__(self, members: list[UnderstandingModel]) -> None:
+        if not members:
+            raise ValueError("an ensemble needs at least one set of heads")
+        for i, m in enumerate(members[1:], 1):
+            if m.config != members[0].config:
+                raise ValueError(f"member {i} has another config than member 0")
+        self.members = members
+        self.config = members[0].config
+
+    @classmethod
+    def load(cls, folder: Path) -> Ensemble:
+        more = sorted(p.name for p in folder.glob(MEMBER_GLOB))
+        return cls([UnderstandingModel.load(folder, f) for f in (WEIGHTS_FILE, *more)])
+
+    def predict_inputs(self, inputs: list) -> list[Prediction]:
+        """``UnderstandingModel.predict_inputs``, every member reading the same inputs."""
+        scored = [m.probabilities(m.read_pieces(inputs) if m.top else inputs) for m in self.members]
+        return predictions(self.config, scored, self.members[0].transitions())
 
 
 def _pool(x: torch.Tensor, mask: torch.Tensor) -> torch.Tensor:

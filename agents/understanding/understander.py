@@ -18,7 +18,7 @@ import msgspec
 
 from agents.understanding import vocabulary
 from agents.understanding.decode import decode
-from agents.understanding.model import ModelConfig, Prediction, UnderstandingModel
+from agents.understanding.model import Ensemble, ModelConfig, Prediction, UnderstandingModel
 from agents.understanding.tags import words
 from bus.request_messages import Request
 from language.encoder import TextModel, shared_model
@@ -36,10 +36,11 @@ class Understander:
         self, checkpoint: Path = CHECKPOINT, encoder: TextModel | None = None,
         model: UnderstandingModel | None = None,
     ) -> None:  # fmt: skip
-        """The shipped heads (or ``model``, e.g. one being trained) on the process's encoder."""
+        """The shipped heads, every set of them the checkpoint holds (or ``model``, e.g. one
+        being trained), on the process's encoder."""
         self.checkpoint = checkpoint
         self.encoder = encoder if encoder is not None else shared_model()
-        self.model = model if model is not None else UnderstandingModel.load(checkpoint)
+        self.model = Ensemble([model]) if model is not None else Ensemble.load(checkpoint)
         self.speller = vocabulary.speller(checkpoint, self.encoder.knows)
         self._lock = threading.Lock()
 

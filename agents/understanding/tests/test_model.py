@@ -242,3 +242,26 @@ def test_the_shipped_vocabulary_is_what_its_command_writes(tmp_path):
     (tmp_path / vocabulary.VOCABULARY_FILE).write_text('{"red": 0}')
     with pytest.raises(ValueError, match="positive integers"):
         vocabulary.load(tmp_path)
+
+
+def test_an_ensemble_averages_its_members_and_refuses_mixed_configs(understander, tmp_path):
+    from agents.understanding.model import Ensemble
+
+    first = understander.model.members[0]
+    other = UnderstandingModel(first.config).eval()  # untrained: reads differently
+    said = [["put", "the", "red", "block", "on", "the", "blue", "one"]]
+    nothing = np.zeros((0, first.config.dim * len(first.config.layers)), np.float32)
+    states = [*understander.encoder.token_states(said, first.config.layers), nothing]
+    alone = Ensemble([first]).predict_inputs(states)
+    assert alone == first.predict(states)
+    both = Ensemble([first, other]).predict_inputs(states)
+    p, q = (m.probabilities(states)[0] for m in (first, other))
+    best = int((p.intent + q.intent).argmax())
+    assert both[0].intent == first.config.intents[best]
+    assert both[0].intent_probability == pytest.approx(float((p.intent + q.intent)[best] / 2))
+    assert both[1].intent == "unknown"  # nothing said, whoever reads it
+    with pytest.raises(ValueError, match="another config"):
+        Ensemble([first, UnderstandingModel(ModelConfig(layers=(4,))).eval()])
+    shutil.copytree(CHECKPOINT, tmp_path / "ck")
+    shutil.copy(tmp_path / "ck" / "model.safetensors", tmp_path / "ck" / "member-1.safetensors")
+    assert len(Ensemble.load(tmp_path / "ck").members) == 2
