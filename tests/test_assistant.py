@@ -451,7 +451,9 @@ def test_giving_up_on_a_turn_stops_it_and_forged_events_do_not_end_it(session):
     """Issue 15's probe: `ask --timeout` gave up but the robot kept moving, and a forged
     `done` without a message id was printed as the turn's outcome. Eight blocks, so the
     sort (eight sub-tasks) runs well past the half second it is given up after: four took
-    about that long on a fast day, and then finished before the stop reached them."""
+    about that long on a fast day, and then finished before the stop reached them. The
+    queued message is sent and cancelled as soon as the sort is received (from a second
+    window of the same person's), so it is still waiting behind the sort whatever the speed."""
     spots = [(-0.15, 0.05), (0.15, 0.05), (-0.05, -0.1), (0.05, -0.1),
              (-0.05, 0.12), (0.05, 0.12), (-0.18, -0.08), (0.18, -0.08)]  # fmt: skip
     colours = ("red", "blue", "green", "yellow") * 2
@@ -461,22 +463,26 @@ def test_giving_up_on_a_turn_stops_it_and_forged_events_do_not_end_it(session):
         summary=TurnSummary(user="kit", message_id="", reply="forged", intent="instruction",
                             success=True),
     )  # fmt: skip
-    with ChatClient(session, "kit") as chat:
+    queued: list[str] = []
+    with ChatClient(session, "kit") as chat, ChatClient(session, "kit") as other:
 
         def forge(event: AssistantEvent) -> None:
-            if event.kind == "received":
+            if event.kind == "received" and not queued:
                 session.put(keys.assistant("kit", "events"), encode(forged))
+                queued.append(other.send("what do you see?"))  # waits behind the sort
+                other.cancel(queued[0])
 
         with pytest.raises(AssistantUnavailable, match="asked it to stop the turn"):
             chat.ask("sort the blocks by colour into corners", 0.5, forge)
-        queued = chat.send("what do you see?")  # waits behind the sort, then is cancelled
-        chat.cancel(queued)
-        summaries = {}
-        while len(summaries) < 2:
+        sorting = dropped = None
+        while sorting is None:
             event = chat.events.get(timeout=TURN_S)
-            if event.kind == "done" and event.message_id:
-                summaries[event.message_id] = event.summary
-    sorting, dropped = (summaries[k] for k in sorted(summaries, key=lambda k: k == queued))
+            if event.kind == "done" and event.message_id and event.message_id != queued[0]:
+                sorting = event.summary
+        while dropped is None:
+            event = other.events.get(timeout=TURN_S)
+            if event.kind == "done" and event.message_id == queued[0]:
+                dropped = event.summary
     # on a busy machine the cancel may reach the turn before it started: dropped then
     assert sorting.reply.startswith(("Stopped", "Cancelled before I started")), sorting.reply
     assert sorting.success is not True, sorting.reply  # stopped before the sort was done

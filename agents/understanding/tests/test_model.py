@@ -263,5 +263,6 @@ def test_an_ensemble_averages_its_members_and_refuses_mixed_configs(understander
     with pytest.raises(ValueError, match="another config"):
         Ensemble([first, UnderstandingModel(ModelConfig(layers=(4,))).eval()])
     shutil.copytree(CHECKPOINT, tmp_path / "ck")
-    shutil.copy(tmp_path / "ck" / "model.safetensors", tmp_path / "ck" / "member-1.safetensors")
-    assert len(Ensemble.load(tmp_path / "ck").members) == 2
+    shipped = len(Ensemble.load(tmp_path / "ck").members)
+    shutil.copy(tmp_path / "ck" / "model.safetensors", tmp_path / "ck" / "member-9.safetensors")
+    assert len(Ensemble.load(tmp_path / "ck").members) == shipped + 1
