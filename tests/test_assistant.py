@@ -449,15 +449,13 @@ def test_stop_cancels_a_running_episode_between_steps(session):
 
 def test_giving_up_on_a_turn_stops_it_and_forged_events_do_not_end_it(session):
     """Issue 15's probe: `ask --timeout` gave up but the robot kept moving, and a forged
-    `done` without a message id was printed as the turn's outcome. Eight blocks, so the
-    sort (eight sub-tasks) runs well past the half second it is given up after: four took
-    about that long on a fast day, and then finished before the stop reached them. The
-    queued message is sent and cancelled as soon as the sort is received (from a second
-    window of the same person's), so it is still waiting behind the sort whatever the speed."""
-    spots = [(-0.15, 0.05), (0.15, 0.05), (-0.05, -0.1), (0.05, -0.1),
-             (-0.05, 0.12), (0.05, 0.12), (-0.18, -0.08), (0.18, -0.08)]  # fmt: skip
-    colours = ("red", "blue", "green", "yellow") * 2
-    reset(session, Scene(objects=[block(c, *at) for c, at in zip(colours, spots, strict=True)]))
+    `done` without a message id was printed as the turn's outcome. The job is a sort and
+    then a tower (seven sub-tasks), so it runs well past the half second it is given up
+    after: a sort alone took about that long on a fast day and finished before the stop
+    reached it (eight blocks instead fail fast: the model plans worst at eight). The queued
+    message is sent and cancelled as soon as the job is received (from a second window of
+    the same person's), so it is still waiting behind the job whatever the speed."""
+    reset(session, FOUR)
     forged = AssistantEvent(
         user="kit", message_id="", seq=0, kind="done", at=0.0,
         summary=TurnSummary(user="kit", message_id="", reply="forged", intent="instruction",
@@ -473,7 +471,8 @@ def test_giving_up_on_a_turn_stops_it_and_forged_events_do_not_end_it(session):
                 other.cancel(queued[0])
 
         with pytest.raises(AssistantUnavailable, match="asked it to stop the turn"):
-            chat.ask("sort the blocks by colour into corners", 0.5, forge)
+            chat.ask("sort the blocks by colour into corners, then stack all the blocks into one "
+                     "tower", 0.5, forge)  # fmt: skip
         sorting = dropped = None
         while sorting is None:
             event = chat.events.get(timeout=TURN_S)
