@@ -451,7 +451,7 @@ def _partway(
                       'e.g. "a bit to the left".')  # fmt: skip
     if target.region is not None:
         toward, keep_off = obs.regions[target.region], 0.0
-        where = f"the {REGION_WORDS.get(target.region, target.region.replace('_', ' '))}"
+        where = f"the {_region_said(target.region)}"
     else:
         found = _one(target.object, obs, profile, f"{index}.target", job.last, context.chosen)  # type: ignore[arg-type]
         if not isinstance(found, tuple):
@@ -690,8 +690,13 @@ def _at_point(obj: ObjectState, point, goal: Goal, summary: str) -> SubTask:
     return SubTask(text, goal, summary, T.PLACE_STEP_BUDGET)
 
 
+def _region_said(region: str) -> str:
+    """A region as the model's instructions and the replies say it ("top left corner")."""
+    return REGION_WORDS.get(region, region.replace("_", " "))
+
+
 def _place(obj: ObjectState, region: str) -> SubTask:
-    place = REGION_WORDS.get(region, region.replace("_", " "))
+    place = _region_said(region)
     text = TEMPLATES["l1"]["train"][0].format(e=obj.entity, place=place)
     return SubTask(
         text, PlaceGoal(obj.id, region), f"put {describe(obj)} in the {place}", T.PLACE_STEP_BUDGET

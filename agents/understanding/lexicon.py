@@ -16,7 +16,7 @@ import msgspec
 from agents.understanding.tags import OBJECT_ROLES, is_punct, join_words
 from bus.request_messages import ObjectRef
 from bus.vocab import CATEGORIES, COLORS, OBJECTS, RECEPTACLES, REGIONS, SHAPES
-from language.spelling import deletions, one_edit
+from language.spelling import Speller
 
 LEXICON_PATH = Path(__file__).parent / "data" / "lexicon.json"
 MAX_PHRASE_WORDS = 5
@@ -176,13 +176,9 @@ def _vocabulary() -> frozenset[str]:
 
 
 @cache
-def _deletion_index() -> dict[str, frozenset[str]]:
-    index: dict[str, set[str]] = {}
-    for word in _vocabulary():
-        if len(word) >= MIN_FUZZY_LENGTH:
-            for key in deletions(word) | {word}:
-                index.setdefault(key, set()).add(word)
-    return {key: frozenset(ws) for key, ws in index.items()}
+def _speller() -> Speller:
+    """The vocabulary's words long enough to be corrected towards, for their candidates."""
+    return Speller({w: 1 for w in _vocabulary() if len(w) >= MIN_FUZZY_LENGTH})
 
 
 @lru_cache(maxsize=65536)
@@ -191,12 +187,8 @@ def canonical(word: str) -> str:
     becomes "blue"); ambiguous corrections are not made."""
     if word in _vocabulary() or len(word) < MIN_FUZZY_LENGTH:
         return word
-    index = _deletion_index()
-    candidates: set[str] = set()
-    for key in deletions(word) | {word}:
-        candidates |= index.get(key, frozenset())
-    matches = [c for c in candidates if one_edit(word, c)]
-    return matches[0] if len(matches) == 1 else word
+    matches = _speller().candidates(word)
+    return next(iter(matches)) if len(matches) == 1 else word
 
 
 def _features(ws: list[str]) -> list[Feature]:

@@ -179,10 +179,14 @@ class UnderstandingModel(nn.Module):
         self.train(was_training)
         return out
 
+    def word_states(self, inputs: list) -> list[np.ndarray]:
+        """What ``predict`` reads, from what understander.encoder_inputs gives: word states,
+        or under a tuned top the frozen layer's wordpieces (run through the top first)."""
+        return self.read_pieces(inputs) if self.top else inputs
+
     def predict_inputs(self, inputs: list) -> list[Prediction]:
-        """``predict`` on what understander.encoder_inputs gives: word states, or under a
-        tuned top the frozen layer's wordpieces (run through the top first)."""
-        return self.predict(self.read_pieces(inputs) if self.top else inputs)
+        """``predict`` on what understander.encoder_inputs gives."""
+        return self.predict(self.word_states(inputs))
 
     def losses(
         self, states: torch.Tensor, lengths: torch.Tensor, intents: torch.Tensor,
@@ -306,7 +310,7 @@ class Ensemble:
 
     def predict_inputs(self, inputs: list) -> list[Prediction]:
         """``UnderstandingModel.predict_inputs``, every member reading the same inputs."""
-        scored = [m.probabilities(m.read_pieces(inputs) if m.top else inputs) for m in self.members]
+        scored = [m.probabilities(m.word_states(inputs)) for m in self.members]
         return predictions(self.config, scored, self.members[0].transitions())
 
 
