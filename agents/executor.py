@@ -21,7 +21,14 @@ from bus.model_messages import StepReply
 from bus.sim_client import SkillRefused, WorldChanged
 from bus.sim_messages import Observation, SkillResult
 from tasks.base import StepRecord
-from tasks.episode import DEFAULT, UNCONFIRMED_DONE, Policy, Watcher, run_instruction
+from tasks.episode import (
+    CANCELLED,
+    DEFAULT,
+    UNCONFIRMED_DONE,
+    Policy,
+    Watcher,
+    run_instruction,
+)
 from tasks.prompts import DONE, failure_question
 
 T = TypeVar("T")
@@ -109,7 +116,7 @@ class Executor:
         rec.replans += outcome.replans
         rec.stopped = outcome.stopped
         rec.unmet.append(outcome.verdict.reason)
-        return outcome.achieved and outcome.stopped != "cancelled"
+        return outcome.achieved and outcome.stopped != CANCELLED
 
     def _verify(self, step: str, obs: Observation) -> str:
         return self.call("model", lambda: self.model.answer(failure_question(step), obs))

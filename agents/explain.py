@@ -25,10 +25,11 @@ from bus.preference_values import (
 )
 from bus.profile_messages import Operation, Preference
 from tasks import world_view as W
+from tasks.episode import BUDGET, CANCELLED
 
 STOP_REASONS = {
-    "budget": "I ran out of steps",
-    "cancelled": "you asked me to stop",
+    BUDGET: "I ran out of steps",
+    CANCELLED: "you asked me to stop",
 }
 
 
@@ -85,7 +86,7 @@ def reply(c: Composition, record: EpisodeRecord, verbosity: str) -> str:
     """The turn's answer, as brief or detailed as the person likes."""
     if record.success:
         head = "Done."
-    elif record.stopped == "cancelled":
+    elif record.stopped == CANCELLED:
         head = "Stopped."
     else:
         head = "I couldn't finish that."

@@ -14,6 +14,7 @@ from bus.model_client import MODEL_SERVICE
 from bus.profiles_client import PROFILES_SERVICE
 from bus.rpc import ServiceUnavailable
 from bus.sim_client import SIM_SERVICE
+from tasks.episode import CANCELLED
 
 RESUME_WAIT_S = 120.0  # how long a paused episode waits for a service to come back
 WAIT_POLL_S = 1.0
@@ -56,7 +57,7 @@ def call_waiting(
             continue
         emit("status", text=f"The {PARTS[role]} is back; carrying on.")
         return result
-    raise Stopped("cancelled")
+    raise Stopped(CANCELLED)
 
 
 class RobotTurns:

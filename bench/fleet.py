@@ -36,6 +36,7 @@ from tabletalk.local_graph import LocalGraph
 from tabletalk.services import robot_names
 from tasks import thresholds as T
 from tasks import world_view as W
+from tasks.episode import PLAN_ENDINGS
 from tasks.goals import StackGoal
 
 OBJECTS = 3  # blocks per episode's scene: stack the first on the second
@@ -100,11 +101,6 @@ class _TimedModel:
 
     def answer(self, question: str, obs: Observation) -> str:
         return self.model.answer(question, obs)
-
-
-# why tasks.episode ends an episode early: the plan's own endings, not a service that stayed
-# down (which agents.waiting's Stopped names)
-PLAN_ENDINGS = frozenset({"", "budget", "cancelled"})
 
 
 @dataclass

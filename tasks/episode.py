@@ -25,6 +25,10 @@ PICK_PREFIX = "pick "
 UNCONFIRMED_DONE = "unconfirmed done"  # why a re-plan started
 FAILURES_IN_A_ROW = "failures in a row"
 NOT_RUN = Verdict(False, "not run")
+# why an episode ended before the plan said it was done: its own endings (a service that
+# stayed down is agents.waiting.Stopped's), "" when it was not cut short
+BUDGET, CANCELLED = "budget", "cancelled"
+PLAN_ENDINGS = frozenset({"", BUDGET, CANCELLED})
 
 
 @dataclass(frozen=True)
@@ -106,7 +110,7 @@ class Outcome:
     prompts: list[tuple[Observation, list[str], str]] = field(default_factory=list)
     verdict: Verdict = NOT_RUN
     replans: int = 0
-    stopped: str = ""  # "" (done), "budget" or "cancelled"
+    stopped: str = ""  # "" (done), BUDGET or CANCELLED
 
     @property
     def achieved(self) -> bool:
@@ -152,10 +156,10 @@ def run_instruction(
 
     while True:
         if cancelled():
-            out.stopped = "cancelled"
+            out.stopped = CANCELLED
             break
         if len(out.record) >= budget:
-            out.stopped = "budget"
+            out.stopped = BUDGET
             break
         obs = out.final
         if policy.live_state:
