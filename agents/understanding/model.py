@@ -15,12 +15,14 @@ a config, one nn.Module, one forward, ``load``/``save`` beside it.
 from __future__ import annotations
 
 import json
+from collections.abc import Callable
 from dataclasses import asdict, dataclass
 from pathlib import Path
 
 import numpy as np
 import torch
 from safetensors.torch import load_file, save_file
+from threadpoolctl import ThreadpoolController
 from torch import nn
 from torch.nn import functional as F
 
@@ -302,6 +304,9 @@ class Ensemble:
                 raise ValueError(f"member {i} has another config than member 0")
         self.members = members
         self.config = members[0].config
+        # heads that read word states are served in numpy (ServingHeads); a tuned top runs
+        # in torch, member by member
+        self._serving = None if self.config.tune_top else ServingHeads(members)
 
     @classmethod
     def load(cls, folder: Path) -> Ensemble:
@@ -310,8 +315,120 @@ class Ensemble:
 
     def predict_inputs(self, inputs: list) -> list[Prediction]:
         """``UnderstandingModel.predict_inputs``, every member reading the same inputs."""
-        scored = [m.probabilities(m.word_states(inputs)) for m in self.members]
+        if self._serving is not None:
+            scored = [self._serving.probabilities(inputs)]
+        else:
+            scored = [m.probabilities(m.word_states(inputs)) for m in self.members]
         return predictions(self.config, scored, self.members[0].transitions())
+
+
+class ServingHeads:
+    """Trained sets of heads read one message at a time, in numpy: the same arithmetic as
+    ``UnderstandingModel.forward`` (float32; GELU exact) over every member at once, each
+    weight stacked on a leading member axis. For a dozen words the heads' time is per-call
+    overhead, not arithmetic: nn.GRU costs about as much per step as a whole numpy step of
+    all the members, so this reads several sets in about the time torch reads one. Its
+    matmuls run on one BLAS thread: numpy's OpenBLAS spreads even a message's small products
+    over both cores and, on a busy machine, waits for the other (p99 124 ms against 14 ms on
+    one thread, measured while four trainings ran). Copies the weights: build it from heads
+    that are done training."""
+
+    def __init__(self, members: list[UnderstandingModel]) -> None:
+        if any(m.config.tune_top for m in members):
+            raise ValueError("ServingHeads reads word states: a tuned top runs in torch")
+        self.n = len(members)
+        self._blas = ThreadpoolController()
+
+        def stacked(get: Callable[[UnderstandingModel], torch.Tensor]) -> np.ndarray:
+            """One weight of every member (M, ...); a matrix as (in, out)."""
+            return np.stack([get(m).detach().float().numpy() for m in members])
+
+        def linear(get: Callable[[UnderstandingModel], nn.Module]) -> tuple[np.ndarray, ...]:
+            return (stacked(lambda m: get(m).weight.t()), stacked(lambda m: get(m).bias)[:, None])
+
+        self.project = linear(lambda m: m.project[0])
+        self.gru = [
+            (*linear(lambda m, s=s: _GruWeights(m.gru, "ih", s)),
+             *linear(lambda m, s=s: _GruWeights(m.gru, "hh", s)))
+            for s in ("_l0", "_l0_reverse")
+        ]  # fmt: skip
+        self.tag_head = linear(lambda m: m.tag_head)
+        self.mlps = [
+            (*linear(lambda m, h=h: getattr(m, h)[1]), *linear(lambda m, h=h: getattr(m, h)[4]))
+            for h in ("intent_head", "question_head")
+        ]
+
+    def probabilities(self, states: list[np.ndarray]) -> list[Probabilities | None]:
+        """``UnderstandingModel.probabilities`` averaged over the members, as ``predictions``
+        averages them; None for a message with no words."""
+        with self._blas.limit(limits=1, user_api="blas"):
+            return [self._one(s.astype(np.float32, copy=False)) if len(s) else None for s in states]
+
+    def _one(self, x: np.ndarray) -> Probabilities:
+        w, b = self.project
+        projected = _gelu(x @ w + b)  # (M, T, h)
+        recurrent = np.concatenate(
+            [_gru(projected, *weights, reverse) for weights, reverse in
+             zip(self.gru, (False, True), strict=True)], axis=-1
+        )  # fmt: skip  # (M, T, 2h)
+        w, b = self.tag_head
+        tags = _log_softmax(np.concatenate([projected, recurrent], axis=-1) @ w + b).mean(0)
+        shared = np.concatenate([x.mean(0), x.max(0)])
+        pooled = np.concatenate(
+            [np.broadcast_to(shared, (self.n, len(shared))), recurrent.mean(1), recurrent.max(1)],
+            axis=-1,
+        )[:, None]  # (M, 1, pooled)
+        intent, kind = (
+            np.exp(_log_softmax(_gelu(pooled @ w1 + b1) @ w2 + b2))[:, 0].mean(0)
+            for w1, b1, w2, b2 in self.mlps
+        )
+        return Probabilities(intent, kind, tags)
+
+
+@dataclass(frozen=True)
+class _GruWeights:
+    """One direction's input (``ih``) or hidden (``hh``) weights of an nn.GRU, as a
+    Linear's ``weight`` and ``bias``."""
+
+    gru: nn.GRU
+    kind: str
+    suffix: str
+
+    @property
+    def weight(self) -> torch.Tensor:
+        return getattr(self.gru, f"weight_{self.kind}{self.suffix}")
+
+    @property
+    def bias(self) -> torch.Tensor:
+        return getattr(self.gru, f"bias_{self.kind}{self.suffix}")
+
+
+def _gru(x: np.ndarray, w_ih: np.ndarray, b_ih: np.ndarray, w_hh: np.ndarray,
+         b_hh: np.ndarray, reverse: bool) -> np.ndarray:  # fmt: skip
+    """One direction of M GRUs over one message, nn.GRU's equations: x (M, T, in) -> (M, T, h)."""
+    members, steps, _ = x.shape
+    size = w_hh.shape[1]
+    gates_in = x @ w_ih + b_ih  # (M, T, 3h): r, z, n
+    h = np.zeros((members, 1, size), np.float32)
+    out = np.empty((members, steps, size), np.float32)
+    for t in range(steps - 1, -1, -1) if reverse else range(steps):
+        gates_h = h @ w_hh + b_hh
+        i, g = gates_in[:, t : t + 1], gates_h
+        rz = 1.0 / (1.0 + np.exp(-(i[..., : 2 * size] + g[..., : 2 * size])))
+        n = np.tanh(i[..., 2 * size :] + rz[..., :size] * g[..., 2 * size :])
+        h = n + rz[..., size:] * (h - n)  # (1 - z) * n + z * h
+        out[:, t : t + 1] = h
+    return out
+
+
+def _gelu(x: np.ndarray) -> np.ndarray:
+    """nn.GELU (the exact, erf form), on numpy's array without a copy."""
+    return F.gelu(torch.from_numpy(np.ascontiguousarray(x))).numpy()
+
+
+def _log_softmax(x: np.ndarray) -> np.ndarray:
+    x = x - x.max(-1, keepdims=True)
+    return x - np.log(np.exp(x).sum(-1, keepdims=True))
 
 
 def _pool(x: torch.Tensor, mask: torch.Tensor) -> torch.Tensor:

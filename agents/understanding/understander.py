@@ -18,7 +18,7 @@ import msgspec
 
 from agents.understanding import vocabulary
 from agents.understanding.decode import decode
-from agents.understanding.model import Ensemble, ModelConfig, Prediction, UnderstandingModel
+from agents.understanding.model import Ensemble, ModelConfig, Prediction
 from agents.understanding.tags import words
 from bus.request_messages import Request
 from language.encoder import TextModel, shared_model
@@ -32,15 +32,12 @@ class Understander:
     """Load once per process; ``understand`` is thread-safe (the heads run under a lock,
     the encoder under its own)."""
 
-    def __init__(
-        self, checkpoint: Path = CHECKPOINT, encoder: TextModel | None = None,
-        model: UnderstandingModel | None = None,
-    ) -> None:  # fmt: skip
-        """The shipped heads, every set of them the checkpoint holds (or ``model``, e.g. one
-        being trained), on the process's encoder."""
+    def __init__(self, checkpoint: Path = CHECKPOINT, encoder: TextModel | None = None) -> None:
+        """The shipped heads, every set of them the checkpoint holds, on the process's
+        encoder."""
         self.checkpoint = checkpoint
         self.encoder = encoder if encoder is not None else shared_model()
-        self.model = Ensemble([model]) if model is not None else Ensemble.load(checkpoint)
+        self.model = Ensemble.load(checkpoint)
         self.speller = vocabulary.speller(checkpoint, self.encoder.knows)
         self._lock = threading.Lock()
 

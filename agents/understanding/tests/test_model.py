@@ -15,7 +15,7 @@ import numpy as np
 import pytest
 
 from agents.understanding.model import ModelConfig, UnderstandingModel, bio_transitions, viterbi
-from agents.understanding.tags import TAGS
+from agents.understanding.tags import TAGS, words
 from agents.understanding.understander import CHECKPOINT, Understander
 from bus.request_messages import ObjectRef, Request
 
@@ -252,8 +252,12 @@ def test_an_ensemble_averages_its_members_and_refuses_mixed_configs(understander
     said = [["put", "the", "red", "block", "on", "the", "blue", "one"]]
     nothing = np.zeros((0, first.config.dim * len(first.config.layers)), np.float32)
     states = [*understander.encoder.token_states(said, first.config.layers), nothing]
-    alone = Ensemble([first]).predict_inputs(states)
-    assert alone == first.predict(states)
+    alone, torch_reading = Ensemble([first]).predict_inputs(states), first.predict(states)
+    for served, read in zip(alone, torch_reading, strict=True):  # numpy's arithmetic: rounding
+        assert (served.intent, served.question_kind, served.tags) == (
+            read.intent, read.question_kind, read.tags,
+        )  # fmt: skip
+        assert served.intent_probability == pytest.approx(read.intent_probability, abs=1e-5)
     both = Ensemble([first, other]).predict_inputs(states)
     p, q = (m.probabilities(states)[0] for m in (first, other))
     best = int((p.intent + q.intent).argmax())
@@ -266,3 +270,27 @@ def test_an_ensemble_averages_its_members_and_refuses_mixed_configs(understander
     shipped = len(Ensemble.load(tmp_path / "ck").members)
     shutil.copy(tmp_path / "ck" / "model.safetensors", tmp_path / "ck" / "member-9.safetensors")
     assert len(Ensemble.load(tmp_path / "ck").members) == shipped + 1
+
+
+def test_the_served_heads_compute_what_torch_computes(understander):
+    """ServingHeads (numpy, every member at once) against each member's torch forward,
+    averaged as predictions() averages them, on messages of one word to many."""
+    from agents.understanding.model import ServingHeads
+
+    members = understander.model.members
+    said = [words(t) for t in (
+        "stop", "what's on the table?", "put the red block on the blue one and then push "
+        "the green cylinder a bit towards the bowl, without touching the yellow bar",
+        "always put fruit in the basket", "gimme the duck",
+    )]  # fmt: skip
+    states = understander.encoder.token_states(said, members[0].config.layers)
+    served = ServingHeads(members).probabilities(states)
+    for i, message in enumerate(states):
+        each = [m.probabilities([message])[0] for m in members]
+        np.testing.assert_allclose(
+            served[i].intent, np.mean([e.intent for e in each], 0), atol=1e-5
+        )
+        np.testing.assert_allclose(
+            served[i].question_kind, np.mean([e.question_kind for e in each], 0), atol=1e-5
+        )
+        np.testing.assert_allclose(served[i].tags, np.mean([e.tags for e in each], 0), atol=1e-4)
