@@ -3,7 +3,7 @@ reads a message, beside today's rules on the same messages.
 
 - accuracy on generated messages of the TEST template families (held out from training and
   tuning) and on the people's utterances by the test writers (agents/understanding/data/
-  people.jsonl, writers w3..w8; w1 and w2 are a dev split that may choose between models):
+  people.jsonl, writers w3..w8; w1, w2, w9 and w10 are a dev split that may choose between models):
   intent accuracy, slot exact match, whole-request exact match, by intent
   (agents.understanding.evaluate says what each counts);
 - the baseline: agents.intents + agents.requests (+ the question patterns), adapted to a

@@ -1,4 +1,4 @@
-"""The held-out people's utterances (data/people.jsonl): messages written the way eight
+"""The held-out people's utterances (data/people.jsonl): messages written the way ten
 different people talk, each labelled with its gold Request by the guide in data/PEOPLE.md.
 
 They are never generated from the templates, so they measure how far the understanding
@@ -15,18 +15,20 @@ import msgspec
 from bus.request_messages import Request
 
 PEOPLE_PATH = Path(__file__).resolve().parent / "data" / "people.jsonl"
-WRITERS: tuple[str, ...] = tuple(f"w{n}" for n in range(1, 9))
-# Writers w1 and w2 are the people's dev split: they choose between trained models (for
-# example the encoder layers read); w3..w8 are the test split, never trained or tuned on.
-DEV_WRITERS: tuple[str, ...] = WRITERS[:2]
-TEST_WRITERS: tuple[str, ...] = WRITERS[2:]
+WRITERS: tuple[str, ...] = tuple(f"w{n}" for n in range(1, 11))
+# Writers w1, w2, w9 and w10 are the people's dev split: they choose between trained models
+# (for example the encoder layers read); w3..w8 are the test split, never trained or tuned
+# on. w9 and w10 were written later, in the test writers' harder styles (hurried and
+# casual; a chatty engineer), so that choosing on dev sees more than terse and polite.
+DEV_WRITERS: tuple[str, ...] = ("w1", "w2", "w9", "w10")
+TEST_WRITERS: tuple[str, ...] = tuple(f"w{n}" for n in range(3, 9))
 
 
 class PeopleExample(msgspec.Struct, forbid_unknown_fields=True, frozen=True, kw_only=True):
     """One labelled message. ``context`` is the previous turn, given only where the message
     leaves out its verb ("now the green one too") and so cannot be labelled alone."""
 
-    writer: str  # w1 .. w8: who wrote it, the split
+    writer: str  # w1 .. w10: who wrote it, the split
     text: str
     request: Request
     context: str = ""
@@ -50,7 +52,7 @@ def load_people(path: Path = PEOPLE_PATH) -> list[PeopleExample]:
         except (msgspec.ValidationError, msgspec.DecodeError) as error:
             raise PeopleDataError(f"{path.name}:{number}: {error}") from None
         if example.writer not in WRITERS:
-            raise PeopleDataError(f"{path.name}:{number}: writer {example.writer!r} not in w1..w8")
+            raise PeopleDataError(f"{path.name}:{number}: writer {example.writer!r} not in w1..w10")
         if example.request.text != example.text:
             raise PeopleDataError(
                 f"{path.name}:{number}: request.text {example.request.text!r} is not the "
