@@ -24,6 +24,12 @@ gold ones, so both read a sentence by the same rules:
 - a constraint is said once however many spans say it: a clause span of a kind already
   said, where one of the two names no object, is that clause's other words ("no more |
   than two high", "leave | the phone | alone"); two that name different objects stay two.
+- a question's object is the object span before its first question mark, where it has one
+  (what follows is a comment: "what's under the cube? something's wedged there").
+- on a receptacle is into it: a stack whose target is a receptacle is a place ("stick it on
+  the tray"), as the labelling guide has it.
+- a no_touch clause always names an object: an object span right after its words is its
+  object, however the tagger read it ("don't touch | the phone").
 - a ``nearest`` question is asked the other way (``farthest``) when a word outside its object
   span is a far word of the lexicon ("what is furthest from the cube"); the question kind says
   it is about distance, the word says which way.
@@ -53,6 +59,7 @@ NO_TARGET_VERBS = frozenset({"pick", "sort", "tidy", "tower"})  # a relation the
 IMPLICIT_VERB = "place"
 IMPLICIT_ONTO_OBJECT_VERB = "stack"
 GIVE = "give"
+STACK = "stack"
 PARTWAY_VERBS = frozenset({"push", "place"})  # "a bit" moves these part of the way; "tidy
 # it up a bit" is still a whole tidy
 
@@ -156,6 +163,8 @@ class _ActionDraft:
             verb = IMPLICIT_ONTO_OBJECT_VERB if onto_object else IMPLICIT_VERB
         if verb == GIVE and target is None:
             target = Target(person=True)
+        if verb == STACK and target is not None and _is_receptacle(target.object):
+            verb = IMPLICIT_VERB  # "stick it on the tray": on a receptacle is into it (place)
         return Action(
             verb=verb,  # type: ignore[arg-type]
             subject=self.subject,
@@ -163,6 +172,20 @@ class _ActionDraft:
             said=said_through_particles(ws, self.start, self.end),
             a_little=partway(verb, target, self.a_little),
         )
+
+
+def _names_what_is_not_touched(found: list[Span], i: int) -> bool:
+    """The no_touch clause span ``found[i]`` is followed, word for word, by an object span
+    the tagger read as something to move: the clause's own object, mislabelled."""
+    return (
+        i + 1 < len(found)
+        and found[i + 1].role in ("SUBJ", "DEST")
+        and found[i + 1].start == found[i].end
+    )
+
+
+def _is_receptacle(ref: ObjectRef | None) -> bool:
+    return ref is not None and ref.receptacle is not None
 
 
 def _object(ws: list[str], span: Span) -> ObjectRef:
@@ -214,6 +237,7 @@ def decode(
     clauses: list[Clause] = []
     question_object: ObjectRef | None = None
     question_object_words: set[int] = set()  # the positions of the question's object span
+    asked_by = next((i for i, w in enumerate(ws) if w == QUESTION_END), len(ws))  # first "?"
     loose: list[_RelationSpan] = []  # relations outside any action (a question's)
     last_object: ObjectRef | None = None
     last_start = 0  # where last_object's span begins
@@ -275,8 +299,11 @@ def decode(
             elif i + 1 < len(found) and found[i + 1].role == "AVOID":
                 i += 1
                 obj, end = _object(ws, found[i]), found[i].end
+            elif kind == "no_touch" and _names_what_is_not_touched(found, i):
+                i += 1  # "don't touch | the phone": a no_touch clause always names its object
+                obj, end = _object(ws, found[i]), found[i].end
             clauses.append(Clause(kind=kind, object=obj, said=join_words(ws[start:end])))  # type: ignore[arg-type]
-        elif role == "QOBJ":
+        elif role == "QOBJ" and not (question_object is not None and span.start > asked_by):
             question_object = last_object = _object(ws, span)
             last_start = span.start
             question_object_words.update(range(span.start, span.end))

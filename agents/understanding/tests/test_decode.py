@@ -226,3 +226,41 @@ def test_a_constraint_split_over_spans_is_one_clause_and_two_objects_stay_two() 
     )  # fmt: skip
     clauses = decode(ws, tags, "preference", None, text).clauses
     assert [c.object.name for c in clauses if c.object is not None] == ["phone", "cup"]
+
+
+def test_on_a_receptacle_is_into_it_whatever_verb_the_tagger_read() -> None:
+    text = "pop the green cube on the tray"
+    ws, tags = _tagged(text, [("pop", "V.stack"), ("the green cube", "SUBJ"), ("on", "O"),
+                              ("the tray", "DEST")])  # fmt: skip
+    (action,) = decode(ws, tags, "instruction", None, text).actions
+    assert action.verb == "place"  # the guide: on a receptacle is place, onto an object stack
+    assert action.target is not None and action.target.object is not None
+    assert action.target.object.receptacle == "tray"
+    text = "pop the green cube on the red one"
+    ws, tags = _tagged(text, [("pop", "V.stack"), ("the green cube", "SUBJ"), ("on", "O"),
+                              ("the red one", "DEST")])  # fmt: skip
+    assert decode(ws, tags, "instruction", None, text).actions[0].verb == "stack"
+
+
+def test_what_a_no_touch_clause_names_is_its_object_even_tagged_as_a_subject() -> None:
+    text = "move the apple left, but do not touch the mug"
+    ws, tags = _tagged(
+        text, [("move", "V.place"), ("the apple", "SUBJ"), ("left", "REGION"),
+               (", but do not", "O"), ("touch", "CL.no_touch"), ("the mug", "SUBJ")],
+    )  # fmt: skip
+    request = decode(ws, tags, "instruction", None, text)
+    assert [a.subject.name for a in request.actions if a.subject] == ["apple"]  # one action
+    (clause,) = request.clauses
+    assert clause.kind == "no_touch" and clause.object is not None
+    assert clause.object.name == "cup"
+
+
+def test_a_questions_object_is_asked_before_its_question_mark() -> None:
+    text = "what colour is the small bar? the light in here is bad"
+    ws, tags = _tagged(
+        text, [("what colour is", "O"), ("the small bar", "QOBJ"), ("?", "O"),
+               ("the light", "QOBJ"), ("in here is bad", "O")],
+    )  # fmt: skip
+    question = decode(ws, tags, "question", "color", text).question
+    assert question is not None and question.object is not None
+    assert (question.object.shape, question.object.size) == ("bar", "small")
