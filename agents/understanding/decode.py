@@ -30,6 +30,7 @@ gold ones, so both read a sentence by the same rules:
   the tray"), as the labelling guide has it.
 - a no_touch clause always names an object: an object span right after its words is its
   object, however the tagger read it ("don't touch | the phone").
+- what a ``count`` question counts is a group ("how many red?" counts every red thing).
 - a ``nearest`` question is asked the other way (``farthest``) when a word outside its object
   span is a far word of the lexicon ("what is furthest from the cube"); the question kind says
   it is about distance, the word says which way.
@@ -39,6 +40,8 @@ gold ones, so both read a sentence by the same rules:
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+
+import msgspec
 
 from agents.understanding.lexicon import canonical, far_words, normalise, without_leading_noise
 from agents.understanding.tags import Span, join_words, spans
@@ -55,6 +58,7 @@ from bus.request_messages import (
 ACTION_INTENTS = frozenset({"instruction", "preference", "correction"})
 QUESTION_INTENT = "question"
 UNKNOWN_QUESTION = "other"
+COUNT_QUESTION = "count"
 NO_TARGET_VERBS = frozenset({"pick", "sort", "tidy", "tower"})  # a relation there describes
 IMPLICIT_VERB = "place"
 IMPLICIT_ONTO_OBJECT_VERB = "stack"
@@ -318,6 +322,8 @@ def decode(
     )
     question = None
     if intent == QUESTION_INTENT:
+        if question_kind == COUNT_QUESTION and question_object is not None:
+            question_object = msgspec.structs.replace(question_object, every=True)
         question = Question(
             kind=question_kind or UNKNOWN_QUESTION,  # type: ignore[arg-type]
             object=question_object,

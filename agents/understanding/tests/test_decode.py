@@ -264,3 +264,15 @@ def test_a_questions_object_is_asked_before_its_question_mark() -> None:
     question = decode(ws, tags, "question", "color", text).question
     assert question is not None and question.object is not None
     assert (question.object.shape, question.object.size) == ("bar", "small")
+
+
+def test_a_count_question_counts_a_group() -> None:
+    text = "how many green ones?"
+    ws, tags = _tagged(text, [("how many", "O"), ("green ones", "QOBJ"), ("?", "O")])
+    question = decode(ws, tags, "question", "count", text).question
+    assert question is not None and question.object is not None
+    assert (question.object.color, question.object.every) == ("green", True)
+    text = "how many blue?"
+    ws, tags = _tagged(text, [("how many", "O"), ("blue", "QOBJ"), ("?", "O")])
+    question = decode(ws, tags, "question", "count", text).question
+    assert question is not None and question.object is not None and question.object.every
