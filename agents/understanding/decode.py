@@ -63,7 +63,6 @@ NO_TARGET_VERBS = frozenset({"pick", "sort", "tidy", "tower"})  # a relation the
 IMPLICIT_VERB = "place"
 IMPLICIT_ONTO_OBJECT_VERB = "stack"
 GIVE = "give"
-STACK = "stack"
 PARTWAY_VERBS = frozenset({"push", "place"})  # "a bit" moves these part of the way; "tidy
 # it up a bit" is still a whole tidy
 
@@ -163,12 +162,13 @@ class _ActionDraft:
             verb = previous_verb
         elif verb is None:
             onto_object = target is not None and target.object is not None
-            onto_object = onto_object and target.object.receptacle is None  # type: ignore[union-attr]
             verb = IMPLICIT_ONTO_OBJECT_VERB if onto_object else IMPLICIT_VERB
         if verb == GIVE and target is None:
             target = Target(person=True)
-        if verb == STACK and target is not None and _is_receptacle(target.object):
-            verb = IMPLICIT_VERB  # "stick it on the tray": on a receptacle is into it (place)
+        if verb == IMPLICIT_ONTO_OBJECT_VERB and target and _is_receptacle(target.object):
+            verb = (
+                IMPLICIT_VERB  # on a receptacle is into it: "apple in bin", "stick it on the tray"
+            )
         return Action(
             verb=verb,  # type: ignore[arg-type]
             subject=self.subject,
@@ -218,9 +218,14 @@ def _merge_fronted(drafts: list[_ActionDraft], ws: list[str]) -> list[_ActionDra
     return merged
 
 
+def _question_end(ws: list[str], start: int = 0) -> int:
+    """Where the first question mark at or after ``start`` is (the end of the words if none)."""
+    return next((i for i in range(start, len(ws)) if ws[i] == QUESTION_END), len(ws))
+
+
 def question_said(ws: list[str]) -> str:
     start = without_leading_noise(ws)
-    end = next((i for i in range(start, len(ws)) if ws[i] == QUESTION_END), len(ws))
+    end = _question_end(ws, start)
     return join_words(ws[start:end])
 
 
@@ -241,7 +246,7 @@ def decode(
     clauses: list[Clause] = []
     question_object: ObjectRef | None = None
     question_object_words: set[int] = set()  # the positions of the question's object span
-    asked_by = next((i for i, w in enumerate(ws) if w == QUESTION_END), len(ws))  # first "?"
+    asked_by = _question_end(ws)  # a question's object is asked before it
     loose: list[_RelationSpan] = []  # relations outside any action (a question's)
     last_object: ObjectRef | None = None
     last_start = 0  # where last_object's span begins

@@ -343,15 +343,19 @@ class ServingHeads:
             """One weight of every member (M, ...); a matrix as (in, out)."""
             return np.stack([get(m).detach().float().numpy() for m in members])
 
-        def linear(get: Callable[[UnderstandingModel], nn.Module]) -> tuple[np.ndarray, ...]:
-            return (stacked(lambda m: get(m).weight.t()), stacked(lambda m: get(m).bias)[:, None])
+        def pair(name: Callable[[UnderstandingModel, str], torch.Tensor]) -> tuple[np.ndarray, ...]:
+            """A layer's (weight as (in, out), bias as (1, out)) of every member."""
+            weight = stacked(lambda m: name(m, "weight").t())
+            return weight, stacked(lambda m: name(m, "bias"))[:, None]
+
+        def linear(get: Callable[[UnderstandingModel], nn.Linear]) -> tuple[np.ndarray, ...]:
+            return pair(lambda m, part: getattr(get(m), part))
+
+        def gru(kind: str, direction: str) -> tuple[np.ndarray, ...]:  # "ih"/"hh", "_l0"...
+            return pair(lambda m, part: getattr(m.gru, f"{part}_{kind}{direction}"))
 
         self.project = linear(lambda m: m.project[0])
-        self.gru = [
-            (*linear(lambda m, s=s: _GruWeights(m.gru, "ih", s)),
-             *linear(lambda m, s=s: _GruWeights(m.gru, "hh", s)))
-            for s in ("_l0", "_l0_reverse")
-        ]  # fmt: skip
+        self.gru = [(*gru("ih", d), *gru("hh", d)) for d in ("_l0", "_l0_reverse")]
         self.tag_head = linear(lambda m: m.tag_head)
         self.mlps = [
             (*linear(lambda m, h=h: getattr(m, h)[1]), *linear(lambda m, h=h: getattr(m, h)[4]))
@@ -385,24 +389,6 @@ class ServingHeads:
         return Probabilities(intent, kind, tags)
 
 
-@dataclass(frozen=True)
-class _GruWeights:
-    """One direction's input (``ih``) or hidden (``hh``) weights of an nn.GRU, as a
-    Linear's ``weight`` and ``bias``."""
-
-    gru: nn.GRU
-    kind: str
-    suffix: str
-
-    @property
-    def weight(self) -> torch.Tensor:
-        return getattr(self.gru, f"weight_{self.kind}{self.suffix}")
-
-    @property
-    def bias(self) -> torch.Tensor:
-        return getattr(self.gru, f"bias_{self.kind}{self.suffix}")
-
-
 def _gru(x: np.ndarray, w_ih: np.ndarray, b_ih: np.ndarray, w_hh: np.ndarray,
          b_hh: np.ndarray, reverse: bool) -> np.ndarray:  # fmt: skip
     """One direction of M GRUs over one message, nn.GRU's equations: x (M, T, in) -> (M, T, h)."""
@@ -412,8 +398,7 @@ def _gru(x: np.ndarray, w_ih: np.ndarray, b_ih: np.ndarray, w_hh: np.ndarray,
     h = np.zeros((members, 1, size), np.float32)
     out = np.empty((members, steps, size), np.float32)
     for t in range(steps - 1, -1, -1) if reverse else range(steps):
-        gates_h = h @ w_hh + b_hh
-        i, g = gates_in[:, t : t + 1], gates_h
+        i, g = gates_in[:, t : t + 1], h @ w_hh + b_hh
         rz = 1.0 / (1.0 + np.exp(-(i[..., : 2 * size] + g[..., : 2 * size])))
         n = np.tanh(i[..., 2 * size :] + rz[..., :size] * g[..., 2 * size :])
         h = n + rz[..., size:] * (h - n)  # (1 - z) * n + z * h
