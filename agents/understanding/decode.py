@@ -34,6 +34,7 @@ gold ones, so both read a sentence by the same rules:
 - a ``nearest`` question is asked the other way (``farthest``) when a word outside its object
   span is a far word of the lexicon ("what is furthest from the cube"); the question kind says
   it is about distance, the word says which way.
+- a span of symbols alone (an emoji, "?!") is no part of the request.
 - attributes inside an object span come from :func:`agents.understanding.lexicon.normalise`.
 """
 
@@ -44,7 +45,7 @@ from dataclasses import dataclass, field
 import msgspec
 
 from agents.understanding.lexicon import canonical, far_words, normalise, without_leading_noise
-from agents.understanding.tags import Span, join_words, spans
+from agents.understanding.tags import Span, is_punct, join_words, spans
 from bus.request_messages import (
     Action,
     Clause,
@@ -241,7 +242,8 @@ def decode(
     ``previous_verb`` is the verb of the turn before, for a follow-up that leaves it out."""
     if len(ws) != len(tags):
         raise ValueError(f"decode: {len(ws)} words but {len(tags)} tags")
-    found = spans(tags)
+    # a span of symbols alone ("🤖", "?!") says nothing any role could hold
+    found = [sp for sp in spans(tags) if not all(is_punct(w) for w in ws[sp.start : sp.end])]
     drafts: list[_ActionDraft] = []
     clauses: list[Clause] = []
     question_object: ObjectRef | None = None

@@ -276,3 +276,10 @@ def test_a_count_question_counts_a_group() -> None:
     ws, tags = _tagged(text, [("how many", "O"), ("blue", "QOBJ"), ("?", "O")])
     question = decode(ws, tags, "question", "count", text).question
     assert question is not None and question.object is not None and question.object.every
+
+
+def test_a_span_of_symbols_alone_is_no_object() -> None:
+    text = "🤖 !!"
+    ws = words(text)
+    request = decode(ws, ["B-SUBJ", "O", "O"], "instruction", None, text)
+    assert request.actions == []  # not an action on an object described by nothing
