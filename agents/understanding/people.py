@@ -15,13 +15,18 @@ import msgspec
 from bus.request_messages import Request
 
 PEOPLE_PATH = Path(__file__).resolve().parent / "data" / "people.jsonl"
-WRITERS: tuple[str, ...] = tuple(f"w{n}" for n in range(1, 11))
+TRAINING_PEOPLE_PATH = PEOPLE_PATH.with_name("people_train.jsonl")
+WRITERS: tuple[str, ...] = tuple(f"w{n}" for n in range(1, 11))  # held out: dev and test
 # Writers w1, w2, w9 and w10 are the people's dev split: they choose between trained models
 # (for example the encoder layers read); w3..w8 are the test split, never trained or tuned
 # on. w9 and w10 were written later, in the test writers' harder styles (hurried and
 # casual; a chatty engineer), so that choosing on dev sees more than terse and polite.
 DEV_WRITERS: tuple[str, ...] = ("w1", "w2", "w9", "w10")
 TEST_WRITERS: tuple[str, ...] = tuple(f"w{n}" for n in range(3, 9))
+# Writers w11..w18 (people_train.jsonl) are trained on: eight more people, written later and
+# apart from every held-out writer's lines, so that the tagger meets people's language and
+# not only the templates'. No line of theirs is in the dev or test writers' file.
+TRAIN_WRITERS: tuple[str, ...] = tuple(f"w{n}" for n in range(11, 19))
 
 
 class PeopleExample(msgspec.Struct, forbid_unknown_fields=True, frozen=True, kw_only=True):
@@ -41,8 +46,11 @@ class PeopleDataError(ValueError):
 _DECODER = msgspec.json.Decoder(PeopleExample)
 
 
-def load_people(path: Path = PEOPLE_PATH) -> list[PeopleExample]:
-    """Every labelled message in file order; raises PeopleDataError naming the bad line."""
+def load_people(
+    path: Path = PEOPLE_PATH, writers: tuple[str, ...] = WRITERS
+) -> list[PeopleExample]:
+    """Every labelled message in file order, each by one of ``writers``; raises
+    PeopleDataError naming the bad line."""
     examples = []
     for number, line in enumerate(path.read_text(encoding="utf-8").splitlines(), start=1):
         if not line.strip():
@@ -51,8 +59,10 @@ def load_people(path: Path = PEOPLE_PATH) -> list[PeopleExample]:
             example = _DECODER.decode(line)
         except (msgspec.ValidationError, msgspec.DecodeError) as error:
             raise PeopleDataError(f"{path.name}:{number}: {error}") from None
-        if example.writer not in WRITERS:
-            raise PeopleDataError(f"{path.name}:{number}: writer {example.writer!r} not in w1..w10")
+        if example.writer not in writers:
+            raise PeopleDataError(
+                f"{path.name}:{number}: writer {example.writer!r} not one of {', '.join(writers)}"
+            )
         if example.request.text != example.text:
             raise PeopleDataError(
                 f"{path.name}:{number}: request.text {example.request.text!r} is not the "
@@ -68,3 +78,8 @@ def by_writer(examples: list[PeopleExample], writers: tuple[str, ...]) -> list[P
     if unknown:
         raise ValueError(f"unknown writers {sorted(unknown)}; the writers are {WRITERS}")
     return [example for example in examples if example.writer in writers]
+
+
+def training_people() -> list[PeopleExample]:
+    """The training writers' messages (people_train.jsonl, TRAIN_WRITERS): trained on."""
+    return load_people(TRAINING_PEOPLE_PATH, TRAIN_WRITERS)

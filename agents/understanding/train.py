@@ -23,6 +23,7 @@ import numpy as np
 import torch
 
 from agents.understanding import vocabulary
+from agents.understanding.align import align
 from agents.understanding.evaluate import (
     Gold,
     Scores,
@@ -34,8 +35,8 @@ from agents.understanding.evaluate import (
     score,
 )
 from agents.understanding.model import ModelConfig, UnderstandingModel, pad, pad_pieces
-from agents.understanding.people import DEV_WRITERS
-from agents.understanding.tags import TAG_INDEX
+from agents.understanding.people import DEV_WRITERS, training_people
+from agents.understanding.tags import TAG_INDEX, words
 from agents.understanding.understander import CHECKPOINT, encoder_inputs
 from language.encoder import TextModel, WordPieces
 from language.run_log import Log
@@ -60,6 +61,8 @@ class TrainConfig:
     word_dropout: float = 0.1  # share of training words whose state is zeroed (read context)
     top_lr: float = 1e-4  # a tuned top's peak learning rate (pretrained: moved gently)
     threads: int = 2  # torch threads for encoding and training
+    people_repeat: int = 0  # times each training writer's message (people.TRAIN_WRITERS) is
+    # in the training set beside the generated ones; 0 trains on the templates alone
     spell_training: bool = False  # correct the training messages' typos too (1), or only the
     # messages it is measured and served on (0: it trains on typos as typed, and chose so on
     # dev: families 0.9810 vs 0.9740, the same seed)
@@ -72,6 +75,8 @@ class TrainConfig:
         for name in ("train", "dev", "test", "epochs", "batch", "threads"):
             if getattr(self, name) < 1:
                 raise ValueError(f"bad {name} {getattr(self, name)!r}: at least 1")
+        if self.people_repeat < 0:
+            raise ValueError(f"bad people_repeat {self.people_repeat!r}: 0 or more")
         if not 0.0 <= self.word_dropout < 1.0:
             raise ValueError(f"bad word_dropout {self.word_dropout!r}: within [0, 1)")
         for name in ("lr", "top_lr"):
@@ -94,6 +99,7 @@ class Report(msgspec.Struct):
     people_dev: Scores  # the dev writers (people.DEV_WRITERS): may choose between runs
     rules_test: Scores
     rules_people: Scores
+    people_train: Scores | None = None  # the training writers, where trained on (their train)
 
 
 def _cache_path(
@@ -180,6 +186,19 @@ def encoded(
     return encode_cached(encoder, messages, config.out, name, log, model.layers)
 
 
+def people_to_train_on(log: Callable[[str], None]) -> list[Gold]:
+    """The training writers' messages, each with the tags :func:`align` lays its label onto
+    (None where none decode back to it: such a message still teaches intent and kind)."""
+    golds = [
+        Gold(e.text, words(e.text), e.request,
+             align(e.text, e.request, follows_turn=bool(e.context)), e.context)
+        for e in training_people()
+    ]  # fmt: skip
+    aligned = sum(g.tags is not None for g in golds)
+    log(f"training writers: {len(golds)} messages, {aligned} with tags aligned to their labels")
+    return golds
+
+
 def targets(golds: list[Gold], config: ModelConfig) -> tuple[np.ndarray, np.ndarray, list]:
     """Label indices: intents, question kinds (-1 for a message that is not a question), tags."""
     intent_index = {k: i for i, k in enumerate(config.intents)}
@@ -225,17 +244,22 @@ def main(config: TrainConfig, log: Log | None = None) -> Report:
         "test": generated("test", config.test),
     }
     log(f"generated {', '.join(f'{k} {len(v)}' for k, v in sets.items())}")
+    writers = people_to_train_on(log) if config.people_repeat else []
     encoder = TextModel(threads=config.threads)
     torch.set_num_threads(config.threads)
-    words = vocabulary.build()
-    speller = Speller(words, known=encoder.knows)
-    log(f"vocabulary: {len(words)} words (typos are read as these)")
+    known = vocabulary.build()
+    speller = Speller(known, known=encoder.knows)
+    log(f"vocabulary: {len(known)} words (typos are read as these)")
     unspelled = Speller({})
     states = {
         k: encoded(encoder, v, config, k, log,
                    speller if k != "train" or config.spell_training else unspelled)
         for k, v in sets.items()
     }  # fmt: skip
+    if writers:  # the people's lines after the generated ones (train's report reads those)
+        said = encoded(encoder, writers, config, "people-train", log, unspelled)
+        sets["train"] = sets["train"] + writers * config.people_repeat
+        states["train"] = states["train"] + said * config.people_repeat
 
     model = UnderstandingModel(config.model)
     for i, block in enumerate(model.top):  # a tuned top starts as the encoder's own layers
@@ -311,6 +335,10 @@ def main(config: TrainConfig, log: Log | None = None) -> Report:
         encoder_inputs(encoder, config.model, [g.words for g in golds], speller)
         for golds in (people_golds, people_dev)
     )
+    trained_people = None
+    if writers:
+        said = encoder_inputs(encoder, config.model, [g.words for g in writers], speller)
+        trained_people = evaluate(model, writers, said, encoder=encoder, speller=speller)
     report = Report(
         epoch=best[1],
         train_utterances=len(sets["train"]),
@@ -322,18 +350,22 @@ def main(config: TrainConfig, log: Log | None = None) -> Report:
         test=evaluate(model, sets["test"], states["test"]),
         people=evaluate(model, people_golds, people_states, encoder=encoder, speller=speller),
         people_dev=evaluate(model, people_dev, people_dev_states, encoder=encoder, speller=speller),
+        people_train=trained_people,
         rules_test=score(sets["test"], rules_readings(sets["test"])),
         rules_people=score(people_golds, rules_readings(people_golds)),
     )
-    for name in ("train", "dev", "test", "people_dev", "people", "rules_test", "rules_people"):
-        s: Scores = getattr(report, name)
+    for name in ("train", "people_train", "dev", "test", "people_dev", "people", "rules_test",
+                 "rules_people"):  # fmt: skip
+        s: Scores | None = getattr(report, name)
+        if s is None:
+            continue
         slots = "-" if s.slot_exact_match is None else f"{s.slot_exact_match:.4f}"
         log(
             f"{name:<12} n {s.n:>5} intent {s.intent_accuracy:.4f} slots {slots} request "
             f"{s.request_exact_match:.4f} (with said {s.request_exact_match_said:.4f})"
         )
     model.save(config.checkpoint)
-    vocabulary.save(words, config.checkpoint)
+    vocabulary.save(known, config.checkpoint)
     (config.out / REPORT_FILE).write_bytes(msgspec.json.format(msgspec.json.encode(report)))
     log(f"saved {config.checkpoint} and {config.out / REPORT_FILE}")
     (config.checkpoint / LOG_FILE).write_text(log.path.read_text(encoding="utf-8"))
@@ -342,7 +374,7 @@ def main(config: TrainConfig, log: Log | None = None) -> Report:
 
 FLAGS = ("train", "dev", "test", "epochs", "batch", "threads", "seed", "lr", "word_dropout",
          "top_lr", "out", "checkpoint", "dropout", "layers", "tune_top",
-         "spell_training")  # fmt: skip
+         "spell_training", "people_repeat")  # fmt: skip
 FLOAT_FLAGS = frozenset({"lr", "word_dropout", "dropout", "top_lr"})
 PATH_FLAGS = frozenset({"out", "checkpoint"})
 

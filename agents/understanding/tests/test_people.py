@@ -8,7 +8,15 @@ from collections.abc import Iterator
 
 import pytest
 
-from agents.understanding.people import WRITERS, PeopleExample, by_writer, load_people
+from agents.understanding.people import (
+    TRAIN_WRITERS,
+    WRITERS,
+    PeopleExample,
+    by_writer,
+    load_people,
+    training_people,
+)
+from agents.understanding.tags import is_punct, words
 from bus import vocab
 from bus.request_messages import (
     INTENTS,
@@ -180,3 +188,33 @@ def test_the_dev_and_test_writers_split_the_people_apart(people):
     assert not set(DEV_WRITERS) & set(TEST_WRITERS)
     assert set(DEV_WRITERS) | set(TEST_WRITERS) == set(WRITERS)
     assert len(golds()) + len(golds(DEV_WRITERS)) == len(people)
+
+
+GUIDE_CHECKS = (
+    test_no_text_is_written_twice,
+    test_every_value_is_in_the_vocabulary,
+    test_labels_follow_the_guide,
+    test_every_said_is_the_persons_own_words,
+    test_a_follow_up_without_its_verb_names_the_turn_before,
+)
+
+
+@pytest.mark.parametrize("check", GUIDE_CHECKS, ids=[c.__name__[5:] for c in GUIDE_CHECKS])
+def test_the_training_writers_are_labelled_by_the_same_guide(check) -> None:
+    check(training_people())
+
+
+def test_the_training_writers_are_apart_from_the_held_out_ones(
+    people: list[PeopleExample],
+) -> None:
+    """Trained-on lines are other people's and never a held-out line again, word for word."""
+    training = training_people()
+    counts = Counter(example.writer for example in training)
+    assert set(counts) == set(TRAIN_WRITERS) and not set(TRAIN_WRITERS) & set(WRITERS)
+    assert min(counts.values()) >= MIN_PER_WRITER, counts
+
+    def plain(text: str) -> str:
+        return " ".join(w for w in words(text) if not is_punct(w))
+
+    held_out = {plain(example.text) for example in people}
+    assert not [e.text for e in training if plain(e.text) in held_out]
