@@ -18,8 +18,11 @@ from profiles.understanding import signature
 
 LABELLED_FILE = "extraction.jsonl"
 HELDOUT_FILE = "extraction_heldout.jsonl"
+TRAINING_FILE = "extraction_train.jsonl"
 # fixed before any score on the file was seen: rules may be mended on dev, never on test
 HELDOUT_WRITERS = {"dev": ("h1", "h3", "h5", "h7"), "test": ("h2", "h4", "h6", "h8")}
+# written later, apart from the rules and from every held-out writer's lines: trained on
+TRAIN_WRITERS: tuple[str, ...] = tuple(f"h{n}" for n in range(9, 15))
 
 
 class Labelled(msgspec.Struct, frozen=True, forbid_unknown_fields=True):
@@ -53,6 +56,18 @@ def heldout_messages(split: str) -> list[Written]:
     decoder = msgspec.json.Decoder(Written)
     items = [decoder.decode(line) for line in text.splitlines() if line.strip()]
     return [item for item in items if item.writer in HELDOUT_WRITERS[split]]
+
+
+def training_messages() -> list[Written]:
+    """The training writers' messages (profiles/data/extraction_train.jsonl, TRAIN_WRITERS):
+    people's phrasing the learned reader trains on beside the generated statements."""
+    text = resources.files("profiles").joinpath("data", TRAINING_FILE).read_text()
+    decoder = msgspec.json.Decoder(Written)
+    items = [decoder.decode(line) for line in text.splitlines() if line.strip()]
+    strangers = {item.writer for item in items} - set(TRAIN_WRITERS)
+    if strangers:
+        raise ValueError(f"{TRAINING_FILE}: writers {sorted(strangers)} not in {TRAIN_WRITERS}")
+    return items
 
 
 @dataclass

@@ -20,9 +20,10 @@ import numpy as np
 import torch
 
 from language.run_log import Log
+from profiles.extraction_align import align
 from profiles.extraction_model import CHECKPOINT, ExtractionConfig, ExtractionModel
-from profiles.extraction_sets import heldout_messages, score_extraction
-from profiles.statements import CLASS_INDEX, TAG_INDEX, generate
+from profiles.extraction_sets import heldout_messages, score_extraction, training_messages
+from profiles.statements import CLASS_INDEX, TAG_INDEX, Statement, generate, words
 
 DATA_SEED = 1  # the generated statements' draw (the batch order has its own seed)
 LOG_FILE = "train.log"
@@ -36,6 +37,8 @@ class TrainConfig:
     batch: int = 64
     lr: float = 2e-3
     word_dropout: float = 0.1  # share of training words whose state is zeroed
+    people_repeat: int = 0  # times each training writer's aligned message is trained on
+    # beside the generated statements (extraction_sets.TRAIN_WRITERS); 0: statements alone
     seed: int = 0
     threads: int = 2
     out: Path = Path("runs/extraction")
@@ -48,6 +51,8 @@ class TrainConfig:
                 raise ValueError(f"bad {name} {getattr(self, name)!r}: at least 1")
         if not 0 < self.lr < 1:
             raise ValueError(f"bad lr {self.lr!r}: within (0, 1)")
+        if self.people_repeat < 0:
+            raise ValueError(f"bad people_repeat {self.people_repeat!r}: 0 or more")
         if not 0 <= self.word_dropout < 1:
             raise ValueError(f"bad word_dropout {self.word_dropout!r}: within [0, 1)")
 
@@ -72,6 +77,20 @@ def _states(encoder, texts: list[list[str]], layers, cache: Path, log: Log) -> l
     cache.mkdir(parents=True, exist_ok=True)
     np.savez(path, states=np.concatenate(out), offsets=offsets)
     return out
+
+
+def people_statements(understanding, log: Log) -> list[Statement]:
+    """The training writers' messages as statements: each label's class and the value spans
+    profiles.extraction_align finds for it; a message whose spans do not decode to its
+    label is left out (its class alone would teach its tags wrong)."""
+    kept: list[Statement] = []
+    messages = training_messages()
+    for item in messages:
+        got = align(item.text, item.ops, understanding.subject_of, understanding.model.knows)
+        if got is not None and got.tags is not None:
+            kept.append(Statement(item.text, words(item.text), got.tags, got.label))
+    log(f"training writers: {len(kept)} of {len(messages)} messages aligned to their labels")
+    return kept
 
 
 def _batch(
@@ -103,6 +122,9 @@ def main(config: TrainConfig, log: Log | None = None) -> dict:
     encoder = TextModel(threads=config.threads)
     statements = generate(config.train, DATA_SEED)
     log(f"generated {len(statements)} statements")
+    understanding = Understanding(encoder)  # its subject reader reads the people's spans
+    people = people_statements(understanding, log) if config.people_repeat else []
+    statements += people * config.people_repeat
     states = _states(encoder, [s.words for s in statements], config.model.layers, config.out, log)
     classes = torch.tensor([CLASS_INDEX[s.label] for s in statements])
     tags = [torch.tensor([TAG_INDEX[t] for t in s.tags]) for s in statements]

@@ -252,7 +252,8 @@ def cmd_train_extraction(args: argparse.Namespace) -> int:
 
     from profiles import extraction_train
 
-    given = {k: getattr(args, k) for k in ("train", "epochs", "batch", "threads", "seed", "lr")}
+    flags = ("train", "epochs", "batch", "threads", "seed", "lr", "people_repeat")
+    given = {k: getattr(args, k) for k in flags}
     given = {k: v for k, v in given.items() if v is not None}
     given |= {k: Path(getattr(args, k)) for k in ("out", "checkpoint") if getattr(args, k)}
     try:
@@ -643,6 +644,11 @@ def build_parser() -> argparse.ArgumentParser:
         p.add_argument(f"--{name}", type=_positive_int, help="(default: TrainConfig's)")
     p.add_argument("--seed", type=int, help="torch and batch-order seed (default 0)")
     p.add_argument("--lr", type=float, help="peak learning rate (default 2e-3)")
+    p.add_argument(
+        "--people-repeat", type=int,
+        help="times each training writer's message (profiles/data/extraction_train.jsonl) is "
+        "trained on beside the statements (default 0: statements alone)",
+    )  # fmt: skip
     p.add_argument("--out", help="log folder (default runs/extraction)")
     p.add_argument("--checkpoint", help="where the weights go (default: the shipped folder)")
     p.set_defaults(func=cmd_train_extraction)
