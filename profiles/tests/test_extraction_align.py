@@ -8,8 +8,12 @@ import pytest
 from language.encoder import shared_model
 from profiles.extraction_align import align, class_of
 from profiles.extraction_model import decode
-from profiles.extraction_sets import TRAIN_WRITERS, heldout_messages, labelled_messages
-from profiles.extraction_sets import training_messages
+from profiles.extraction_sets import (
+    TRAIN_WRITERS,
+    heldout_messages,
+    labelled_messages,
+    training_messages,
+)
 from profiles.statements import CLASSES, words
 from profiles.understanding import Understanding, signature
 
