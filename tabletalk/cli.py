@@ -632,6 +632,11 @@ def build_parser() -> argparse.ArgumentParser:
         "--spell-training", type=int, choices=(0, 1),
         help="1: correct the training messages' typos too; 0 (default): train on them as typed",
     )  # fmt: skip
+    p.add_argument(
+        "--people-repeat", type=int,
+        help="times each training writer's line (agents/understanding/data/people_train.jsonl) "
+        "is trained on beside the generated ones (default 0: the templates alone)",
+    )  # fmt: skip
     p.add_argument("--out", help="cache and log folder (default runs/understanding)")
     p.add_argument("--checkpoint", help="where the weights go (default: the shipped folder)")
     p.set_defaults(func=cmd_train_understanding)
