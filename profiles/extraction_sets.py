@@ -22,7 +22,7 @@ TRAINING_FILE = "extraction_train.jsonl"
 # fixed before any score on the file was seen: rules may be mended on dev, never on test
 HELDOUT_WRITERS = {"dev": ("h1", "h3", "h5", "h7"), "test": ("h2", "h4", "h6", "h8")}
 # written later, apart from the rules and from every held-out writer's lines: trained on
-TRAIN_WRITERS: tuple[str, ...] = tuple(f"h{n}" for n in range(9, 15))
+TRAIN_WRITERS: tuple[str, ...] = tuple(f"h{n}" for n in range(9, 21))
 
 
 class Labelled(msgspec.Struct, frozen=True, forbid_unknown_fields=True):

@@ -122,10 +122,12 @@ def main(config: TrainConfig, log: Log | None = None) -> dict:
     encoder = TextModel(threads=config.threads)
     statements = generate(config.train, DATA_SEED)
     log(f"generated {len(statements)} statements")
-    understanding = Understanding(encoder)  # its subject reader reads the people's spans
-    people = people_statements(understanding, log) if config.people_repeat else []
-    statements += people * config.people_repeat
     states = _states(encoder, [s.words for s in statements], config.model.layers, config.out, log)
+    if config.people_repeat:  # encoded once, trained on people_repeat times
+        people = people_statements(Understanding(encoder, learned=None), log)
+        said = _states(encoder, [s.words for s in people], config.model.layers, config.out, log)
+        statements += people * config.people_repeat
+        states += said * config.people_repeat
     classes = torch.tensor([CLASS_INDEX[s.label] for s in statements])
     tags = [torch.tensor([TAG_INDEX[t] for t in s.tags]) for s in statements]
     dev = heldout_messages("dev")
