@@ -35,25 +35,27 @@ def test_most_training_writers_lines_align() -> None:
     assert len(aligned) / len(lines) >= MIN_PEOPLE_ALIGNED
 
 
+def _instruction(text: str, actions: str) -> Request:
+    """A labelled instruction, its actions written as JSON."""
+    document = f'{{"text": "{text}", "intent": "instruction", "actions": {actions}}}'
+    return msgspec.json.decode(document.encode(), type=Request)
+
+
 def test_the_same_words_twice_are_two_spans_and_punctuation_is_skipped() -> None:
     """ "red on red": the target's said is found after the subject's, not on top of it."""
-    text = "red, on red!"
-    request = msgspec.json.decode(
-        b'{"text": "red, on red!", "intent": "instruction", "actions": [{"verb": "stack", '
-        b'"said": "red on red", "subject": {"said": "red", "color": "red"}, '
-        b'"target": {"object": {"said": "red", "color": "red"}}}]}',
-        type=Request,
+    request = _instruction(
+        "red, on red!",
+        '[{"verb": "stack", "said": "red on red", "subject": {"said": "red", "color": "red"}, '
+        '"target": {"object": {"said": "red", "color": "red"}}}]',
     )
-    assert align(text, request) == ["B-SUBJ", "O", "O", "B-DEST", "O"]
+    assert align(request.text, request) == ["B-SUBJ", "O", "O", "B-DEST", "O"]
 
 
 def test_a_label_no_tags_can_say_is_not_aligned() -> None:
     """A colour the words do not name ("read" for red, as dictated) decodes to no colour."""
-    text = "pick up the read block"
-    request = msgspec.json.decode(
-        b'{"text": "pick up the read block", "intent": "instruction", "actions": [{"verb": '
-        b'"pick", "said": "pick up the read block", "subject": {"said": "the read block", '
-        b'"color": "red", "shape": "block"}}]}',
-        type=Request,
+    request = _instruction(
+        "pick up the read block",
+        '[{"verb": "pick", "said": "pick up the read block", "subject": {"said": '
+        '"the read block", "color": "red", "shape": "block"}}]',
     )
-    assert align(text, request) is None
+    assert align(request.text, request) is None
