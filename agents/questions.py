@@ -120,8 +120,25 @@ def answer(text: str, obs: Observation, model: Callable[[str, Observation], str]
         return Answer(f"I can't see {phrase} on the table.", False)
     if kind == "where":
         return _where(obs, g.unique)
-    question = MODEL_FAMILIES[kind].format(e=g.unique.entity)
-    return Answer(model(question, obs), True, question)
+    return _ask_model(kind, g.unique, obs, model)
+
+
+def _ask_model(
+    kind: str, o: ObjectState, obs: Observation, model: Callable[[str, Observation], str]
+) -> Answer:
+    """The model's answer in its own family; a colour it answers that the observation
+    contradicts is not passed on as fact: the observation's colour is, and the reply names
+    what the model said."""
+    question = MODEL_FAMILIES[kind].format(e=o.entity)
+    said = model(question, obs)
+    if kind != "color" or not o.color or said.strip(" .!").lower() == o.color:
+        return Answer(said, True, question)
+    return Answer(
+        _sentence(f"{describe(o)} is {o.color}, from the simulator's observation (the model "
+                  f"answered \"{said.strip()}\", which the observation contradicts)."),
+        False,
+        question,
+    )  # fmt: skip
 
 
 # --- a structured question (bus.request_messages.Question), as the understanding step writes it
@@ -171,8 +188,7 @@ def answer_question(
             return Answer(_sentence(f"{describe(o)} is on the table itself."), False)
         below = W.by_id(obs, o.resting_on)
         return Answer(_sentence(f"{describe(o)} is on {describe(below)}."), False)
-    question = MODEL_FAMILIES[q.kind].format(e=o.entity)
-    return Answer(model(question, obs), True, question)
+    return _ask_model(q.kind, o, obs, model)
 
 
 def _nearest(q: Question, obs: Observation, last: int | None) -> Answer:

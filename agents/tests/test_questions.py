@@ -149,3 +149,16 @@ def test_distance_questions_go_the_way_asked_and_never_name_their_anchor(
     assert result.text.startswith("The ") and f"({want.entity})" in result.text.split(" is ")[0]
     if anchor is not None:
         assert a.entity not in result.text.split(" is ")[0], result.text
+
+
+def test_a_colour_the_observation_contradicts_is_not_passed_on_as_fact(obs):
+    """The model answering its colour family wrongly ("Green" for a red bar, seen in the
+    running graph with a cylinder stacked on the bar): the reply is the observation's."""
+    cylinder = next(o for o in obs.objects if o.shape == "cylinder")
+    wrong = next(c for c in BLOCK_COLORS if c != cylinder.color)
+    colour = answer("what colour is the cylinder?", obs, lambda question, seen: wrong.title())
+    assert not colour.by_model and colour.question == f"What colour is {cylinder.entity}?"
+    assert f"is {cylinder.color}, from the simulator's observation" in colour.text
+    assert f'the model answered "{wrong.title()}"' in colour.text
+    agreed = answer("what colour is the cylinder?", obs, lambda q, seen: cylinder.color.title())
+    assert agreed.by_model and agreed.text == cylinder.color.title()

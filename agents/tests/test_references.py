@@ -106,4 +106,6 @@ def test_scene_questions_are_answered_from_the_observation(obs, model):
     assert ask("other", ObjectRef(color="red")).text == CANNOT_TELL
     assert ask("which", ObjectRef(color="red", said="the red one")).clarify.startswith("Which")
     colour = ask("color", ObjectRef(shape="cylinder", said="the cylinder"))
-    assert colour.by_model and colour.question == "What colour is <obj_2>?"
+    assert colour.question == "What colour is <obj_2>?"  # the model is asked in its family;
+    # what reaches the person is blue, the model's answer where it agrees, else the scene's
+    assert colour.text.lower() == "blue" if colour.by_model else " is blue, " in colour.text
