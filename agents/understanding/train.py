@@ -1,7 +1,9 @@
 """Train the understanding heads: `python -m agents.understanding.train --help`.
 
-Generated utterances of the TRAIN template families are encoded once (frozen MiniLM word
-states, cached as fp16 under runs/understanding/), the heads train on them, the epoch is
+Generated utterances of the TRAIN template families, and with ``--people-repeat N`` the
+training writers' lines (people.TRAIN_WRITERS, tagged by align.py) N times each, are encoded
+once (frozen MiniLM word states, cached as fp16 under runs/understanding/), the heads train
+on them, the epoch is
 picked on the DEV families, and the report is on the TEST families (never seen in training
 or tuning) and on the people's utterances by the test writers (the dev writers' are reported
 beside, to choose between runs), beside today's rules on the same messages. The best
