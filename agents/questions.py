@@ -17,6 +17,7 @@ from agents.references import PERSON_REGION, resolve
 from bus.request_messages import ObjectRef, Question, Request
 from bus.sim_messages import ObjectState, Observation
 from tasks import world_view as W
+from tasks.mobile import pickable
 
 COLOUR_Q = re.compile(r"^what colou?r is (?P<x>.+?)\??$")
 PICKABLE_Q = re.compile(
@@ -123,19 +124,43 @@ def answer(text: str, obs: Observation, model: Callable[[str, Observation], str]
     return _ask_model(kind, g.unique, obs, model)
 
 
+def _observed(kind: str, o: ObjectState, obs: Observation) -> str | None:
+    """What the observation itself says to a model-family question, where it says it: the
+    object's colour; whether it can be picked now (the grasp is free and nothing is on it,
+    what the affordance family was trained against)."""
+    if kind == "color":
+        return o.color or None
+    if kind == "pickable":
+        return "yes" if pickable(obs, o.id) else "no"
+    return None
+
+
+def _why_not_pickable(o: ObjectState, obs: Observation) -> str:
+    held = W.held(obs)
+    if held is not None:
+        return f"I'm holding {describe(W.by_id(obs, held))}"
+    return f"{listed(W.on_top_of(obs, o.id))} is on it"
+
+
 def _ask_model(
     kind: str, o: ObjectState, obs: Observation, model: Callable[[str, Observation], str]
 ) -> Answer:
-    """The model's answer in its own family; a colour it answers that the observation
-    contradicts is not passed on as fact: the observation's colour is, and the reply names
-    what the model said."""
+    """The model's answer in its own family; an answer the observation contradicts is not
+    passed on as fact: the observation's is, and the reply names what the model said."""
     question = MODEL_FAMILIES[kind].format(e=o.entity)
     said = model(question, obs)
-    if kind != "color" or not o.color or said.strip(" .!").lower() == o.color:
+    seen = _observed(kind, o, obs)
+    if seen is None or said.strip(" .!").lower() == seen:
         return Answer(said, True, question)
+    if kind == "color":
+        fact = f"{describe(o)} is {o.color}"
+    elif seen == "yes":
+        fact = f"yes: nothing is on {describe(o)} and my gripper is free"
+    else:
+        fact = f"no: {_why_not_pickable(o, obs)}"
     return Answer(
-        _sentence(f"{describe(o)} is {o.color}, from the simulator's observation (the model "
-                  f"answered \"{said.strip()}\", which the observation contradicts)."),
+        _sentence(f"{fact}, from the simulator's observation (the model answered "
+                  f"\"{said.strip()}\", which the observation contradicts)."),
         False,
         question,
     )  # fmt: skip

@@ -109,3 +109,21 @@ def test_scene_questions_are_answered_from_the_observation(obs, model):
     assert colour.question == "What colour is <obj_2>?"  # the model is asked in its family;
     # what reaches the person is blue, the model's answer where it agrees, else the scene's
     assert colour.text.lower() == "blue" if colour.by_model else " is blue, " in colour.text
+
+
+def test_a_pick_the_observation_decides_is_answered_from_it(obs):
+    """The affordance family's answer is checked as its training labels were made (the
+    grasp free, nothing on the object): a contradicted yes or no is not passed on."""
+
+    def ask(said: ObjectRef, model_says: str):
+        question = Question(kind="pickable", object=said)
+        return answer_question(question, obs, lambda q, seen: model_says, None)
+
+    big_red = ObjectRef(color="red", size="large", said="the big red cube")
+    blocked = ask(big_red, "yes")
+    assert not blocked.by_model and blocked.text.startswith("No: the red cube (<obj_4>) is on it")
+    assert 'the model answered "yes"' in blocked.text
+    bar = ObjectRef(shape="bar", said="the bar")
+    assert ask(bar, "no").text.startswith("Yes: nothing is on the big green bar")
+    agreed = ask(bar, "yes")
+    assert agreed.by_model and agreed.text == "yes"
