@@ -39,12 +39,17 @@ class Written(Labelled, frozen=True, forbid_unknown_fields=True):
     writer: str
 
 
+def _read_lines(file: str, kind: type[Labelled]) -> list:
+    """One message a line of profiles/data/``file``, decoded as ``kind``."""
+    text = resources.files("profiles").joinpath("data", file).read_text()
+    decoder = msgspec.json.Decoder(kind)
+    return [decoder.decode(line) for line in text.splitlines() if line.strip()]
+
+
 def labelled_messages() -> list[Labelled]:
     """The shipped labelled set (profiles/data/extraction.jsonl), one message a line: the
     set the rules were written against, so not a measure of generalisation."""
-    text = resources.files("profiles").joinpath("data", LABELLED_FILE).read_text()
-    decoder = msgspec.json.Decoder(Labelled)
-    return [decoder.decode(line) for line in text.splitlines() if line.strip()]
+    return _read_lines(LABELLED_FILE, Labelled)
 
 
 def heldout_messages(split: str) -> list[Written]:
@@ -52,18 +57,14 @@ def heldout_messages(split: str) -> list[Written]:
     apart from the rules by eight writers of different habits; see HELDOUT_WRITERS)."""
     if split not in HELDOUT_WRITERS:
         raise ValueError(f"bad split {split!r}: use one of {', '.join(HELDOUT_WRITERS)}")
-    text = resources.files("profiles").joinpath("data", HELDOUT_FILE).read_text()
-    decoder = msgspec.json.Decoder(Written)
-    items = [decoder.decode(line) for line in text.splitlines() if line.strip()]
+    items = _read_lines(HELDOUT_FILE, Written)
     return [item for item in items if item.writer in HELDOUT_WRITERS[split]]
 
 
 def training_messages() -> list[Written]:
     """The training writers' messages (profiles/data/extraction_train.jsonl, TRAIN_WRITERS):
     people's phrasing the learned reader trains on beside the generated statements."""
-    text = resources.files("profiles").joinpath("data", TRAINING_FILE).read_text()
-    decoder = msgspec.json.Decoder(Written)
-    items = [decoder.decode(line) for line in text.splitlines() if line.strip()]
+    items = _read_lines(TRAINING_FILE, Written)
     strangers = {item.writer for item in items} - set(TRAIN_WRITERS)
     if strangers:
         raise ValueError(f"{TRAINING_FILE}: writers {sorted(strangers)} not in {TRAIN_WRITERS}")

@@ -12,15 +12,16 @@ from __future__ import annotations
 
 from collections.abc import Iterator
 from dataclasses import dataclass
+from functools import cache
 
-from agents.understanding.decode import decode
+from agents.understanding.decode import FRONTED_PRONOUNS, decode
 from agents.understanding.evaluate import same_request
 from agents.understanding.lexicon import lexicon, region
 from agents.understanding.tags import OUTSIDE, is_punct, words
 from bus.request_messages import Action, ObjectRef, Request
 
 PREPOSITIONS = frozenset({"in", "into", "to", "on", "onto", "at", "towards", "toward", "over"})
-MAX_CANDIDATES = 64  # tag sequences tried per message before giving up
+CANDIDATES = 16  # tag sequences tried per message: every mix of _action's four choices
 
 
 @dataclass(frozen=True)
@@ -69,11 +70,22 @@ class _Tags:
         return True
 
 
+@cache
+def _relation_words() -> frozenset[str]:
+    return frozenset(w for kind in lexicon().relations.values() for p in kind for w in p.split())
+
+
+@cache
+def _pronouns() -> frozenset[str]:
+    """The one-word pronouns a fronted object's action refers to it by ("it", "em")."""
+    plural = {p for p in lexicon().plural_pronouns if " " not in p}
+    return FRONTED_PRONOUNS | plural
+
+
 def _relation_start(ws: list[str], head: int, anchor: int) -> Iterator[int]:
     """Where a relation's words may begin between an object's first word and its anchor:
-    the word after a noun-like word first, then every other split."""
-    relation_words = {w for kind in lexicon().relations.values() for p in kind for w in p.split()}
-    order = [k for k in range(head + 1, anchor) if ws[k] in relation_words]
+    at a relation word of the lexicon first, then at every other word."""
+    order = [k for k in range(head + 1, anchor) if ws[k] in _relation_words()]
     order += [k for k in range(head + 1, anchor) if k not in order]
     yield from order
 
@@ -146,7 +158,7 @@ def _action(t: _Tags, ws: list[str], action: Action, choice: int, lo: int) -> in
         if subject is None:  # a fronted phrase outside the action: its pronoun is in it
             _object(t, ws, "SUBJ", action.subject, 0, len(ws), choice % 2)
             pronoun = next(
-                (i for i in range(a_lo, a_hi) if ws[i] in ("it", "that", "this", "em", "them")),
+                (i for i in range(a_lo, a_hi) if ws[i] in _pronouns()),
                 None,
             )
             if pronoun is not None:
@@ -206,24 +218,18 @@ def _candidate(ws: list[str], request: Request, choice: int) -> list[str]:
     return t.tags
 
 
-def align(
-    text: str, request: Request, follows_turn: bool = False,
-    model_tags: list[str] | None = None,
-) -> list[str] | None:  # fmt: skip
+def align(text: str, request: Request, follows_turn: bool = False) -> list[str] | None:
     """Tags for ``text`` that decode to ``request``, or None where none found does.
 
-    ``follows_turn``: the message takes its verb from the turn before (it has a context);
-    ``model_tags`` (a tagger's reading) is tried after the said-derived candidates."""
+    ``follows_turn``: the message takes its verb from the turn before (it has a context)."""
     ws = words(text)
     kind = request.question.kind if request.question else None
     previous = request.actions[0].verb if request.actions and follows_turn else None
     seen: set[tuple[str, ...]] = set()
-    candidates = (_candidate(ws, request, c) for c in range(16))
-    for tags in (*candidates, *([model_tags] if model_tags else [])):
-        key = tuple(tags)
-        if key in seen or len(seen) >= MAX_CANDIDATES:
+    for tags in (_candidate(ws, request, c) for c in range(CANDIDATES)):
+        if tuple(tags) in seen:
             continue
-        seen.add(key)
+        seen.add(tuple(tags))
         for verb in dict.fromkeys((None, previous)):
             got = decode(ws, tags, request.intent, kind, text, verb)
             if same_request(got, request):

@@ -166,10 +166,9 @@ class _ActionDraft:
             verb = IMPLICIT_ONTO_OBJECT_VERB if onto_object else IMPLICIT_VERB
         if verb == GIVE and target is None:
             target = Target(person=True)
+        # on a receptacle is into it: "apple in bin", "stick it on the tray"
         if verb == IMPLICIT_ONTO_OBJECT_VERB and target and _is_receptacle(target.object):
-            verb = (
-                IMPLICIT_VERB  # on a receptacle is into it: "apple in bin", "stick it on the tray"
-            )
+            verb = IMPLICIT_VERB
         return Action(
             verb=verb,  # type: ignore[arg-type]
             subject=self.subject,
