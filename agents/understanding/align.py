@@ -21,7 +21,17 @@ from agents.understanding.tags import OUTSIDE, is_punct, words
 from bus.request_messages import Action, ObjectRef, Request
 
 PREPOSITIONS = frozenset({"in", "into", "to", "on", "onto", "at", "towards", "toward", "over"})
-CANDIDATES = 16  # tag sequences tried per message: every mix of _action's four choices
+CANDIDATES = 32  # tag sequences tried per message: every mix of _action's five choices
+# Phrases that open an action's words without being its verb: "same with the green one",
+# "now the lemon too", "do the same for the pear", "not there, on the tray". The generator
+# leaves them untagged (the verb is the turn before's, or implied); a verb tag on them would
+# teach the tagger a verb the words do not say.
+FOLLOW_UP_OPENERS = (
+    "do the same thing", "do the same", "the same", "same thing", "same", "repeat that",
+    "repeat", "do that", "do it", "again", "likewise", "once more", "one more time",
+    "copy that", "mirror that", "as well", "too", "also", "no", "not", "there", "with",
+    "w", "for", "on", "in",
+)  # fmt: skip
 
 
 @dataclass(frozen=True)
@@ -73,6 +83,29 @@ class _Tags:
 @cache
 def _relation_words() -> frozenset[str]:
     return frozenset(w for kind in lexicon().relations.values() for p in kind for w in p.split())
+
+
+@cache
+def _openers() -> tuple[tuple[str, ...], ...]:
+    """FOLLOW_UP_OPENERS and the lexicon's connectives, fillers, greetings and hedges, as
+    word tuples, longest first."""
+    lex = lexicon()
+    phrases = {*FOLLOW_UP_OPENERS, *lex.then, *lex.fillers, *lex.greetings, *lex.hedges}
+    said = {tuple(w for w in p.split() if not is_punct(w)) for p in phrases}
+    return tuple(sorted(said - {()}, key=lambda p: -len(p)))
+
+
+def _past_opener(t: _Tags, ws: list[str], k: int, hi: int) -> int:
+    """Where the free words from ``k`` stop being punctuation or an opener phrase."""
+    while k < hi and t.tags[k] == OUTSIDE:
+        if is_punct(ws[k]):
+            k += 1
+            continue
+        n = next((len(p) for p in _openers() if tuple(ws[k : k + len(p)]) == p), 0)
+        if n == 0 or not t.free(k, k + n):
+            break
+        k += n
+    return k
 
 
 @cache
@@ -187,12 +220,27 @@ def _action(t: _Tags, ws: list[str], action: Action, choice: int, lo: int) -> in
         _phrase(t, ws, "PERSON", ["over to me", "to me", "me"], a_lo, a_hi)
     first = _first_free(t, a_lo, a_hi)
     if where is not None and first == a_lo:
-        end = a_lo + 1
-        whole = choice // 8 % 2 or (action.subject is None and action.target is None)
-        while whole and end < a_hi and t.tags[end] == OUTSIDE:
-            end += 1
-        t.mark(f"V.{action.verb}", a_lo, end)
+        start = _verb_start(t, ws, a_lo, a_hi, past_follow_up=not choice // 16 % 2)
+        if start is not None:
+            end = start + 1
+            whole = choice // 8 % 2 or (action.subject is None and action.target is None)
+            while whole and end < a_hi and t.tags[end] == OUTSIDE:
+                end += 1
+            t.mark(f"V.{action.verb}", start, end)
     return a_hi if where else lo
+
+
+def _verb_start(t: _Tags, ws: list[str], lo: int, hi: int, past_follow_up: bool) -> int | None:
+    """Where an action's verb tag starts: its first word, unless its words open with an
+    opener (_openers); then (``past_follow_up``) the first free word after them ("now | put
+    it in the box"), none where a span follows them ("same with | the green one"), or no
+    verb at all."""
+    k = _past_opener(t, ws, lo, hi)
+    if k == lo:
+        return lo
+    if not past_follow_up:
+        return None
+    return k if k < hi and t.tags[k] == OUTSIDE else None
 
 
 def _candidate(ws: list[str], request: Request, choice: int) -> list[str]:

@@ -259,8 +259,11 @@ def object_ref(role: str, ws: list[str]) -> ObjectRef:
     if entity is not None:
         return ObjectRef(said=join_words(ws), entity=entity)
     fields: dict[str, object] = {}
-    every = False
+    every = headed = False
     for kind, value in _resolve(_features([canonical(w) for w in ws if not is_punct(w)]), role):
+        if kind == "pronoun" and headed:
+            continue  # "the cube that is by the bowl": a relative pronoun, not a reference
+        headed = headed or kind in HEAD_KINDS
         every = every or kind in PLURAL_KINDS
         field = kind.removesuffix("_plural")
         if kind == "plural_pronoun":

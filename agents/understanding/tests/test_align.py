@@ -12,7 +12,7 @@ from agents.understanding.generator import generate
 from agents.understanding.people import training_people
 from bus.request_messages import Request
 
-MIN_GENERATED_ALIGNED = 0.99  # measured 0.9967 on 3,000 train-family messages
+MIN_GENERATED_ALIGNED = 0.99  # measured 0.997 (2,991) on 3,000 train-family messages
 MIN_PEOPLE_ALIGNED = 0.9  # measured 1,302 of 1,354 (0.9616) training writers' lines
 
 
@@ -59,3 +59,26 @@ def test_a_label_no_tags_can_say_is_not_aligned() -> None:
         '"the read block", "color": "red", "shape": "block"}}]',
     )
     assert align(request.text, request) is None
+
+
+def test_a_follow_up_opener_is_not_tagged_as_the_verb_it_takes_from_the_turn_before() -> None:
+    """ "same with the grey bar" after a push: the verb is the turn before's, as the
+    generator's follow-up families leave it; no word of the message says "push"."""
+    request = _instruction(
+        "same with the grey bar",
+        '[{"verb": "push", "said": "same with the grey bar", "subject": {"said": '
+        '"the grey bar", "color": "gray", "shape": "bar"}}]',
+    )
+    tags = align(request.text, request, follows_turn=True)
+    assert tags == ["O", "O", "B-SUBJ", "I-SUBJ", "I-SUBJ"]
+
+
+def test_a_verb_after_an_opener_is_tagged_where_it_is_said() -> None:
+    """ "now put it in the box": "now" opens the action, "put" is its verb."""
+    request = _instruction(
+        "now put it in the box",
+        '[{"verb": "place", "said": "now put it in the box", "subject": {"said": "it", '
+        '"pronoun": "it"}, "target": {"object": {"said": "the box", "receptacle": "box"}}}]',
+    )
+    tags = align(request.text, request)
+    assert tags == ["O", "B-V.place", "B-SUBJ", "O", "B-DEST", "I-DEST"]

@@ -283,3 +283,29 @@ def test_a_span_of_symbols_alone_is_no_object() -> None:
     ws = words(text)
     request = decode(ws, ["B-SUBJ", "O", "O"], "instruction", None, text)
     assert request.actions == []  # not an action on an object described by nothing
+
+
+def test_that_after_its_noun_is_a_relative_pronoun_not_a_reference() -> None:
+    """ "the cube that is next to the bowl": "that" opens what describes the cube; it does
+    not point back at an earlier object as "that one" or "move that" do."""
+    text = "move the cube that is next to the bowl onto the tray"
+    ws, tags = _tagged(
+        text,
+        [
+            ("move", "V.place"),
+            ("the cube that", "SUBJ"),
+            ("is", "O"),
+            ("next to", "REL.next_to"),
+            ("the bowl", "ANCHOR"),
+            ("onto", "O"),
+            ("the tray", "DEST"),
+        ],
+    )
+    (action,) = decode(ws, tags, "instruction", None, text).actions
+    assert action.subject is not None
+    assert action.subject.shape == "cube" and action.subject.pronoun is None
+    assert action.subject.relation is not None and action.subject.relation.kind == "next_to"
+    (that,) = decode(
+        ["move", "that"], ["B-V.place", "B-SUBJ"], "instruction", None, "move that"
+    ).actions
+    assert that.subject is not None and that.subject.pronoun == "that"
