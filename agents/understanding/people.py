@@ -23,10 +23,10 @@ WRITERS: tuple[str, ...] = tuple(f"w{n}" for n in range(1, 11))  # held out: dev
 # casual; a chatty engineer), so that choosing on dev sees more than terse and polite.
 DEV_WRITERS: tuple[str, ...] = ("w1", "w2", "w9", "w10")
 TEST_WRITERS: tuple[str, ...] = tuple(f"w{n}" for n in range(3, 9))
-# Writers w11..w24 (people_train.jsonl) are trained on: fourteen more people, written later and
+# Writers w11..w32 (people_train.jsonl) are trained on: twenty-two more people, written later and
 # apart from every held-out writer's lines, so that the tagger meets people's language and
 # not only the templates'. No line of theirs is in the dev or test writers' file.
-TRAIN_WRITERS: tuple[str, ...] = tuple(f"w{n}" for n in range(11, 25))
+TRAIN_WRITERS: tuple[str, ...] = tuple(f"w{n}" for n in range(11, 33))
 
 
 class PeopleExample(msgspec.Struct, forbid_unknown_fields=True, frozen=True, kw_only=True):

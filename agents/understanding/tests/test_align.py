@@ -13,7 +13,7 @@ from agents.understanding.people import training_people
 from bus.request_messages import Request
 
 MIN_GENERATED_ALIGNED = 0.99  # measured 0.997 (2,991) on 3,000 train-family messages
-MIN_PEOPLE_ALIGNED = 0.9  # measured 1,302 of 1,354 (0.9616) training writers' lines
+MIN_PEOPLE_ALIGNED = 0.9  # measured 2,013 of 2,092 (0.9622) training writers' lines
 
 
 def test_generated_labels_align_to_tags_that_decode_to_them() -> None:
