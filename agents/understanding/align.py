@@ -16,7 +16,7 @@ from functools import cache
 
 from agents.understanding.decode import FRONTED_PRONOUNS, decode
 from agents.understanding.evaluate import same_request
-from agents.understanding.lexicon import lexicon, region
+from agents.understanding.lexicon import lexicon, past_phrases, region
 from agents.understanding.tags import OUTSIDE, is_punct, words
 from bus.request_messages import Action, ObjectRef, Request
 
@@ -86,26 +86,19 @@ def _relation_words() -> frozenset[str]:
 
 
 @cache
-def _openers() -> tuple[tuple[str, ...], ...]:
+def _openers() -> frozenset[tuple[str, ...]]:
     """FOLLOW_UP_OPENERS and the lexicon's connectives, fillers, greetings and hedges, as
-    word tuples, longest first."""
+    word tuples."""
     lex = lexicon()
     phrases = {*FOLLOW_UP_OPENERS, *lex.then, *lex.fillers, *lex.greetings, *lex.hedges}
-    said = {tuple(w for w in p.split() if not is_punct(w)) for p in phrases}
-    return tuple(sorted(said - {()}, key=lambda p: -len(p)))
+    return frozenset(tuple(w for w in p.split() if not is_punct(w)) for p in phrases) - {()}
 
 
 def _past_opener(t: _Tags, ws: list[str], k: int, hi: int) -> int:
-    """Where the free words from ``k`` stop being punctuation or an opener phrase."""
-    while k < hi and t.tags[k] == OUTSIDE:
-        if is_punct(ws[k]):
-            k += 1
-            continue
-        n = next((len(p) for p in _openers() if tuple(ws[k : k + len(p)]) == p), 0)
-        if n == 0 or not t.free(k, k + n):
-            break
-        k += n
-    return k
+    """Where the free words from ``k`` (up to ``hi`` or the first tagged word) stop being
+    punctuation or an opener phrase."""
+    free_end = next((i for i in range(k, hi) if t.tags[i] != OUTSIDE), hi)
+    return past_phrases(ws[:free_end], k, _openers())
 
 
 @cache
@@ -275,9 +268,10 @@ def align(text: str, request: Request, follows_turn: bool = False) -> list[str] 
     previous = request.actions[0].verb if request.actions and follows_turn else None
     seen: set[tuple[str, ...]] = set()
     for tags in (_candidate(ws, request, c) for c in range(CANDIDATES)):
-        if tuple(tags) in seen:
+        key = tuple(tags)
+        if key in seen:
             continue
-        seen.add(tuple(tags))
+        seen.add(key)
         for verb in dict.fromkeys((None, previous)):
             got = decode(ws, tags, request.intent, kind, text, verb)
             if same_request(got, request):

@@ -298,20 +298,26 @@ def _leading_noise() -> frozenset[tuple[str, ...]]:
     return frozenset(tuple(w for w in p.split() if not is_punct(w)) for p in leading)
 
 
-def without_leading_noise(ws: list[str]) -> int:
-    """Where a message starts after its greeting, fillers and punctuation ("hey, um what
-    ..."): the index of its first word that says something."""
-    noise = _leading_noise()
-    i = 0
+def past_phrases(ws: list[str], start: int, phrases: frozenset[tuple[str, ...]]) -> int:
+    """Where ``ws`` from ``start`` stops being punctuation or one of ``phrases`` (word
+    tuples without punctuation, the longest matched first)."""
+    longest = max(map(len, phrases), default=0)
+    i = start
     while i < len(ws):
         if is_punct(ws[i]):
             i += 1
             continue
-        n = next((n for n in (3, 2, 1) if tuple(ws[i : i + n]) in noise), 0)  # longest first
+        n = next((n for n in range(longest, 0, -1) if tuple(ws[i : i + n]) in phrases), 0)
         if not n:
             break
         i += n
     return i
+
+
+def without_leading_noise(ws: list[str]) -> int:
+    """Where a message starts after its greeting, fillers and punctuation ("hey, um what
+    ..."): the index of its first word that says something."""
+    return past_phrases(ws, 0, _leading_noise())
 
 
 def normalise(role: str, ws: list[str]) -> ObjectRef | str | None:

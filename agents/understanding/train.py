@@ -3,11 +3,11 @@
 Generated utterances of the TRAIN template families, and with ``--people-repeat N`` the
 training writers' lines (people.TRAIN_WRITERS, tagged by align.py) N times each, are encoded
 once (frozen MiniLM word states, cached as fp16 under runs/understanding/), the heads train
-on them, the epoch is
-picked on the DEV families, and the report is on the TEST families (never seen in training
-or tuning) and on the people's utterances by the test writers (the dev writers' are reported
-beside, to choose between runs), beside today's rules on the same messages. The best
-epoch's weights are written to agents/understanding/checkpoint/ with the training log.
+on them, the epoch is picked on the DEV families, and the report is on the TEST families
+(never seen in training or tuning) and on the people's utterances by the test writers (the
+dev writers' are reported beside, to choose between runs), beside today's rules on the same
+messages. The best epoch's weights are written to agents/understanding/checkpoint/ with the
+training log.
 """
 
 from __future__ import annotations
