@@ -248,7 +248,7 @@ class Conversation:
             "profile": lambda: self._profile(turn),
             "why": lambda: self._why(turn),
             "question": lambda: self._question(turn, message, request),
-            "correction": lambda: self._correction(turn, message),
+            "correction": lambda: self._correction(turn, message, request),
             "instruction": lambda: self._instruction(turn, message, request),
             "undo": lambda: self._undo(turn, message),
         }[intent]
@@ -405,8 +405,15 @@ class Conversation:
         obs = self._scene(turn, message)
         self._plan_and_run(turn, message, request, obs, self._context())
 
-    def _correction(self, turn: Turn, message: ChatMessage) -> None:
+    def _correction(self, turn: Turn, message: ChatMessage, request: Request) -> None:
+        """A correction that states a standing rule ("no, reds go bottom right") updates the
+        profile and redoes the last job under it; one that only says what to do now ("no,
+        put it in the bin instead") is done as said, its object the last one moved where it
+        names none."""
         dry = self.profiles.apply(message.text, dry_run=True)
+        if not dry.operations and request.actions:
+            self._instruction(turn, message, request)
+            return
         if not dry.operations:
             turn.say('Sorry, I didn\'t get what to change. Say it like "no, reds go bottom right".')
             return

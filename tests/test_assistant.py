@@ -209,6 +209,18 @@ def test_a_correction_updates_the_profile_and_the_redo_satisfies_it(session, sta
     assert placements == [{"region": "bottom_right"}]
 
 
+def test_a_one_off_correction_is_done_as_said_and_stores_no_rule(session, stack):
+    obs = reset(session, ONE_RED)
+    red = by_color(obs, "red")
+    with ChatClient(session, "cy2") as chat:
+        chat.ask("put the red block in the top left corner", TURN_S)
+        summary = chat.ask("no, put it in the bottom right instead", TURN_S)
+    assert summary.intent == "correction", summary.reply
+    assert PlaceGoal(red, "bottom_right").holds(SimClient(session, "sim").state()), summary.reply
+    shown = stack.procs.run("profile", "show", "--user", "cy2", "--json")
+    assert [p for p in json.loads(shown.stdout)["preferences"] if p["kind"] == "placement"] == []
+
+
 def test_confirmation_policy_and_brevity_are_honoured(session):
     obs = reset(session, ONE_RED)
     red, blue = by_color(obs, "red"), by_color(obs, "blue")
