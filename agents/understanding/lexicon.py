@@ -192,16 +192,22 @@ def canonical(word: str) -> str:
 
 
 def _features(ws: list[str]) -> list[Feature]:
-    """The features of an object span's words, longest phrase first, left to right."""
+    """The features of an object span's words, longest phrase first, left to right. A name
+    right before another name modifies it, so the second is the object ("rubber ducky" is
+    the duck, "pencil eraser" the eraser): English compounds are head-final."""
     table = _object_phrases()
     found: list[Feature] = []
-    i = 0
+    i = ended = 0
     while i < len(ws):
         for n in range(min(MAX_PHRASE_WORDS, len(ws) - i), 0, -1):
             features = table.get(tuple(ws[i : i + n]))
             if features is not None:
-                found.append(features[0] if len(features) == 1 else ("ambiguous", features))
+                feature = features[0] if len(features) == 1 else ("ambiguous", features)
+                if feature[0] == "name" and found and found[-1][0] == "name" and ended == i:
+                    found.pop()
+                found.append(feature)
                 i += n
+                ended = i
                 break
         else:
             i += 1

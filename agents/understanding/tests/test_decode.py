@@ -309,3 +309,16 @@ def test_that_after_its_noun_is_a_relative_pronoun_not_a_reference() -> None:
         ["move", "that"], ["B-V.place", "B-SUBJ"], "instruction", None, "move that"
     ).actions
     assert that.subject is not None and that.subject.pronoun == "that"
+
+
+def test_a_name_before_a_name_modifies_it() -> None:
+    """English compounds are head-final: "rubber" alone is an eraser, but a "rubber ducky"
+    is a duck and a "pencil eraser" an eraser; two names apart stay the first's."""
+    for said, name in (("rubber ducky", "rubber duck"), ("pencil eraser", "eraser"),
+                       ("rubber", "eraser")):  # fmt: skip
+        text = f"put the {said} in the bin"
+        ws, tags = _tagged(
+            text, [("put", "V.place"), (f"the {said}", "SUBJ"), ("in", "O"), ("the bin", "DEST")]
+        )
+        (action,) = decode(ws, tags, "instruction", None, text).actions
+        assert action.subject is not None and action.subject.name == name, said
