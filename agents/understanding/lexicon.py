@@ -21,6 +21,11 @@ from language.spelling import Speller
 LEXICON_PATH = Path(__file__).parent / "data" / "lexicon.json"
 MAX_PHRASE_WORDS = 5
 MIN_FUZZY_LENGTH = 4  # shorter words are too easily one edit from another word
+# texting's short spellings of colours, too short to be corrected as typos ("the blu cube");
+# read here, never written by the generator (its synonym sets are lexicon.json's)
+SHORT_SPELLINGS = {"blu": "blue", "grn": "green", "ylw": "yellow",
+                   "wht": "white", "purp": "purple", "prpl": "purple", "pnk": "pink",
+                   "brn": "brown", "orng": "orange", "gry": "gray"}  # fmt: skip
 AMBIGUOUS_COLOR_NAME = "orange"  # a colour before a noun, the fruit otherwise
 
 
@@ -184,7 +189,9 @@ def _speller() -> Speller:
 @lru_cache(maxsize=65536)
 def canonical(word: str) -> str:
     """``word``, or the one vocabulary word a single typo away from it ("rde" stays, "bleu"
-    becomes "blue"); ambiguous corrections are not made."""
+    becomes "blue", and texting's "blu" too); ambiguous corrections are not made."""
+    if word in SHORT_SPELLINGS:
+        return SHORT_SPELLINGS[word]
     if word in _vocabulary() or len(word) < MIN_FUZZY_LENGTH:
         return word
     matches = _speller().candidates(word)

@@ -151,6 +151,13 @@ def test_typo_is_read_through_and_other_intents_carry_no_actions() -> None:
     (action,) = decode(ws, tags, "instruction", None, text).actions
     assert action.subject is not None and action.subject.color == "blue"
     assert decode(ws, tags, "thanks", None, text).actions == []
+    text = "put the blu cubbe in the crate"  # texting's short spelling, and a typo
+    ws, tags = _tagged(
+        text, [("put", "V.place"), ("the blu cubbe", "SUBJ"), ("in", "O"), ("the crate", "DEST")]
+    )
+    (action,) = decode(ws, tags, "instruction", None, text).actions
+    assert action.subject is not None
+    assert (action.subject.color, action.subject.shape) == ("blue", "cube")
 
 
 def test_ill_formed_tags_still_decode() -> None:
