@@ -20,6 +20,7 @@ from language.spelling import Speller
 
 LEXICON_PATH = Path(__file__).parent / "data" / "lexicon.json"
 MAX_PHRASE_WORDS = 5
+SIDE_ADJECTIVES = ("left", "right", "front", "back")  # "the left bar": the leftmost one
 MIN_FUZZY_LENGTH = 4  # shorter words are too easily one edit from another word
 # texting's short spellings of colours, too short to be corrected as typos ("the blu cube");
 # read here, never written by the generator (its synonym sets are lexicon.json's)
@@ -217,14 +218,27 @@ def _features(ws: list[str]) -> list[Feature]:
                 ended = i
                 break
         else:
+            if ws[i] in SIDE_ADJECTIVES and _describes(ws[i + 1 :], table):
+                found.append(("extreme", ws[i]))
             i += 1
     return found
+
+
+def _describes(ws: list[str], table: dict[tuple[str, ...], tuple[Feature, ...]]) -> bool:
+    """Whether ``ws`` opens with a word that describes an object (a colour, size or head):
+    what a side adjective must stand before ("the left red bar", not "left of the cube")."""
+    return any(
+        kind in DESCRIBING_KINDS
+        for n in range(min(MAX_PHRASE_WORDS, len(ws)), 0, -1)
+        for kind, _ in table.get(tuple(ws[:n]), ())
+    )
 
 
 HEAD_KINDS = frozenset(
     {"shape", "shape_plural", "name", "name_plural", "category", "category_plural",
      "receptacle", "noun", "noun_plural", "everything"}
 )  # fmt: skip
+DESCRIBING_KINDS = HEAD_KINDS | {"color", "color_plural", "size"}
 PLURAL_KINDS = frozenset(
     {"color_plural", "shape_plural", "name_plural", "category_plural", "noun_plural",
      "plural_pronoun", "quantifier", "everything"}

@@ -329,3 +329,15 @@ def test_a_name_before_a_name_modifies_it() -> None:
         )
         (action,) = decode(ws, tags, "instruction", None, text).actions
         assert action.subject is not None and action.subject.name == name, said
+
+
+def test_a_side_before_what_describes_an_object_is_the_extreme_one() -> None:
+    """ "the left red block" is the leftmost red block, as "the red block on the left" is;
+    "left" that stands before no description ("the one that's left") is not a side."""
+    for said, axis in (("the left red block", "left"), ("the front cylinder", "front"),
+                       ("the right one", "right"), ("the block that's left", "none")):  # fmt: skip
+        text = f"pick up {said}"
+        ws, tags = _tagged(text, [("pick up", "V.pick"), (said, "SUBJ")])
+        (action,) = decode(ws, tags, "instruction", None, text).actions
+        assert action.subject is not None and action.subject.ordinal_axis == axis, said
+        assert action.subject.ordinal == (None if axis == "none" else 1), said
