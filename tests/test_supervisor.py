@@ -20,6 +20,8 @@ from tests.conftest import wait_until
 UP_READY_S = 30.0
 BACK_WITHIN_S = 10.0
 STOP_WITHIN_S = 5.0
+ORPHANS_GONE_WITHIN_S = 30.0  # a child polls its parent every 0.5 s, then shuts down: on a
+# loaded 2-core machine (a make test beside it) that took over 5 s once
 FLEET_READY_S = 120.0  # four sims, the model host, profiles and the assistant on 2 cores
 MOVED_M = 0.005  # an object of another robot has not moved: within this, in x, y and z
 
@@ -116,8 +118,8 @@ def test_children_stop_when_the_supervisor_is_killed(procs):
     code, report = _doctor(procs, wait=UP_READY_S)
     assert code == 0, report
     up.send_signal(signal.SIGKILL)
-    for pid in _service_pids(report).values():
-        wait_until(lambda pid=pid: not _pid_alive(pid), 5.0)
+    for pid in _service_pids(report).values():  # each closes its bus session and exits
+        wait_until(lambda pid=pid: not _pid_alive(pid), ORPHANS_GONE_WITHIN_S)
 
 
 def test_a_child_that_keeps_crashing_is_said_loudly_and_retried_slowly(endpoint):
