@@ -411,11 +411,13 @@ class Conversation:
         put it in the bin instead") is done as said, its object the last one moved where it
         names none."""
         dry = self.profiles.apply(message.text, dry_run=True)
-        if not dry.operations and request.actions:
-            self._instruction(turn, message, request)
-            return
         if not dry.operations:
-            turn.say('Sorry, I didn\'t get what to change. Say it like "no, reds go bottom right".')
+            if request.actions:
+                self._instruction(turn, message, request)
+            else:
+                turn.say(
+                    'Sorry, I didn\'t get what to change. Say it like "no, reds go bottom right".'
+                )
             return
         ops = [msgspec.structs.replace(op, source="correction") for op in dry.operations]
         applied = self.profiles.apply(

@@ -23,7 +23,8 @@ MAX_PHRASE_WORDS = 5
 SIDE_ADJECTIVES = ("left", "right", "front", "back")  # "the left bar": the leftmost one
 MIN_FUZZY_LENGTH = 4  # shorter words are too easily one edit from another word
 # texting's short spellings of colours, too short to be corrected as typos ("the blu cube");
-# read here, never written by the generator (its synonym sets are lexicon.json's)
+# not in lexicon.json's synonym sets, so the generator writes one only as a typo it keeps
+# (its typo filter reads spans through canonical)
 SHORT_SPELLINGS = {"blu": "blue", "grn": "green", "ylw": "yellow",
                    "wht": "white", "purp": "purple", "prpl": "purple", "pnk": "pink",
                    "brn": "brown", "orng": "orange", "gry": "gray"}  # fmt: skip
